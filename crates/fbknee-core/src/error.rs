@@ -1,0 +1,141 @@
+//! The crate's error type. Bad input is an `Err` with a variant that names what was wrong;
+//! an optimisation that does not converge is a status on its result, not an error.
+
+use thiserror::Error;
+
+/// Result alias of the crate.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Every way an fbknee computation can refuse its input.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum Error {
+    /// A model or run parameter is out of its physical range (non-positive mass, NaN, ...).
+    #[error("invalid parameter `{field}` = {value}: {reason}")]
+    InvalidParameter {
+        /// Dotted path of the field in the model file (e.g. `shin.mass`).
+        field: String,
+        /// The offending value.
+        value: f64,
+        /// Why it was refused.
+        reason: String,
+    },
+    /// A model file could not be parsed (syntax, unknown field, wrong type).
+    #[error("cannot parse {format} model: {message}")]
+    Parse {
+        /// `toml` or `json`.
+        format: &'static str,
+        /// The parser's message, which names the field and the place.
+        message: String,
+    },
+    /// Reading or writing a file failed.
+    #[error("{path}: {message}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// The four-bar knee cannot be assembled at this flexion on its branch.
+    #[error("the four-bar knee cannot be assembled at flexion {theta_deg:.4}° ({theta} rad)")]
+    CannotAssemble {
+        /// Flexion angle (rad).
+        theta: f64,
+        /// The same in degrees, for the message.
+        theta_deg: f64,
+    },
+    /// A motor angle (or other target) is outside what the mechanism can reach.
+    #[error("{what} = {value} is out of reach (reachable: {lo} ... {hi})")]
+    OutOfReach {
+        /// What was asked for.
+        what: String,
+        /// The value asked for.
+        value: f64,
+        /// Lower end of the reachable interval.
+        lo: f64,
+        /// Upper end of the reachable interval.
+        hi: f64,
+    },
+    /// An input array has the wrong length or shape.
+    #[error("{what}: expected length {expected}, got {got}")]
+    DimensionMismatch {
+        /// The argument.
+        what: String,
+        /// Expected length.
+        expected: usize,
+        /// Given length.
+        got: usize,
+    },
+    /// An input value is NaN or infinite.
+    #[error("{what} is not finite")]
+    NotFinite {
+        /// The argument (and index).
+        what: String,
+    },
+    /// An iterative solve (Newton on the loops, completion of a state) did not converge.
+    #[error("{what} did not converge after {iterations} iterations (residual {residual:e})")]
+    NotConverged {
+        /// What was being solved.
+        what: String,
+        /// Iterations done.
+        iterations: usize,
+        /// Final residual norm.
+        residual: f64,
+    },
+    /// A linear system that must be regular is singular (a kinematic singularity).
+    #[error("singular configuration: {what}")]
+    Singular {
+        /// Which system.
+        what: String,
+    },
+    /// An option value is not one of the known ones.
+    #[error("unknown {what} `{value}` (expected one of: {expected})")]
+    UnknownOption {
+        /// The option.
+        what: String,
+        /// The value given.
+        value: String,
+        /// The allowed values.
+        expected: String,
+    },
+}
+
+impl Error {
+    /// Shorthand for [`Error::InvalidParameter`].
+    pub fn invalid(field: impl Into<String>, value: f64, reason: impl Into<String>) -> Self {
+        Error::InvalidParameter {
+            field: field.into(),
+            value,
+            reason: reason.into(),
+        }
+    }
+
+    /// Shorthand for [`Error::CannotAssemble`].
+    pub fn cannot_assemble(theta: f64) -> Self {
+        Error::CannotAssemble {
+            theta,
+            theta_deg: theta.to_degrees(),
+        }
+    }
+}
+
+/// Checks that every entry of `xs` is finite, naming the first that is not.
+pub fn check_finite(what: &str, xs: &[f64]) -> Result<()> {
+    match xs.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(Error::NotFinite {
+            what: format!("{what}[{i}]"),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Checks the length of an input slice.
+pub fn check_len(what: &str, xs: &[f64], expected: usize) -> Result<()> {
+    if xs.len() != expected {
+        return Err(Error::DimensionMismatch {
+            what: what.into(),
+            expected,
+            got: xs.len(),
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,128 @@
+//! The knee interface: four-bar and revolute knees behind one type, so that no later code
+//! branches on the knee kind except through it. A knee maps the flexion `theta` to the
+//! thigh's attachment point K_t in the shin frame (relative to K_s), the angles of its bars
+//! (none for a revolute knee) and its motor's joint variable, each with two derivatives.
+
+use super::fourbar::{FourBar, FourBarPose, MotorForm, MotorState};
+use crate::error::Result;
+use crate::math::Vec2;
+use crate::model::{KneeKind, KneeParams};
+
+/// A knee of any kind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Knee {
+    /// A four-bar linkage (crossed or open).
+    FourBar(FourBar),
+    /// A revolute joint: `K_t = K_s`, the motor acts on `theta`.
+    Revolute,
+}
+
+/// One knee solved at a flexion, in the shin frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KneeState {
+    /// Flexion `theta = q_thigh - q_shin` (rad).
+    pub theta: f64,
+    /// Bar angles relative to the shin `[phi_b, phi_d]` (zeros for a revolute knee).
+    pub phi: [f64; 2],
+    /// Their first `theta`-derivatives.
+    pub dphi: [f64; 2],
+    /// Their second `theta`-derivatives.
+    pub ddphi: [f64; 2],
+    /// K_t relative to K_s.
+    pub k_t: Vec2,
+    /// `d K_t / d theta`.
+    pub dk_t: Vec2,
+    /// `d² K_t / d theta²`.
+    pub ddk_t: Vec2,
+    /// The motor's joint variable.
+    pub motor: MotorState,
+    /// The full four-bar pose, when there is one.
+    pub pose: Option<FourBarPose>,
+}
+
+impl Knee {
+    /// The knee of a model's parameters.
+    pub fn from_params(k: &KneeParams) -> Result<Knee> {
+        Ok(match k.kind {
+            KneeKind::Revolute => Knee::Revolute,
+            _ => Knee::FourBar(FourBar::from_params(k)?),
+        })
+    }
+
+    /// The knee's kind.
+    pub fn kind(&self) -> KneeKind {
+        match self {
+            Knee::FourBar(fb) => match fb.kind {
+                super::fourbar::FourBarKind::Crossed => KneeKind::Crossed,
+                super::fourbar::FourBarKind::Open => KneeKind::Open,
+            },
+            Knee::Revolute => KneeKind::Revolute,
+        }
+    }
+
+    /// Number of moving bars (2 or 0): the knee's extra coordinates in the full model.
+    pub fn n_bars(&self) -> usize {
+        match self {
+            Knee::FourBar(_) => 2,
+            Knee::Revolute => 0,
+        }
+    }
+
+    /// The four-bar, if this knee is one.
+    pub fn four_bar(&self) -> Option<&FourBar> {
+        match self {
+            Knee::FourBar(fb) => Some(fb),
+            Knee::Revolute => None,
+        }
+    }
+
+    /// The motor's joint variable as a linear form in `(q_shin, q_thigh, q_b, q_d)`.
+    pub fn motor_form(&self) -> MotorForm {
+        match self {
+            Knee::FourBar(fb) => fb.motor_form(),
+            Knee::Revolute => [-1.0, 1.0, 0.0, 0.0],
+        }
+    }
+
+    /// Solves the knee at flexion `theta`.
+    pub fn state(&self, theta: f64) -> Result<KneeState> {
+        match self {
+            Knee::FourBar(fb) => {
+                let p = fb.pose(theta)?;
+                Ok(KneeState {
+                    theta,
+                    phi: [p.phi_b, p.phi_d],
+                    dphi: p.dphi,
+                    ddphi: p.ddphi,
+                    k_t: p.k_t,
+                    dk_t: p.dk_t,
+                    ddk_t: p.ddk_t,
+                    motor: fb.motor_of_pose(&p),
+                    pose: Some(p),
+                })
+            }
+            Knee::Revolute => {
+                if !theta.is_finite() {
+                    return Err(crate::error::Error::NotFinite {
+                        what: "theta".into(),
+                    });
+                }
+                Ok(KneeState {
+                    theta,
+                    phi: [0.0; 2],
+                    dphi: [0.0; 2],
+                    ddphi: [0.0; 2],
+                    k_t: Vec2::zeros(),
+                    dk_t: Vec2::zeros(),
+                    ddk_t: Vec2::zeros(),
+                    motor: MotorState {
+                        angle: theta,
+                        d1: 1.0,
+                        d2: 0.0,
+                    },
+                    pose: None,
+                })
+            }
+        }
+    }
+}

@@ -1,0 +1,337 @@
+//! The robot model as data: every parameter of paper Table 1 (with SPEC §2's reading), the
+//! knee's kind and motor place, and the run defaults of SPEC §10. Loaded from TOML or JSON
+//! ([`Model::from_file`]), validated ([`Model::validate`]), built in ([`Model::default`]).
+
+mod file;
+pub use file::{write_atomic, Format};
+mod validate;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// The kind of knee joint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KneeKind {
+    /// Crossed four-bar (the paper's design; bars cross like the cruciate ligaments).
+    Crossed,
+    /// Open (non-crossed) four-bar with the same four lengths.
+    Open,
+    /// A plain revolute knee (the paper's baseline): no bars, `K_t = K_s`.
+    Revolute,
+}
+
+impl KneeKind {
+    /// All kinds, in a fixed order.
+    pub const ALL: [KneeKind; 3] = [KneeKind::Crossed, KneeKind::Open, KneeKind::Revolute];
+
+    /// The name used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            KneeKind::Crossed => "crossed",
+            KneeKind::Open => "open",
+            KneeKind::Revolute => "revolute",
+        }
+    }
+
+    /// Whether this kind has a four-bar linkage.
+    pub fn is_four_bar(self) -> bool {
+        !matches!(self, KneeKind::Revolute)
+    }
+}
+
+impl std::fmt::Display for KneeKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for KneeKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        KneeKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s.trim().to_ascii_lowercase())
+            .ok_or_else(|| Error::UnknownOption {
+                what: "knee kind".into(),
+                value: s.into(),
+                expected: "crossed, open, revolute".into(),
+            })
+    }
+}
+
+/// Where the four-bar knee's motor sits (SPEC §3). Its joint variable is the angle of a
+/// moving bar relative to the body it is mounted on (`q_bar - q_body`), or the flexion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MotorPlace {
+    /// At B, between the shin and the 0.035 bar: `alpha = q_bc - q_shin` (default).
+    ShinB,
+    /// At A, between the shin and the 0.025 bar: `q_ad - q_shin`.
+    ShinA,
+    /// At C, between the thigh and the bar ending at C: `q_bar(C) - q_thigh`.
+    ThighC,
+    /// At D, between the thigh and the bar ending at D: `q_bar(D) - q_thigh`.
+    ThighD,
+    /// An ideal torque on the flexion `theta` itself (for studies).
+    Flexion,
+}
+
+impl MotorPlace {
+    /// All places, in a fixed order.
+    pub const ALL: [MotorPlace; 5] = [
+        MotorPlace::ShinB,
+        MotorPlace::ShinA,
+        MotorPlace::ThighC,
+        MotorPlace::ThighD,
+        MotorPlace::Flexion,
+    ];
+
+    /// The name used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            MotorPlace::ShinB => "shin_b",
+            MotorPlace::ShinA => "shin_a",
+            MotorPlace::ThighC => "thigh_c",
+            MotorPlace::ThighD => "thigh_d",
+            MotorPlace::Flexion => "flexion",
+        }
+    }
+}
+
+impl std::fmt::Display for MotorPlace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for MotorPlace {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        MotorPlace::ALL
+            .into_iter()
+            .find(|k| k.name() == s.trim().to_ascii_lowercase())
+            .ok_or_else(|| Error::UnknownOption {
+                what: "motor place".into(),
+                value: s.into(),
+                expected: "shin_b, shin_a, thigh_c, thigh_d, flexion".into(),
+            })
+    }
+}
+
+/// The foot (SPEC §2): a rigid body whose frame has its origin at the ankle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Foot {
+    /// Mass (kg). Table 1: 0.678.
+    pub mass: f64,
+    /// Inertia about the CoM (kg m²). Table 1: 0.002.
+    pub inertia: f64,
+    /// `L_p`, heel to toe (m). Table 1: 0.207.
+    pub length: f64,
+    /// `l_p`, heel to ankle, horizontal (m). Table 1: 0.072.
+    pub heel_to_ankle: f64,
+    /// `H_p`, ankle height above the sole (m). Table 1: 0.059.
+    pub ankle_height: f64,
+    /// `s_px`, CoM ahead of the ankle (m). Table 1: 0.0135.
+    pub com_forward: f64,
+    /// `s_py`, CoM below the ankle (m). Table 1: 0.0321.
+    pub com_below: f64,
+}
+
+/// A leg segment or the trunk: mass, length, inertia and where its CoM sits on its axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Segment {
+    /// Mass (kg).
+    pub mass: f64,
+    /// Inertia about the CoM (kg m²).
+    pub inertia: f64,
+    /// Length (m): shin ankle→K_s, thigh K_t→hip, trunk hip→top (drawing only).
+    pub length: f64,
+    /// CoM distance on the segment axis (m): shin below K_s, thigh below the hip, trunk
+    /// above the hip.
+    pub com: f64,
+}
+
+/// The knee: kind, motor place, four-bar lengths and bar masses (SPEC §3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KneeParams {
+    /// `crossed` (default), `open` or `revolute`.
+    pub kind: KneeKind,
+    /// Motor place, see [`MotorPlace`] (default `shin_b`). Ignored for revolute knees.
+    pub motor: MotorPlace,
+    /// Shin bar AB (m), perpendicular to the shin, midpoint K_s. Table 1: 0.029.
+    pub a: f64,
+    /// Moving bar at B (m). Table 1: 0.035.
+    pub b: f64,
+    /// Thigh bar CD (m), perpendicular to the thigh, midpoint K_t. Table 1: 0.015.
+    pub c: f64,
+    /// Moving bar at A (m). Table 1: 0.025.
+    pub d: f64,
+    /// Mass of the bar of length `b` (kg), a uniform rod. Table 1: 0.3.
+    pub mass_b: f64,
+    /// Mass of the bar of length `d` (kg), a uniform rod. Table 1: 0.3.
+    pub mass_d: f64,
+    /// Point mass added at a revolute knee, for a mass-matched comparison (kg). Default 0.
+    #[serde(default)]
+    pub revolute_point_mass: f64,
+}
+
+/// Joint stops (degrees), SPEC §10.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointLimits {
+    /// Ankle `|q_foot - q_shin|` limit (deg). Default 45.
+    pub ankle_deg: f64,
+    /// Minimum knee flexion (deg). Default 0.
+    pub knee_min_deg: f64,
+    /// Maximum knee flexion (deg). Default 100.
+    pub knee_max_deg: f64,
+    /// Minimum hip angle `q_thigh - q_trunk` (deg). Default -60.
+    pub hip_min_deg: f64,
+    /// Maximum hip angle (deg). Default 90.
+    pub hip_max_deg: f64,
+}
+
+/// Motor torque–speed template `|Gamma| <= gamma_max - k_w |omega|`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TorqueTemplate {
+    /// Stall torque (N m). Default 150.
+    pub gamma_max: f64,
+    /// Speed slope (N m s / rad). Default 10.
+    pub k_w: f64,
+}
+
+/// Run defaults (SPEC §9–§10): everything a gait evaluation or optimisation needs besides
+/// the robot itself. Every field is printed with results.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunDefaults {
+    /// Walking speed (km/h). Default 2.2.
+    pub speed_kmh: f64,
+    /// Coulomb friction coefficient `f`. Default 0.7.
+    pub friction: f64,
+    /// Swing-foot clearance (m) on interior single-support samples. Default 0.
+    pub clearance: f64,
+    /// Minimum transmission factor `mu` of a four-bar knee. Default 0.3.
+    pub mu_min: f64,
+    /// Intervals per single-support phase (multiple of 4). Default 32.
+    pub samples_single_support: usize,
+    /// Intervals per double-support phase (even). Default 8.
+    pub samples_double_support: usize,
+    /// Joint stops.
+    pub limits: JointLimits,
+    /// Motor template.
+    pub torque: TorqueTemplate,
+}
+
+/// The whole model: gravity, bodies, knee, run defaults. See the module docs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Model {
+    /// Gravity (m/s²), acting along -y. Default 9.81.
+    pub gravity: f64,
+    /// The feet.
+    pub foot: Foot,
+    /// The shins.
+    pub shin: Segment,
+    /// The thighs.
+    pub thigh: Segment,
+    /// The trunk.
+    pub trunk: Segment,
+    /// The knees.
+    pub knee: KneeParams,
+    /// Run defaults.
+    pub run: RunDefaults,
+}
+
+impl Default for Model {
+    /// Paper Table 1 with crossed knees and the SPEC §10 defaults.
+    fn default() -> Self {
+        Model {
+            gravity: 9.81,
+            foot: Foot {
+                mass: 0.678,
+                inertia: 0.002,
+                length: 0.207,
+                heel_to_ankle: 0.072,
+                ankle_height: 0.059,
+                com_forward: 0.0135,
+                com_below: 0.0321,
+            },
+            shin: Segment {
+                mass: 2.188,
+                inertia: 0.027,
+                length: 0.392,
+                com: 0.169,
+            },
+            thigh: Segment {
+                mass: 5.025,
+                inertia: 0.066,
+                length: 0.392,
+                com: 0.169,
+            },
+            trunk: Segment {
+                mass: 24.97,
+                inertia: 1.036,
+                length: 0.403,
+                com: 0.192,
+            },
+            knee: KneeParams {
+                kind: KneeKind::Crossed,
+                motor: MotorPlace::ShinB,
+                a: 0.029,
+                b: 0.035,
+                c: 0.015,
+                d: 0.025,
+                mass_b: 0.3,
+                mass_d: 0.3,
+                revolute_point_mass: 0.0,
+            },
+            run: RunDefaults {
+                speed_kmh: 2.2,
+                friction: 0.7,
+                clearance: 0.0,
+                mu_min: 0.3,
+                samples_single_support: 32,
+                samples_double_support: 8,
+                limits: JointLimits {
+                    ankle_deg: 45.0,
+                    knee_min_deg: 0.0,
+                    knee_max_deg: 100.0,
+                    hip_min_deg: -60.0,
+                    hip_max_deg: 90.0,
+                },
+                torque: TorqueTemplate {
+                    gamma_max: 150.0,
+                    k_w: 10.0,
+                },
+            },
+        }
+    }
+}
+
+impl Model {
+    /// The built-in model with the given knee kind (Table 1, SPEC defaults).
+    pub fn with_knee(kind: KneeKind) -> Self {
+        let mut m = Model::default();
+        m.knee.kind = kind;
+        m
+    }
+
+    /// Total mass (kg): two feet, shins, thighs, the trunk, and the bars of four-bar knees
+    /// (or the optional point masses of revolute knees).
+    pub fn total_mass(&self) -> f64 {
+        let legs = self.foot.mass + self.shin.mass + self.thigh.mass;
+        let knee = if self.knee.kind.is_four_bar() {
+            self.knee.mass_b + self.knee.mass_d
+        } else {
+            self.knee.revolute_point_mass
+        };
+        2.0 * (legs + knee) + self.trunk.mass
+    }
+}
