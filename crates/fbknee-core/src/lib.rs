@@ -14,6 +14,7 @@
 //! - [`error`]: the crate's typed error.
 #![warn(missing_docs)]
 
+pub mod dynamics;
 pub mod error;
 pub mod kinematics;
 pub mod math;

@@ -3,3 +3,4 @@
 
 pub mod fourbar;
 pub mod knee;
+pub mod leg;

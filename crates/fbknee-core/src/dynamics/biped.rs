@@ -1,0 +1,656 @@
+//! The biped as a model / data pair (SPEC §2–§7): [`Biped`] holds the constants (bodies as
+//! chains from the hip, named points, loop and contact definitions); [`BipedData`] holds
+//! every buffer, allocated once, that [`Biped::compute`] fills: `A(x)`, `h(x, ẋ)`, gravity,
+//! `D_Gamma`, `J_loop` and `J̇_loop ẋ`.
+//!
+//! Coordinates (SPEC §4): four-bar `[q_foot1, q_foot2, q_shin1, q_thigh1, q_thigh2,
+//! q_shin2, q_trunk, q_bc1, q_ad1, q_bc2, q_ad2, x_hip, y_hip]`, revolute the same without
+//! the four bar angles. The tree runs from the hip down each leg: thigh, the `b` bar (hung
+//! from the thigh point it joins: C crossed, D open), shin (from B), foot (from the ankle);
+//! the `d` bar hangs from A, and its free end meeting the thigh (D crossed, C open) is the
+//! loop constraint `A + d v(q_ad) - X_d = 0` (2 rows per knee).
+
+use nalgebra::{DMatrix, DVector};
+
+use super::chain::Chain;
+use crate::error::{check_finite, check_len, Result};
+use crate::kinematics::knee::Knee;
+use crate::math::Vec2;
+use crate::model::Model;
+
+/// Which leg: 0 is leg 1 (stance or front), 1 is leg 2.
+pub type Leg = usize;
+
+/// Coordinate indices of one leg.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LegCoords {
+    /// Foot angle.
+    pub foot: usize,
+    /// Shin angle.
+    pub shin: usize,
+    /// Thigh angle.
+    pub thigh: usize,
+    /// `[q_bc, q_ad]` if the knee has bars.
+    pub bars: Option<[usize; 2]>,
+}
+
+/// Where every coordinate sits in `x`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// Number of coordinates (13 or 9).
+    pub n: usize,
+    /// The two legs.
+    pub legs: [LegCoords; 2],
+    /// Trunk angle.
+    pub trunk: usize,
+    /// Hip x.
+    pub hip_x: usize,
+    /// Hip y.
+    pub hip_y: usize,
+}
+
+impl Layout {
+    fn new(four_bar: bool) -> Self {
+        let n = if four_bar { 13 } else { 9 };
+        Layout {
+            n,
+            legs: [
+                LegCoords {
+                    foot: 0,
+                    shin: 2,
+                    thigh: 3,
+                    bars: four_bar.then_some([7, 8]),
+                },
+                LegCoords {
+                    foot: 1,
+                    shin: 5,
+                    thigh: 4,
+                    bars: four_bar.then_some([9, 10]),
+                },
+            ],
+            trunk: 6,
+            hip_x: n - 2,
+            hip_y: n - 1,
+        }
+    }
+
+    /// The permutation of coordinates that swaps the legs' names (SPEC §4, paper Eq. (33)):
+    /// `x_swapped[i] = x[perm[i]]`.
+    pub fn swap_permutation(&self) -> Vec<usize> {
+        let mut p: Vec<usize> = (0..self.n).collect();
+        let [l1, l2] = self.legs;
+        p[l1.foot] = l2.foot;
+        p[l2.foot] = l1.foot;
+        p[l1.shin] = l2.shin;
+        p[l2.shin] = l1.shin;
+        p[l1.thigh] = l2.thigh;
+        p[l2.thigh] = l1.thigh;
+        if let (Some(b1), Some(b2)) = (l1.bars, l2.bars) {
+            for k in 0..2 {
+                p[b1[k]] = b2[k];
+                p[b2[k]] = b1[k];
+            }
+        }
+        p
+    }
+}
+
+/// Names of the coordinates in SPEC order.
+pub fn coordinate_names(four_bar: bool) -> &'static [&'static str] {
+    if four_bar {
+        &[
+            "q_foot1", "q_foot2", "q_shin1", "q_thigh1", "q_thigh2", "q_shin2", "q_trunk", "q_bc1",
+            "q_ad1", "q_bc2", "q_ad2", "x_hip", "y_hip",
+        ]
+    } else {
+        &[
+            "q_foot1", "q_foot2", "q_shin1", "q_thigh1", "q_thigh2", "q_shin2", "q_trunk", "x_hip",
+            "y_hip",
+        ]
+    }
+}
+
+/// Names of the six torques, in SPEC §5 order.
+pub const TORQUE_NAMES: [&str; 6] = ["ankle1", "ankle2", "knee1", "hip1", "hip2", "knee2"];
+
+/// A rigid body: mass, inertia about its CoM, the coordinate holding its absolute angle
+/// (`None` for a point mass) and its CoM as a chain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Body {
+    /// Name (`foot1`, `bar_b2`, ...).
+    pub name: &'static str,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Inertia about the CoM (kg m²).
+    pub inertia: f64,
+    /// Coordinate of the body's absolute angle.
+    pub angle: Option<usize>,
+    /// The CoM.
+    pub com: Chain,
+}
+
+/// The named points of one leg, as chains from the hip.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegPoints {
+    /// K_t, the thigh's bottom point.
+    pub k_t: Chain,
+    /// K_s, the shin's top point.
+    pub k_s: Chain,
+    /// A, B (shin bar), C, D (thigh bar); for a revolute knee all equal K_s.
+    pub a: Chain,
+    /// B.
+    pub b: Chain,
+    /// C.
+    pub c: Chain,
+    /// D.
+    pub d: Chain,
+    /// The ankle O.
+    pub ankle: Chain,
+    /// The heel.
+    pub heel: Chain,
+    /// The toe.
+    pub toe: Chain,
+    /// The sole point directly below the ankle (flat-contact point).
+    pub sole: Chain,
+}
+
+/// The biped's constants, built once from a [`Model`].
+#[derive(Debug, Clone)]
+pub struct Biped {
+    model: Model,
+    knee: Knee,
+    layout: Layout,
+    bodies: Vec<Body>,
+    legs: [LegPoints; 2],
+    /// Loop residual chains, one per knee (empty for revolute knees).
+    loops: Vec<Chain>,
+    /// Trunk top (drawing).
+    trunk_top: Chain,
+    total_mass: f64,
+}
+
+/// Buffers and results of [`Biped::compute`], allocated once per biped.
+#[derive(Debug, Clone)]
+pub struct BipedData {
+    /// Mass matrix `A(x)`, n×n, symmetric positive definite.
+    pub mass_matrix: DMatrix<f64>,
+    /// Bias `h(x, ẋ)`: Coriolis, centrifugal and gravity terms, n.
+    pub bias: DVector<f64>,
+    /// The gravity part of the bias, n.
+    pub gravity: DVector<f64>,
+    /// `D_Gamma`, n×6: column i is the gradient of joint variable i.
+    pub actuation: DMatrix<f64>,
+    /// Loop-closure Jacobian, (2 × knees with bars)×n.
+    pub loop_jacobian: DMatrix<f64>,
+    /// `J̇_loop ẋ`.
+    pub loop_bias: DVector<f64>,
+}
+
+/// A ground contact of one foot (SPEC §6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Contact {
+    /// Flat foot: x and y of the sole point below the ankle, and the foot angle (3 rows).
+    Flat(Leg),
+    /// Heel pivot (2 rows).
+    Heel(Leg),
+    /// Toe pivot (2 rows).
+    Toe(Leg),
+}
+
+impl Contact {
+    /// Number of constraint rows.
+    pub fn rows(self) -> usize {
+        match self {
+            Contact::Flat(_) => 3,
+            _ => 2,
+        }
+    }
+
+    /// The leg.
+    pub fn leg(self) -> Leg {
+        match self {
+            Contact::Flat(l) | Contact::Heel(l) | Contact::Toe(l) => l,
+        }
+    }
+}
+
+impl Biped {
+    /// Builds the biped of a model (validated first).
+    pub fn new(model: &Model) -> Result<Biped> {
+        model.validate()?;
+        let knee = Knee::from_params(&model.knee)?;
+        let four_bar = knee.n_bars() == 2;
+        let layout = Layout::new(four_bar);
+        let (f, sh, th, tr) = (&model.foot, &model.shin, &model.thigh, &model.trunk);
+        let k = &model.knee;
+        let sc = match &knee {
+            Knee::FourBar(fb) => fb.kind.sign(),
+            Knee::Revolute => 1.0,
+        };
+        let mut bodies = Vec::new();
+        let mut loops = Vec::new();
+        let names = [
+            ["foot1", "shin1", "thigh1", "bar_b1", "bar_d1", "knee_mass1"],
+            ["foot2", "shin2", "thigh2", "bar_b2", "bar_d2", "knee_mass2"],
+        ];
+        let mut legs = Vec::new();
+        let hip = Chain::from_hip(layout.hip_x, layout.hip_y);
+        for (leg, lc) in layout.legs.iter().enumerate() {
+            let [n_foot, n_shin, n_thigh, n_bb, n_bd, n_km] = names[leg];
+            let k_t = hip.then(lc.thigh, Vec2::new(0.0, -th.length));
+            bodies.push(Body {
+                name: n_thigh,
+                mass: th.mass,
+                inertia: th.inertia,
+                angle: Some(lc.thigh),
+                com: hip.then(lc.thigh, Vec2::new(0.0, -th.com)),
+            });
+            let (pa, pb, pc, pd, k_s) = if let Some([ib, id]) = lc.bars {
+                // X_b: where the `b` bar meets the thigh (C crossed, D open); X_d the other.
+                let x_b = hip.then(lc.thigh, Vec2::new(-sc * 0.5 * k.c, -th.length));
+                let x_d = hip.then(lc.thigh, Vec2::new(sc * 0.5 * k.c, -th.length));
+                let pb = x_b.then(ib, Vec2::new(0.0, -k.b));
+                let pa = pb.then(lc.shin, Vec2::new(-k.a, 0.0));
+                let k_s = pb.then(lc.shin, Vec2::new(-0.5 * k.a, 0.0));
+                bodies.push(Body {
+                    name: n_bb,
+                    mass: k.mass_b,
+                    inertia: k.mass_b * k.b * k.b / 12.0,
+                    angle: Some(ib),
+                    com: x_b.then(ib, Vec2::new(0.0, -0.5 * k.b)),
+                });
+                bodies.push(Body {
+                    name: n_bd,
+                    mass: k.mass_d,
+                    inertia: k.mass_d * k.d * k.d / 12.0,
+                    angle: Some(id),
+                    com: pa.then(id, Vec2::new(0.0, 0.5 * k.d)),
+                });
+                loops.push(pa.then(id, Vec2::new(0.0, k.d)).minus(&x_d));
+                let (pc, pd) = if sc > 0.0 { (x_b, x_d) } else { (x_d, x_b) };
+                (pa, pb, pc, pd, k_s)
+            } else {
+                if k.revolute_point_mass > 0.0 {
+                    bodies.push(Body {
+                        name: n_km,
+                        mass: k.revolute_point_mass,
+                        inertia: 0.0,
+                        angle: None,
+                        com: k_t,
+                    });
+                }
+                (k_t, k_t, k_t, k_t, k_t)
+            };
+            bodies.push(Body {
+                name: n_shin,
+                mass: sh.mass,
+                inertia: sh.inertia,
+                angle: Some(lc.shin),
+                com: k_s.then(lc.shin, Vec2::new(0.0, -sh.com)),
+            });
+            let ankle = k_s.then(lc.shin, Vec2::new(0.0, -sh.length));
+            bodies.push(Body {
+                name: n_foot,
+                mass: f.mass,
+                inertia: f.inertia,
+                angle: Some(lc.foot),
+                com: ankle.then(lc.foot, Vec2::new(f.com_forward, -f.com_below)),
+            });
+            legs.push(LegPoints {
+                k_t,
+                k_s,
+                a: pa,
+                b: pb,
+                c: pc,
+                d: pd,
+                ankle,
+                heel: ankle.then(lc.foot, Vec2::new(-f.heel_to_ankle, -f.ankle_height)),
+                toe: ankle.then(
+                    lc.foot,
+                    Vec2::new(f.length - f.heel_to_ankle, -f.ankle_height),
+                ),
+                sole: ankle.then(lc.foot, Vec2::new(0.0, -f.ankle_height)),
+            });
+        }
+        bodies.push(Body {
+            name: "trunk",
+            mass: tr.mass,
+            inertia: tr.inertia,
+            angle: Some(layout.trunk),
+            com: hip.then(layout.trunk, Vec2::new(0.0, tr.com)),
+        });
+        let total_mass = bodies.iter().map(|b| b.mass).sum();
+        Ok(Biped {
+            model: model.clone(),
+            knee,
+            layout,
+            bodies,
+            legs: [legs[0], legs[1]],
+            loops,
+            trunk_top: hip.then(layout.trunk, Vec2::new(0.0, tr.length)),
+            total_mass,
+        })
+    }
+
+    /// The built-in model with the given knee kind.
+    pub fn default_with(kind: crate::model::KneeKind) -> Biped {
+        Biped::new(&Model::with_knee(kind))
+            .unwrap_or_else(|_| unreachable!("built-in model is valid"))
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The knee.
+    pub fn knee(&self) -> &Knee {
+        &self.knee
+    }
+
+    /// The coordinate layout.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// Number of coordinates.
+    pub fn n(&self) -> usize {
+        self.layout.n
+    }
+
+    /// Number of loop-closure rows (4 or 0).
+    pub fn n_loop(&self) -> usize {
+        2 * self.loops.len()
+    }
+
+    /// Coordinate names in SPEC order.
+    pub fn coordinate_names(&self) -> &'static [&'static str] {
+        coordinate_names(self.knee.n_bars() == 2)
+    }
+
+    /// The bodies.
+    pub fn bodies(&self) -> &[Body] {
+        &self.bodies
+    }
+
+    /// The named points of a leg.
+    pub fn leg_points(&self, leg: Leg) -> &LegPoints {
+        &self.legs[leg]
+    }
+
+    /// The trunk's top point (drawing only).
+    pub fn trunk_top(&self) -> &Chain {
+        &self.trunk_top
+    }
+
+    /// Total mass (kg).
+    pub fn total_mass(&self) -> f64 {
+        self.total_mass
+    }
+
+    /// Fresh buffers for [`Biped::compute`].
+    pub fn data(&self) -> BipedData {
+        let n = self.n();
+        BipedData {
+            mass_matrix: DMatrix::zeros(n, n),
+            bias: DVector::zeros(n),
+            gravity: DVector::zeros(n),
+            actuation: DMatrix::zeros(n, 6),
+            loop_jacobian: DMatrix::zeros(self.n_loop(), n),
+            loop_bias: DVector::zeros(self.n_loop()),
+        }
+    }
+
+    /// Checks the length and finiteness of a state vector.
+    pub fn check_state(&self, what: &str, x: &[f64]) -> Result<()> {
+        check_len(what, x, self.n())?;
+        check_finite(what, x)
+    }
+
+    /// Fills `data` with `A(x)`, `h(x, ẋ)`, gravity, `D_Gamma`, `J_loop`, `J̇_loop ẋ`.
+    pub fn compute(&self, x: &[f64], xd: &[f64], data: &mut BipedData) -> Result<()> {
+        self.check_state("x", x)?;
+        self.check_state("xd", xd)?;
+        self.compute_unchecked(x, xd, data);
+        Ok(())
+    }
+
+    /// [`Biped::compute`] without argument checks (sizes are `debug_assert`ed).
+    pub fn compute_unchecked(&self, x: &[f64], xd: &[f64], data: &mut BipedData) {
+        debug_assert_eq!(x.len(), self.n());
+        debug_assert_eq!(xd.len(), self.n());
+        let g = self.model.gravity;
+        data.mass_matrix.fill(0.0);
+        data.bias.fill(0.0);
+        data.gravity.fill(0.0);
+        for b in &self.bodies {
+            b.com.add_point_mass(
+                b.mass,
+                g,
+                x,
+                xd,
+                &mut data.mass_matrix,
+                &mut data.bias,
+                &mut data.gravity,
+            );
+            if let Some(k) = b.angle {
+                data.mass_matrix[(k, k)] += b.inertia;
+            }
+        }
+        for (i, l) in self.loops.iter().enumerate() {
+            l.jacobian_into(x, &mut data.loop_jacobian, 2 * i);
+            let jd = l.jdot_xd(x, xd);
+            data.loop_bias[2 * i] = jd.x;
+            data.loop_bias[2 * i + 1] = jd.y;
+        }
+        self.actuation_into(&mut data.actuation);
+    }
+
+    /// `D_Gamma` (n×6): column i holds the coefficients of joint variable i (SPEC §5).
+    pub fn actuation_into(&self, d: &mut DMatrix<f64>) {
+        d.fill(0.0);
+        let form = self.knee.motor_form();
+        let [l1, l2] = self.layout.legs;
+        // ankle: q_foot - q_shin
+        for (col, lc) in [(0, l1), (1, l2)] {
+            d[(lc.foot, col)] += 1.0;
+            d[(lc.shin, col)] -= 1.0;
+        }
+        // hip: q_thigh - q_trunk
+        for (col, lc) in [(3, l1), (4, l2)] {
+            d[(lc.thigh, col)] += 1.0;
+            d[(self.layout.trunk, col)] -= 1.0;
+        }
+        // knee: the motor's linear form in (q_shin, q_thigh, q_b, q_d)
+        for (col, lc) in [(2, l1), (5, l2)] {
+            d[(lc.shin, col)] += form[0];
+            d[(lc.thigh, col)] += form[1];
+            if let Some([ib, id]) = lc.bars {
+                d[(ib, col)] += form[2];
+                d[(id, col)] += form[3];
+            }
+        }
+    }
+
+    /// The 2-D chains of a contact's constrained points, and whether the foot angle is
+    /// constrained too.
+    fn contact_chain(&self, c: Contact) -> (&Chain, bool) {
+        let lp = &self.legs[c.leg()];
+        match c {
+            Contact::Flat(_) => (&lp.sole, true),
+            Contact::Heel(_) => (&lp.heel, false),
+            Contact::Toe(_) => (&lp.toe, false),
+        }
+    }
+
+    /// Writes a contact's Jacobian rows (from `row`) and `J̇ ẋ` entries.
+    pub fn contact_into(
+        &self,
+        c: Contact,
+        x: &[f64],
+        xd: &[f64],
+        jac: &mut DMatrix<f64>,
+        jdxd: &mut DVector<f64>,
+        row: usize,
+    ) {
+        let (chain, flat) = self.contact_chain(c);
+        chain.jacobian_into(x, jac, row);
+        let jd = chain.jdot_xd(x, xd);
+        jdxd[row] = jd.x;
+        jdxd[row + 1] = jd.y;
+        if flat {
+            for j in 0..jac.ncols() {
+                jac[(row + 2, j)] = 0.0;
+            }
+            jac[(row + 2, self.layout.legs[c.leg()].foot)] = 1.0;
+            jdxd[row + 2] = 0.0;
+        }
+    }
+
+    /// A contact's Jacobian and `J̇ ẋ` (allocating).
+    pub fn contact_jacobian(
+        &self,
+        c: Contact,
+        x: &[f64],
+        xd: &[f64],
+    ) -> (DMatrix<f64>, DVector<f64>) {
+        let mut j = DMatrix::zeros(c.rows(), self.n());
+        let mut jd = DVector::zeros(c.rows());
+        self.contact_into(c, x, xd, &mut j, &mut jd, 0);
+        (j, jd)
+    }
+
+    /// A contact's constraint value: the constrained point's world position (and foot angle).
+    pub fn contact_position(&self, c: Contact, x: &[f64]) -> Vec<f64> {
+        let (chain, flat) = self.contact_chain(c);
+        let p = chain.position(x);
+        let mut out = vec![p.x, p.y];
+        if flat {
+            out.push(x[self.layout.legs[c.leg()].foot]);
+        }
+        out
+    }
+
+    /// Loop residuals (4 or 0): `A + d v(q_ad) - X_d` per knee.
+    pub fn loop_residual(&self, x: &[f64]) -> Vec<f64> {
+        self.loops
+            .iter()
+            .flat_map(|l| {
+                let p = l.position(x);
+                [p.x, p.y]
+            })
+            .collect()
+    }
+
+    /// The robot's centre of mass.
+    pub fn com(&self, x: &[f64]) -> Vec2 {
+        let mut s = Vec2::zeros();
+        for b in &self.bodies {
+            s += b.com.position(x) * b.mass;
+        }
+        s / self.total_mass
+    }
+
+    /// Velocity of the robot's centre of mass.
+    pub fn com_velocity(&self, x: &[f64], xd: &[f64]) -> Vec2 {
+        let mut s = Vec2::zeros();
+        for b in &self.bodies {
+            s += b.com.velocity(x, xd) * b.mass;
+        }
+        s / self.total_mass
+    }
+
+    /// Acceleration of the robot's centre of mass.
+    pub fn com_acceleration(&self, x: &[f64], xd: &[f64], xdd: &[f64]) -> Vec2 {
+        let mut s = Vec2::zeros();
+        for b in &self.bodies {
+            s += b.com.acceleration(x, xd, xdd) * b.mass;
+        }
+        s / self.total_mass
+    }
+
+    /// Kinetic energy `1/2 sum (m |v|² + I ω²)`.
+    pub fn kinetic_energy(&self, x: &[f64], xd: &[f64]) -> f64 {
+        let mut t = 0.0;
+        for b in &self.bodies {
+            let vc = b.com.velocity(x, xd);
+            t += 0.5 * b.mass * vc.norm_squared();
+            if let Some(k) = b.angle {
+                t += 0.5 * b.inertia * xd[k] * xd[k];
+            }
+        }
+        t
+    }
+
+    /// Potential energy `sum m g y` (ground at y = 0).
+    pub fn potential_energy(&self, x: &[f64]) -> f64 {
+        self.total_mass * self.model.gravity * self.com(x).y
+    }
+
+    /// Linear momentum.
+    pub fn linear_momentum(&self, x: &[f64], xd: &[f64]) -> Vec2 {
+        self.com_velocity(x, xd) * self.total_mass
+    }
+
+    /// Angular momentum (z) about the fixed world point `p`.
+    pub fn angular_momentum(&self, x: &[f64], xd: &[f64], p: Vec2) -> f64 {
+        let mut l = 0.0;
+        for b in &self.bodies {
+            let r = b.com.position(x) - p;
+            let vc = b.com.velocity(x, xd);
+            l += b.mass * crate::math::cross(&r, &vc);
+            if let Some(k) = b.angle {
+                l += b.inertia * xd[k];
+            }
+        }
+        l
+    }
+
+    /// Every named point at `x`: hip, trunk top, CoM, and per leg (suffix 1 or 2) K_t, K_s,
+    /// A, B, C, D, ankle, heel, toe, sole.
+    pub fn points(&self, x: &[f64]) -> Vec<(String, Vec2)> {
+        let mut out = vec![
+            (
+                "hip".to_string(),
+                Vec2::new(x[self.layout.hip_x], x[self.layout.hip_y]),
+            ),
+            ("trunk_top".to_string(), self.trunk_top.position(x)),
+            ("com".to_string(), self.com(x)),
+        ];
+        for (i, lp) in self.legs.iter().enumerate() {
+            let s = i + 1;
+            for (name, c) in [
+                ("K_t", &lp.k_t),
+                ("K_s", &lp.k_s),
+                ("A", &lp.a),
+                ("B", &lp.b),
+                ("C", &lp.c),
+                ("D", &lp.d),
+                ("ankle", &lp.ankle),
+                ("heel", &lp.heel),
+                ("toe", &lp.toe),
+                ("sole", &lp.sole),
+            ] {
+                out.push((format!("{name}{s}"), c.position(x)));
+            }
+        }
+        out
+    }
+
+    /// The legs' knee flexions `theta_i = q_thigh_i - q_shin_i`.
+    pub fn flexions(&self, x: &[f64]) -> [f64; 2] {
+        let l = &self.layout.legs;
+        [x[l[0].thigh] - x[l[0].shin], x[l[1].thigh] - x[l[1].shin]]
+    }
+
+    /// The six joint variables (SPEC §5 order) at `x`.
+    pub fn joint_variables(&self, x: &[f64]) -> [f64; 6] {
+        let mut d = DMatrix::zeros(self.n(), 6);
+        self.actuation_into(&mut d);
+        let mut out = [0.0; 6];
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = (0..self.n()).map(|j| d[(j, i)] * x[j]).sum();
+        }
+        out
+    }
+}

@@ -1,0 +1,183 @@
+//! Points of the biped as kinematic chains: `p = [H] + sum_k R(q_k) r_k`, a sum of
+//! body-fixed vectors `r_k` (in the frame `u(q_k)`, `v(q_k)` of the body whose absolute
+//! angle is coordinate `k`), optionally starting at the hip `H = (x_hip, y_hip)`.
+//!
+//! With `R(q) r = r.x u(q) + r.y v(q)`, `d/dq R(q) r = R(q) perp(r)` and
+//! `d²/dq² R(q) r = -R(q) r`, so positions, Jacobians and `J̇ ẋ` follow in closed form.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::math::{perp, u, v, Vec2};
+
+/// `R(q) r = r.x u(q) + r.y v(q)`.
+#[inline]
+pub fn rot(q: f64, r: &Vec2) -> Vec2 {
+    u(q) * r.x + v(q) * r.y
+}
+
+/// Maximum number of angle terms in a chain.
+const MAX_TERMS: usize = 6;
+
+/// A point (or a relative vector) as a chain of body-fixed offsets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Chain {
+    len: usize,
+    terms: [(usize, Vec2); MAX_TERMS],
+    /// Hip coordinate indices `(x_hip, y_hip)` if the chain starts at the hip.
+    hip: Option<(usize, usize)>,
+}
+
+impl Chain {
+    /// A chain starting at the hip whose coordinates are `(ix, iy)`.
+    pub fn from_hip(ix: usize, iy: usize) -> Self {
+        Chain {
+            len: 0,
+            terms: [(0, Vec2::zeros()); MAX_TERMS],
+            hip: Some((ix, iy)),
+        }
+    }
+
+    /// A relative vector (no hip term).
+    pub fn relative() -> Self {
+        Chain {
+            len: 0,
+            terms: [(0, Vec2::zeros()); MAX_TERMS],
+            hip: None,
+        }
+    }
+
+    /// This chain followed by the offset `r` in the frame of angle coordinate `k`
+    /// (merged with an existing term of the same coordinate).
+    pub fn then(mut self, k: usize, r: Vec2) -> Self {
+        if let Some(t) = self.terms[..self.len].iter_mut().find(|t| t.0 == k) {
+            t.1 += r;
+            return self;
+        }
+        assert!(self.len < MAX_TERMS, "chain too long");
+        self.terms[self.len] = (k, r);
+        self.len += 1;
+        self
+    }
+
+    /// `self - other` as a relative vector (hips cancel when both have one).
+    pub fn minus(&self, other: &Chain) -> Chain {
+        let mut c = Chain {
+            len: 0,
+            terms: [(0, Vec2::zeros()); MAX_TERMS],
+            hip: if self.hip.is_some() && other.hip.is_none() {
+                self.hip
+            } else {
+                None
+            },
+        };
+        for &(k, r) in &self.terms[..self.len] {
+            c = c.then(k, r);
+        }
+        for &(k, r) in &other.terms[..other.len] {
+            c = c.then(k, -r);
+        }
+        c
+    }
+
+    /// The angle terms `(coordinate, body-fixed offset)`.
+    pub fn terms(&self) -> &[(usize, Vec2)] {
+        &self.terms[..self.len]
+    }
+
+    /// The hip coordinates, if the chain starts at the hip.
+    pub fn hip(&self) -> Option<(usize, usize)> {
+        self.hip
+    }
+
+    /// Position at `x`.
+    pub fn position(&self, x: &[f64]) -> Vec2 {
+        let mut p = match self.hip {
+            Some((ix, iy)) => Vec2::new(x[ix], x[iy]),
+            None => Vec2::zeros(),
+        };
+        for &(k, r) in self.terms() {
+            p += rot(x[k], &r);
+        }
+        p
+    }
+
+    /// Velocity `J ẋ`.
+    pub fn velocity(&self, x: &[f64], xd: &[f64]) -> Vec2 {
+        let mut p = match self.hip {
+            Some((ix, iy)) => Vec2::new(xd[ix], xd[iy]),
+            None => Vec2::zeros(),
+        };
+        for &(k, r) in self.terms() {
+            p += rot(x[k], &perp(&r)) * xd[k];
+        }
+        p
+    }
+
+    /// `J̇ ẋ = -sum_k q̇_k² R(q_k) r_k`.
+    pub fn jdot_xd(&self, x: &[f64], xd: &[f64]) -> Vec2 {
+        let mut p = Vec2::zeros();
+        for &(k, r) in self.terms() {
+            p -= rot(x[k], &r) * (xd[k] * xd[k]);
+        }
+        p
+    }
+
+    /// Acceleration `J ẍ + J̇ ẋ`.
+    pub fn acceleration(&self, x: &[f64], xd: &[f64], xdd: &[f64]) -> Vec2 {
+        self.velocity(x, xdd) + self.jdot_xd(x, xd)
+    }
+
+    /// Writes the 2×n Jacobian into rows `row`, `row + 1` of `jac` (other columns zeroed).
+    pub fn jacobian_into(&self, x: &[f64], jac: &mut DMatrix<f64>, row: usize) {
+        for j in 0..jac.ncols() {
+            jac[(row, j)] = 0.0;
+            jac[(row + 1, j)] = 0.0;
+        }
+        if let Some((ix, iy)) = self.hip {
+            jac[(row, ix)] = 1.0;
+            jac[(row + 1, iy)] = 1.0;
+        }
+        for &(k, r) in self.terms() {
+            let c = rot(x[k], &perp(&r));
+            jac[(row, k)] += c.x;
+            jac[(row + 1, k)] += c.y;
+        }
+    }
+
+    /// Adds `m J^T J` (2×n Jacobian of this chain) to the n×n matrix `a`, and
+    /// `m J^T (J̇ ẋ + g)` to `h`, where `g = (0, gravity)`; the gravity part alone also goes
+    /// into `grav`. Only the structurally non-zero columns are visited.
+    pub fn add_point_mass(
+        &self,
+        m: f64,
+        gravity: f64,
+        x: &[f64],
+        xd: &[f64],
+        a: &mut DMatrix<f64>,
+        h: &mut DVector<f64>,
+        grav: &mut DVector<f64>,
+    ) {
+        // Columns of J: (index, 2-vector).
+        let mut cols: [(usize, Vec2); MAX_TERMS + 2] = [(0, Vec2::zeros()); MAX_TERMS + 2];
+        let mut nc = 0;
+        if let Some((ix, iy)) = self.hip {
+            cols[0] = (ix, Vec2::new(1.0, 0.0));
+            cols[1] = (iy, Vec2::new(0.0, 1.0));
+            nc = 2;
+        }
+        for &(k, r) in self.terms() {
+            cols[nc] = (k, rot(x[k], &perp(&r)));
+            nc += 1;
+        }
+        let jdxd = self.jdot_xd(x, xd);
+        let g = Vec2::new(0.0, gravity);
+        for i in 0..nc {
+            let (ki, ci) = cols[i];
+            for &(kj, cj) in &cols[..nc] {
+                a[(ki, kj)] += m * ci.dot(&cj);
+            }
+            h[ki] += m * ci.dot(&(jdxd + g));
+            grav[ki] += m * ci.dot(&g);
+        }
+    }
+}

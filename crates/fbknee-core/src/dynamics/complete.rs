@@ -1,0 +1,238 @@
+//! Completion of a consistent state `(x, ẋ, ẍ)` from a phase's independent coordinates
+//! (SPEC §7, §9): single support on the flat foot of leg 1 (6 independent coordinates) and
+//! double support on the front heel and the rear toe (5). Positions in closed form (the
+//! four-bar's closed-form branch, the stance chain, and the rear leg's inverse kinematics);
+//! velocities and accelerations by linear solves on the constraint Jacobians.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::biped::{Biped, Contact};
+use crate::error::{check_finite, check_len, Error, Result};
+use crate::kinematics::leg::{FlexionBranch, LegGeometry};
+use crate::math::Vec2;
+
+/// A full state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// Positions `x` (SPEC order).
+    pub x: Vec<f64>,
+    /// Velocities `ẋ`.
+    pub xd: Vec<f64>,
+    /// Accelerations `ẍ`.
+    pub xdd: Vec<f64>,
+}
+
+/// Names of the single-support independent coordinates.
+pub const SINGLE_SUPPORT_COORDS: [&str; 6] = [
+    "q_foot2", "q_shin1", "q_thigh1", "q_thigh2", "q_shin2", "q_trunk",
+];
+/// Names of the double-support independent coordinates.
+pub const DOUBLE_SUPPORT_COORDS: [&str; 5] =
+    ["q_foot1", "q_foot2", "q_shin1", "q_thigh1", "q_trunk"];
+
+fn check3(what: &str, q: &[f64], qd: &[f64], qdd: &[f64], n: usize) -> Result<()> {
+    for (suffix, a) in [("", q), ("d", qd), ("dd", qdd)] {
+        let name = format!("{what}{suffix}");
+        check_len(&name, a, n)?;
+        check_finite(&name, a)?;
+    }
+    Ok(())
+}
+
+impl Biped {
+    /// Sets the bar angles of `leg` (and their rates) from its shin and thigh.
+    fn fill_bars(&self, leg: usize, x: &mut [f64], xd: &mut [f64], xdd: &mut [f64]) -> Result<()> {
+        let lc = self.layout().legs[leg];
+        let Some([ib, id]) = lc.bars else {
+            return Ok(());
+        };
+        let th = x[lc.thigh] - x[lc.shin];
+        let thd = xd[lc.thigh] - xd[lc.shin];
+        let thdd = xdd[lc.thigh] - xdd[lc.shin];
+        let k = self.knee().state(th)?;
+        for (j, i) in [ib, id].into_iter().enumerate() {
+            x[i] = x[lc.shin] + k.phi[j];
+            xd[i] = xd[lc.shin] + k.dphi[j] * thd;
+            xdd[i] = xdd[lc.shin] + k.ddphi[j] * thd * thd + k.dphi[j] * thdd;
+        }
+        Ok(())
+    }
+
+    /// Places the hip so that the chain `anchor` sits at `target` (position only).
+    fn place_hip(&self, anchor: &super::chain::Chain, target: Vec2, x: &mut [f64]) {
+        let (ix, iy) = (self.layout().hip_x, self.layout().hip_y);
+        x[ix] = 0.0;
+        x[iy] = 0.0;
+        let p0 = anchor.position(x);
+        x[ix] = target.x - p0.x;
+        x[iy] = target.y - p0.y;
+    }
+
+    /// Stacks the loop rows and the contacts' rows: `(J, J̇ ẋ)`.
+    pub fn constraint_jacobian(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        contacts: &[Contact],
+    ) -> (DMatrix<f64>, DVector<f64>) {
+        let nl = self.n_loop();
+        let m = nl + contacts.iter().map(|c| c.rows()).sum::<usize>();
+        let mut j = DMatrix::zeros(m, self.n());
+        let mut jd = DVector::zeros(m);
+        let mut data = self.data();
+        self.compute_unchecked(x, xd, &mut data);
+        j.rows_mut(0, nl).copy_from(&data.loop_jacobian);
+        jd.rows_mut(0, nl).copy_from(&data.loop_bias);
+        let mut row = nl;
+        for &c in contacts {
+            self.contact_into(c, x, xd, &mut j, &mut jd, row);
+            row += c.rows();
+        }
+        (j, jd)
+    }
+
+    /// Given `x` and the independent entries of `ẋ`, `ẍ`, solves the constraints of
+    /// `contacts` (and the loops) for the dependent entries `dep`.
+    pub fn complete_rates(
+        &self,
+        x: &[f64],
+        contacts: &[Contact],
+        dep: &[usize],
+        xd: &mut [f64],
+        xdd: &mut [f64],
+    ) -> Result<()> {
+        let n = self.n();
+        for &i in dep {
+            xd[i] = 0.0;
+            xdd[i] = 0.0;
+        }
+        let (j, _) = self.constraint_jacobian(x, xd, contacts);
+        if j.nrows() != dep.len() {
+            return Err(Error::DimensionMismatch {
+                what: "dependent coordinates".into(),
+                expected: j.nrows(),
+                got: dep.len(),
+            });
+        }
+        let jdep = DMatrix::from_fn(dep.len(), dep.len(), |r, c| j[(r, dep[c])]);
+        let lu = jdep.lu();
+        let singular = || Error::Singular {
+            what:
+                "constraint Jacobian of the dependent coordinates (a straight leg or aligned bars)"
+                    .into(),
+        };
+        // Velocity: J ẋ = 0 with the dependent part zero so far.
+        let rhs = -(&j * DVector::from_column_slice(xd));
+        let sol = lu.solve(&rhs).ok_or_else(singular)?;
+        if sol.iter().any(|v| !v.is_finite()) {
+            return Err(singular());
+        }
+        for (k, &i) in dep.iter().enumerate() {
+            xd[i] = sol[k];
+        }
+        // Acceleration: J ẍ = -J̇ ẋ with the full ẋ.
+        let (_, jd) = self.constraint_jacobian(x, xd, contacts);
+        let rhs = -(&j * DVector::from_column_slice(xdd)) - jd;
+        let sol = lu.solve(&rhs).ok_or_else(singular)?;
+        for (k, &i) in dep.iter().enumerate() {
+            xdd[i] = sol[k];
+        }
+        debug_assert_eq!(x.len(), n);
+        Ok(())
+    }
+
+    /// Single support on the flat foot of leg 1, its ankle at `(0, H_p)` (SPEC §1):
+    /// `q = [q_foot2, q_shin1, q_thigh1, q_thigh2, q_shin2, q_trunk]` and rates.
+    pub fn complete_single_support(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> Result<State> {
+        check3("q", q, qd, qdd, 6)?;
+        let n = self.n();
+        let lay = *self.layout();
+        let [l1, l2] = lay.legs;
+        let idx = [l2.foot, l1.shin, l1.thigh, l2.thigh, l2.shin, lay.trunk];
+        let (mut x, mut xd, mut xdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        for (k, &i) in idx.iter().enumerate() {
+            x[i] = q[k];
+            xd[i] = qd[k];
+            xdd[i] = qdd[k];
+        }
+        self.fill_bars(0, &mut x, &mut xd, &mut xdd)?;
+        self.fill_bars(1, &mut x, &mut xd, &mut xdd)?;
+        let hp = self.model().foot.ankle_height;
+        self.place_hip(&self.leg_points(0).ankle, Vec2::new(0.0, hp), &mut x);
+        let mut dep = vec![l1.foot, lay.hip_x, lay.hip_y];
+        for l in [l1, l2] {
+            if let Some(b) = l.bars {
+                dep.extend_from_slice(&b);
+            }
+        }
+        self.complete_rates(&x, &[Contact::Flat(0)], &dep, &mut xd, &mut xdd)?;
+        Ok(State { x, xd, xdd })
+    }
+
+    /// Double support (SPEC §9): the front foot (leg 1) pivots on its heel at `(-l_p, 0)`,
+    /// the rear foot (leg 2) on its toe at `(L_p - l_p - step, 0)`;
+    /// `q = [q_foot1, q_foot2, q_shin1, q_thigh1, q_trunk]` and rates. The rear leg closes
+    /// by inverse kinematics with its knee flexion on `rear_branch`.
+    pub fn complete_double_support(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+        step: f64,
+        rear_branch: FlexionBranch,
+    ) -> Result<State> {
+        check3("q", q, qd, qdd, 5)?;
+        if !step.is_finite() {
+            return Err(Error::NotFinite {
+                what: "step".into(),
+            });
+        }
+        let n = self.n();
+        let lay = *self.layout();
+        let [l1, l2] = lay.legs;
+        let f = &self.model().foot;
+        let idx = [l1.foot, l2.foot, l1.shin, l1.thigh, lay.trunk];
+        let (mut x, mut xd, mut xdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        for (k, &i) in idx.iter().enumerate() {
+            x[i] = q[k];
+            xd[i] = qd[k];
+            xdd[i] = qdd[k];
+        }
+        self.fill_bars(0, &mut x, &mut xd, &mut xdd)?;
+        self.place_hip(
+            &self.leg_points(0).heel,
+            Vec2::new(-f.heel_to_ankle, 0.0),
+            &mut x,
+        );
+        // Rear leg: toe fixed, foot angle given, so the ankle is known.
+        let toe = Vec2::new(f.length - f.heel_to_ankle - step, 0.0);
+        let ankle2 = toe
+            - super::chain::rot(
+                x[l2.foot],
+                &Vec2::new(f.length - f.heel_to_ankle, -f.ankle_height),
+            );
+        let hip = Vec2::new(x[lay.hip_x], x[lay.hip_y]);
+        let leg = LegGeometry::new(self.model())?;
+        let (qs2, qt2) = leg.inverse(hip, ankle2, rear_branch)?;
+        x[l2.shin] = qs2;
+        x[l2.thigh] = qt2;
+        // Bars of leg 2 (positions only: rates come from the linear solve).
+        let mut zero = vec![0.0; n];
+        let mut zero2 = vec![0.0; n];
+        self.fill_bars(1, &mut x, &mut zero, &mut zero2)?;
+        let mut dep = vec![l2.shin, l2.thigh, lay.hip_x, lay.hip_y];
+        for l in [l1, l2] {
+            if let Some(b) = l.bars {
+                dep.extend_from_slice(&b);
+            }
+        }
+        self.complete_rates(
+            &x,
+            &[Contact::Heel(0), Contact::Toe(1)],
+            &dep,
+            &mut xd,
+            &mut xdd,
+        )?;
+        Ok(State { x, xd, xdd })
+    }
+}

@@ -1,0 +1,217 @@
+//! Inverse dynamics along a prescribed motion (SPEC §7): single support on a flat foot
+//! through the full model (torques, loop forces and the flat foot's reaction at once) and
+//! through the reduced model of paper Eq. (22) (the stance foot's three constraints
+//! eliminated); double support on the front heel and the rear toe with the rear toe's
+//! horizontal reaction prescribed (paper Eq. (36)).
+
+use nalgebra::{DMatrix, DVector};
+
+use super::biped::{Biped, BipedData, Contact};
+use crate::error::{Error, Result};
+
+/// Forces of single support on the flat foot of leg 1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SingleSupportForces {
+    /// The six torques (SPEC §5 order).
+    pub torques: [f64; 6],
+    /// Loop multipliers (force on the `d` bar's free end, x and y, per knee).
+    pub loop_forces: Vec<f64>,
+    /// Ground reaction `(fx, fy, m)`: world force and couple about the sole point below
+    /// the stance ankle.
+    pub reaction: [f64; 3],
+    /// Centre of pressure relative to the stance ankle, `m / fy`.
+    pub zmp_x: f64,
+}
+
+/// Forces of double support on the front heel (leg 1) and the rear toe (leg 2).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DoubleSupportForces {
+    /// The six torques.
+    pub torques: [f64; 6],
+    /// Loop multipliers.
+    pub loop_forces: Vec<f64>,
+    /// Front heel reaction `(fx, fy)`.
+    pub front_heel: [f64; 2],
+    /// Rear toe reaction `(fx, fy)`; `fx` is the prescribed one.
+    pub rear_toe: [f64; 2],
+}
+
+/// The reduced single-support model (paper Eq. (22)) at one state: coordinates `x` without
+/// `q_foot1, x_hip, y_hip`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReducedModel {
+    /// Indices of the reduced coordinates in `x`.
+    pub coords: Vec<usize>,
+    /// `M_r = Phi^T A Phi`.
+    pub mass_matrix: DMatrix<f64>,
+    /// `h_r = Phi^T (A Phi_dot qd + h)`.
+    pub bias: DVector<f64>,
+    /// `Phi^T D_Gamma`.
+    pub actuation: DMatrix<f64>,
+    /// `J_loop Phi`.
+    pub loop_jacobian: DMatrix<f64>,
+    /// `Phi = dx/dq`.
+    pub phi: DMatrix<f64>,
+}
+
+fn solve_square(m: DMatrix<f64>, rhs: DVector<f64>, what: &str) -> Result<DVector<f64>> {
+    let sol = m
+        .lu()
+        .solve(&rhs)
+        .ok_or_else(|| Error::Singular { what: what.into() })?;
+    if sol.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Singular { what: what.into() });
+    }
+    Ok(sol)
+}
+
+impl Biped {
+    /// Full-model single-support inverse dynamics: solves
+    /// `[D_Gamma | J_loop^T | J_c1^T] [Gamma; f_loop; r1] = A ẍ + h` (n×n).
+    pub fn inverse_dynamics_single_support(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        xdd: &[f64],
+        data: &mut BipedData,
+    ) -> Result<SingleSupportForces> {
+        self.compute(x, xd, data)?;
+        self.check_state("xdd", xdd)?;
+        let n = self.n();
+        let nl = self.n_loop();
+        let (jc, _) = self.contact_jacobian(Contact::Flat(0), x, xd);
+        let mut m = DMatrix::zeros(n, n);
+        m.columns_mut(0, 6).copy_from(&data.actuation);
+        m.columns_mut(6, nl)
+            .copy_from(&data.loop_jacobian.transpose());
+        m.columns_mut(6 + nl, 3).copy_from(&jc.transpose());
+        let rhs = &data.mass_matrix * DVector::from_column_slice(xdd) + &data.bias;
+        let z = solve_square(m, rhs, "single-support inverse dynamics")?;
+        let torques = [z[0], z[1], z[2], z[3], z[4], z[5]];
+        let reaction = [z[6 + nl], z[7 + nl], z[8 + nl]];
+        Ok(SingleSupportForces {
+            torques,
+            loop_forces: z.rows(6, nl).iter().copied().collect(),
+            reaction,
+            zmp_x: reaction[2] / reaction[1],
+        })
+    }
+
+    /// The reduced single-support model at `(x, ẋ)` (stance foot 1 flat).
+    pub fn reduced_model(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        data: &mut BipedData,
+    ) -> Result<ReducedModel> {
+        self.compute(x, xd, data)?;
+        let lay = *self.layout();
+        let n = self.n();
+        let coords: Vec<usize> = (0..n)
+            .filter(|&i| i != lay.legs[0].foot && i != lay.hip_x && i != lay.hip_y)
+            .collect();
+        let nr = coords.len();
+        // Hip = (0, H_p) - ankle1_rel(q): dHip/dq_k = -d ankle1/dq_k.
+        let ankle = &self.leg_points(0).ankle;
+        let mut ja = DMatrix::zeros(2, n);
+        ankle.jacobian_into(x, &mut ja, 0);
+        let mut phi = DMatrix::zeros(n, nr);
+        for (c, &k) in coords.iter().enumerate() {
+            phi[(k, c)] = 1.0;
+            phi[(lay.hip_x, c)] = -ja[(0, k)];
+            phi[(lay.hip_y, c)] = -ja[(1, k)];
+        }
+        // Phi_dot qd: only the hip rows, -(J̇ ẋ) of the ankle chain with the foot's rate zero
+        // (the stance foot does not move; its angle is not in the chain anyway).
+        let jd = ankle.jdot_xd(x, xd);
+        let mut phid_qd = DVector::zeros(n);
+        phid_qd[lay.hip_x] = -jd.x;
+        phid_qd[lay.hip_y] = -jd.y;
+        let pt = phi.transpose();
+        let mass_matrix = &pt * &data.mass_matrix * &phi;
+        let bias = &pt * (&data.mass_matrix * phid_qd + &data.bias);
+        Ok(ReducedModel {
+            coords,
+            mass_matrix,
+            bias,
+            actuation: &pt * &data.actuation,
+            loop_jacobian: &data.loop_jacobian * &phi,
+            phi,
+        })
+    }
+
+    /// Reduced-model single-support inverse dynamics (paper Eq. (22)): torques and loop
+    /// forces from `[Phi^T D | (J_loop Phi)^T] [Gamma; f] = M_r q̈ + h_r`; the reaction
+    /// force from Newton's law on the whole robot (Eq. (24)) and its couple from the stance
+    /// foot's equilibrium (Eq. (26) with SPEC §6's sign).
+    pub fn inverse_dynamics_single_support_reduced(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        xdd: &[f64],
+        data: &mut BipedData,
+    ) -> Result<SingleSupportForces> {
+        self.check_state("xdd", xdd)?;
+        let red = self.reduced_model(x, xd, data)?;
+        let nr = red.coords.len();
+        let nl = self.n_loop();
+        let mut m = DMatrix::zeros(nr, nr);
+        m.columns_mut(0, 6).copy_from(&red.actuation);
+        m.columns_mut(6, nl)
+            .copy_from(&red.loop_jacobian.transpose());
+        let qdd = DVector::from_iterator(nr, red.coords.iter().map(|&i| xdd[i]));
+        let rhs = &red.mass_matrix * qdd + &red.bias;
+        let z = solve_square(m, rhs, "reduced single-support inverse dynamics")?;
+        let torques = [z[0], z[1], z[2], z[3], z[4], z[5]];
+        let mass = self.total_mass();
+        let g = self.model().gravity;
+        let acc = self.com_acceleration(x, xd, xdd);
+        let (fx, fy) = (mass * acc.x, mass * (acc.y + g));
+        let f = &self.model().foot;
+        let couple = f.com_forward * f.mass * g - f.ankle_height * fx - torques[0];
+        Ok(SingleSupportForces {
+            torques,
+            loop_forces: z.rows(6, nl).iter().copied().collect(),
+            reaction: [fx, fy, couple],
+            zmp_x: couple / fy,
+        })
+    }
+
+    /// Double-support inverse dynamics (front heel of leg 1, rear toe of leg 2) with the
+    /// rear toe's horizontal reaction `rear_toe_fx` prescribed (paper Eq. (36)).
+    pub fn inverse_dynamics_double_support(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        xdd: &[f64],
+        rear_toe_fx: f64,
+        data: &mut BipedData,
+    ) -> Result<DoubleSupportForces> {
+        self.compute(x, xd, data)?;
+        self.check_state("xdd", xdd)?;
+        if !rear_toe_fx.is_finite() {
+            return Err(Error::NotFinite {
+                what: "rear_toe_fx".into(),
+            });
+        }
+        let n = self.n();
+        let nl = self.n_loop();
+        let (jh, _) = self.contact_jacobian(Contact::Heel(0), x, xd);
+        let (jt, _) = self.contact_jacobian(Contact::Toe(1), x, xd);
+        let mut m = DMatrix::zeros(n, n);
+        m.columns_mut(0, 6).copy_from(&data.actuation);
+        m.columns_mut(6, nl)
+            .copy_from(&data.loop_jacobian.transpose());
+        m.columns_mut(6 + nl, 2).copy_from(&jh.transpose());
+        m.column_mut(8 + nl).copy_from(&jt.row(1).transpose());
+        let rhs = &data.mass_matrix * DVector::from_column_slice(xdd) + &data.bias
+            - jt.row(0).transpose() * rear_toe_fx;
+        let z = solve_square(m, rhs, "double-support inverse dynamics")?;
+        Ok(DoubleSupportForces {
+            torques: [z[0], z[1], z[2], z[3], z[4], z[5]],
+            loop_forces: z.rows(6, nl).iter().copied().collect(),
+            front_heel: [z[6 + nl], z[7 + nl]],
+            rear_toe: [rear_toe_fx, z[8 + nl]],
+        })
+    }
+}
