@@ -16,6 +16,7 @@
 
 pub mod dynamics;
 pub mod error;
+pub mod impact;
 pub mod kinematics;
 pub mod math;
 pub mod model;

@@ -1,0 +1,162 @@
+//! Inelastic impacts (paper Eqs. (27)–(32), SPEC §8): the configuration is unchanged, the
+//! velocities jump, impulses act at the contacts that are constrained after the impact and
+//! in the knee loops:
+//!
+//! ```text
+//! A (ẋ⁺ - ẋ⁻) = J_loop^T i_loop + sum_c J_c^T i_c,   J_loop ẋ⁺ = 0,   J_c ẋ⁺ = 0.
+//! ```
+//!
+//! A foot that takes off carries no impulse and is not constrained; validity asks that
+//! every impulse lie in its friction cone with a non-negative normal part, that a flat
+//! impulse's centre of pressure lie under the foot, and that the taking-off foot's heel and
+//! toe leave upwards.
+
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+use crate::dynamics::{Biped, BipedData, Contact};
+use crate::error::{Error, Result};
+
+/// The impulse at one contact.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ContactImpulse {
+    /// `flat`, `heel` or `toe`.
+    pub kind: &'static str,
+    /// Leg index (0 for leg 1).
+    pub leg: usize,
+    /// `(ix, iy)` world impulse, plus the couple about the sole point for a flat contact.
+    pub impulse: Vec<f64>,
+    /// For a flat contact: centre of pressure relative to the ankle, `couple / iy`.
+    pub cop_x: Option<f64>,
+}
+
+/// The checks of an impact's physical validity (each `true` when it holds).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ImpactValidity {
+    /// Every normal impulse `iy >= 0`.
+    pub normal_impulse_positive: bool,
+    /// Every `|ix| <= f iy`.
+    pub friction_cone: bool,
+    /// Every flat impulse's CoP lies between heel and toe.
+    pub cop_inside_foot: bool,
+    /// The heel and toe of every unconstrained foot that was on the ground leave upwards.
+    pub leaving_upwards: bool,
+}
+
+impl ImpactValidity {
+    /// All checks hold.
+    pub fn all(&self) -> bool {
+        self.normal_impulse_positive
+            && self.friction_cone
+            && self.cop_inside_foot
+            && self.leaving_upwards
+    }
+}
+
+/// The outcome of an impact.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Impact {
+    /// Velocities just after.
+    pub xd_plus: Vec<f64>,
+    /// Loop impulses (x, y per knee).
+    pub loop_impulses: Vec<f64>,
+    /// The impulse at each contact constrained after the impact, in the order given.
+    pub contacts: Vec<ContactImpulse>,
+    /// Kinetic energy before and after.
+    pub kinetic: [f64; 2],
+    /// Vertical velocities of the heel and toe of each leg after the impact
+    /// `[[heel1, toe1], [heel2, toe2]]`.
+    pub foot_vy_plus: [[f64; 2]; 2],
+    /// Validity checks (with the model's friction coefficient).
+    pub validity: ImpactValidity,
+}
+
+impl Biped {
+    /// The impact at configuration `x` with velocities `xd_minus`, the contacts in `after`
+    /// constrained (and impulsive) afterwards. `leaving` names the legs whose foot was on
+    /// the ground before and must leave upwards (the taking-off foot).
+    pub fn impact(
+        &self,
+        x: &[f64],
+        xd_minus: &[f64],
+        after: &[Contact],
+        leaving: &[usize],
+        data: &mut BipedData,
+    ) -> Result<Impact> {
+        self.compute(x, xd_minus, data)?;
+        let n = self.n();
+        let (j, _) = self.constraint_jacobian(x, xd_minus, after);
+        let m = j.nrows();
+        let mut k = DMatrix::zeros(n + m, n + m);
+        k.view_mut((0, 0), (n, n)).copy_from(&data.mass_matrix);
+        k.view_mut((0, n), (n, m)).copy_from(&(-j.transpose()));
+        k.view_mut((n, 0), (m, n)).copy_from(&j);
+        let mut rhs = DVector::zeros(n + m);
+        let p = &data.mass_matrix * DVector::from_column_slice(xd_minus);
+        rhs.rows_mut(0, n).copy_from(&p);
+        let sol = k.lu().solve(&rhs).ok_or_else(|| Error::Singular {
+            what: "impact KKT matrix".into(),
+        })?;
+        if sol.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Singular {
+                what: "impact KKT matrix".into(),
+            });
+        }
+        let xd_plus: Vec<f64> = sol.rows(0, n).iter().copied().collect();
+        let nl = self.n_loop();
+        let loop_impulses = sol.rows(n, nl).iter().copied().collect();
+        let mut contacts = Vec::new();
+        let mut row = n + nl;
+        let f = &self.model().foot;
+        let mu = self.model().run.friction;
+        let mut validity = ImpactValidity {
+            normal_impulse_positive: true,
+            friction_cone: true,
+            cop_inside_foot: true,
+            leaving_upwards: true,
+        };
+        for &c in after {
+            let imp: Vec<f64> = sol.rows(row, c.rows()).iter().copied().collect();
+            row += c.rows();
+            let (kind, cop) = match c {
+                Contact::Flat(_) => ("flat", Some(imp[2] / imp[1])),
+                Contact::Heel(_) => ("heel", None),
+                Contact::Toe(_) => ("toe", None),
+            };
+            validity.normal_impulse_positive &= imp[1] >= 0.0;
+            validity.friction_cone &= imp[0].abs() <= mu * imp[1];
+            if let Some(cx) = cop {
+                validity.cop_inside_foot &=
+                    cx >= -f.heel_to_ankle && cx <= f.length - f.heel_to_ankle;
+            }
+            contacts.push(ContactImpulse {
+                kind,
+                leg: c.leg(),
+                impulse: imp,
+                cop_x: cop,
+            });
+        }
+        let mut foot_vy_plus = [[0.0; 2]; 2];
+        for (leg, v) in foot_vy_plus.iter_mut().enumerate() {
+            let lp = self.leg_points(leg);
+            *v = [
+                lp.heel.velocity(x, &xd_plus).y,
+                lp.toe.velocity(x, &xd_plus).y,
+            ];
+        }
+        for &leg in leaving {
+            validity.leaving_upwards &= foot_vy_plus[leg].iter().all(|&vy| vy >= 0.0);
+        }
+        Ok(Impact {
+            kinetic: [
+                self.kinetic_energy(x, xd_minus),
+                self.kinetic_energy(x, &xd_plus),
+            ],
+            xd_plus,
+            loop_impulses,
+            contacts,
+            foot_vy_plus,
+            validity,
+        })
+    }
+}
