@@ -1,1 +1,33 @@
-//! placeholder
+//! # fbknee-py
+//!
+//! Python bindings of `fbknee-core` (pyo3, numpy), built by maturin as the private native
+//! module `fbknee._fbknee` under the pure-Python package `fbknee` (`python/fbknee/`, with
+//! `.pyi` stubs that `tests/python/test_stubs.py` checks against this module).
+//!
+//! The crate is thin and its files mirror the core's modules; each wrapper is `PyX` in
+//! Rust, exported under the clean name `X`, and each file adds its classes through its own
+//! `register`:
+//! - [`errors`]: the exception hierarchy and the one mapping from `fbknee_core::Error`;
+//! - [`util`]: the one GIL-release helper ([`util::detach`]) and input/output conversions;
+//! - [`model`]: `Model` (`fbknee_core::model`);
+//! - [`fourbar`]: `FourBar` (`fbknee_core::kinematics::fourbar`).
+//!
+//! pyo3's `extension-module` feature is off by default (maturin turns it on), so
+//! `cargo test --workspace` and clippy link this crate.
+
+pub mod errors;
+pub mod fourbar;
+pub mod model;
+pub mod util;
+
+use pyo3::prelude::*;
+
+/// Native module of the `fbknee` package; import from `fbknee` instead.
+#[pymodule]
+fn _fbknee(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    errors::register(m)?;
+    model::register(m)?;
+    fourbar::register(m)?;
+    Ok(())
+}

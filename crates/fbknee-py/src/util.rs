@@ -1,0 +1,76 @@
+//! Helpers shared by every binding file: the one way heavy calls release the GIL
+//! ([`detach`]), checks of scalar and array inputs, and numpy outputs.
+//!
+//! Arrays returned to Python are always new, writeable, 1-D, C-contiguous `float64` arrays,
+//! shared with nothing else (each wraps a Rust `Vec` handed over without copying).
+
+use fbknee_core::math::Vec2;
+use fbknee_core::Error;
+use numpy::{
+    dtype, PyArray1, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
+};
+use pyo3::marker::Ungil;
+use pyo3::prelude::*;
+
+use crate::errors::{exception, to_pyerr, DimensionError};
+
+/// Runs a core computation with the GIL released and maps its error to the typed Python
+/// exception. Convert every Python input to an owned Rust value first: the closure cannot
+/// touch Python objects. Used by every binding for anything heavier than a few flops.
+pub fn detach<T, F>(py: Python<'_>, f: F) -> PyResult<T>
+where
+    F: Ungil + FnOnce() -> fbknee_core::Result<T>,
+    fbknee_core::Result<T>: Ungil,
+{
+    py.detach(f).map_err(to_pyerr)
+}
+
+/// `x` if it is finite, else `NotFiniteError` naming `what`.
+pub fn finite(what: &str, x: f64) -> PyResult<f64> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(to_pyerr(Error::NotFinite { what: what.into() }))
+    }
+}
+
+/// Copies a 1-D `float64` numpy array (any strides) into a `Vec`. Anything else (a list,
+/// another dtype, another number of dimensions) is a `DimensionError` naming `what` (with
+/// `expected` and `got` numbers of dimensions for the last).
+pub fn array1_f64(x: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
+    let py = x.py();
+    let Ok(array) = x.cast::<PyUntypedArray>() else {
+        let ty = x.get_type().name()?;
+        let msg = format!(
+            "{what}: expected a 1-D numpy.ndarray of float64, got {ty} \
+             (use numpy.asarray({what}, dtype=numpy.float64))"
+        );
+        return Err(exception!(py, DimensionError::new_err(msg); what));
+    };
+    let (expected, got) = (1_usize, array.ndim());
+    if got != expected {
+        let msg = format!(
+            "{what}: expected a 1-D array, got {got}-D with shape {:?}",
+            array.shape()
+        );
+        return Err(exception!(py, DimensionError::new_err(msg); what, expected, got));
+    }
+    let dt = array.dtype();
+    if !dt.is_equiv_to(&dtype::<f64>(py)) {
+        let msg =
+            format!("{what}: expected dtype float64, got {dt} (use {what}.astype(numpy.float64))");
+        return Err(exception!(py, DimensionError::new_err(msg); what));
+    }
+    let array = x.cast::<PyArray1<f64>>()?.readonly();
+    Ok(array.as_array().iter().copied().collect())
+}
+
+/// A point or vector as a new `float64` array `[x, y]`.
+pub fn vec2<'py>(py: Python<'py>, p: &Vec2) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_vec(py, vec![p.x, p.y])
+}
+
+/// A pair as a new `float64` array.
+pub fn pair<'py>(py: Python<'py>, p: [f64; 2]) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_vec(py, p.to_vec())
+}
