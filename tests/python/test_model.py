@@ -148,10 +148,6 @@ def test_impossible_four_bar_cannot_assemble(model_dict):
     assert e.value.theta == 0.0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="fbknee-core: CannotAssemble raised by Model::validate names no knee length",
-)
 def test_impossible_four_bar_names_the_knee_lengths(model_dict):
     with pytest.raises(fbknee.CannotAssembleError, match=r"knee\.(a|b|c|d)"):
         fbknee.Model.from_dict(with_knee(model_dict, d=0.2))

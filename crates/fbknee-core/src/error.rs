@@ -36,8 +36,10 @@ pub enum Error {
         message: String,
     },
     /// The four-bar knee cannot be assembled at this flexion on its branch.
-    #[error("the four-bar knee cannot be assembled at flexion {theta_deg:.4}° ({theta} rad)")]
+    #[error("{what} cannot be assembled at flexion {theta_deg:.4}° ({theta} rad)")]
     CannotAssemble {
+        /// What cannot be assembled (names the model fields when it comes from a model).
+        what: String,
         /// Flexion angle (rad).
         theta: f64,
         /// The same in degrees, for the message.
@@ -112,6 +114,7 @@ impl Error {
     /// Shorthand for [`Error::CannotAssemble`].
     pub fn cannot_assemble(theta: f64) -> Self {
         Error::CannotAssemble {
+            what: "the four-bar knee".into(),
             theta,
             theta_deg: theta.to_degrees(),
         }

@@ -39,7 +39,7 @@ pub struct ImpactValidity {
     pub friction_cone: bool,
     /// Every flat impulse's CoP lies between heel and toe.
     pub cop_inside_foot: bool,
-    /// The heel and toe of every unconstrained foot that was on the ground leave upwards.
+    /// The points of the contacts that end (`leaving`) move upwards after the impact.
     pub leaving_upwards: bool,
 }
 
@@ -73,14 +73,15 @@ pub struct Impact {
 
 impl Biped {
     /// The impact at configuration `x` with velocities `xd_minus`, the contacts in `after`
-    /// constrained (and impulsive) afterwards. `leaving` names the legs whose foot was on
-    /// the ground before and must leave upwards (the taking-off foot).
+    /// constrained (and impulsive) afterwards. `leaving` names the contacts that were active
+    /// before and end here (the taking-off foot): their points (heel and toe of a flat
+    /// contact, the pivot otherwise) must move upwards after the impact.
     pub fn impact(
         &self,
         x: &[f64],
         xd_minus: &[f64],
         after: &[Contact],
-        leaving: &[usize],
+        leaving: &[Contact],
         data: &mut BipedData,
     ) -> Result<Impact> {
         self.compute(x, xd_minus, data)?;
@@ -144,8 +145,13 @@ impl Biped {
                 lp.toe.velocity(x, &xd_plus).y,
             ];
         }
-        for &leg in leaving {
-            validity.leaving_upwards &= foot_vy_plus[leg].iter().all(|&vy| vy >= 0.0);
+        for &c in leaving {
+            let vy = foot_vy_plus[c.leg()];
+            validity.leaving_upwards &= match c {
+                Contact::Flat(_) => vy[0] >= 0.0 && vy[1] >= 0.0,
+                Contact::Heel(_) => vy[0] >= 0.0,
+                Contact::Toe(_) => vy[1] >= 0.0,
+            };
         }
         Ok(Impact {
             kinetic: [

@@ -16,10 +16,12 @@
 
 pub mod dynamics;
 pub mod error;
+pub mod gait;
 pub mod impact;
 pub mod kinematics;
 pub mod math;
 pub mod model;
+pub mod optim;
 
 pub use error::{Error, Result};
 pub use kinematics::fourbar::{

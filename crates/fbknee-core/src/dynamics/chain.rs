@@ -147,6 +147,7 @@ impl Chain {
     /// Adds `m J^T J` (2×n Jacobian of this chain) to the n×n matrix `a`, and
     /// `m J^T (J̇ ẋ + g)` to `h`, where `g = (0, gravity)`; the gravity part alone also goes
     /// into `grav`. Only the structurally non-zero columns are visited.
+    #[allow(clippy::too_many_arguments)]
     pub fn add_point_mass(
         &self,
         m: f64,

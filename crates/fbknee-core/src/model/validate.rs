@@ -92,14 +92,14 @@ impl Model {
         if !(0.0..1.0).contains(&r.mu_min) {
             return Err(Error::invalid("run.mu_min", r.mu_min, "must lie in [0, 1)"));
         }
-        if r.samples_single_support < 4 || r.samples_single_support % 4 != 0 {
+        if r.samples_single_support < 4 || !r.samples_single_support.is_multiple_of(4) {
             return Err(Error::invalid(
                 "run.samples_single_support",
                 r.samples_single_support as f64,
                 "must be a positive multiple of 4 (Simpson panels with the mid-phase knot on a panel boundary)",
             ));
         }
-        if r.samples_double_support < 2 || r.samples_double_support % 2 != 0 {
+        if r.samples_double_support < 2 || !r.samples_double_support.is_multiple_of(2) {
             return Err(Error::invalid(
                 "run.samples_double_support",
                 r.samples_double_support as f64,
@@ -136,8 +136,22 @@ impl Model {
         positive("run.torque.gamma_max", r.torque.gamma_max)?;
         non_negative("run.torque.k_w", r.torque.k_w)?;
         if k.kind.is_four_bar() {
-            let fb = FourBar::from_params(k)?;
-            fb.check_range(l.knee_min_deg.to_radians(), l.knee_max_deg.to_radians())?;
+            let name = |e: Error| match e {
+                Error::CannotAssemble {
+                    theta, theta_deg, ..
+                } => Error::CannotAssemble {
+                    what: format!(
+                        "the {} four-bar knee (knee.a = {}, knee.b = {}, knee.c = {}, knee.d = {})",
+                        k.kind, k.a, k.b, k.c, k.d
+                    ),
+                    theta,
+                    theta_deg,
+                },
+                other => other,
+            };
+            let fb = FourBar::from_params(k).map_err(name)?;
+            fb.check_range(l.knee_min_deg.to_radians(), l.knee_max_deg.to_radians())
+                .map_err(name)?;
         }
         Ok(())
     }

@@ -1,0 +1,259 @@
+//! Gait 1 (paper Fig. 10, SPEC §9): single support on the flat foot of leg 1, then a
+//! flat-foot impact of the swing foot with the stance foot taking off. The six single-support
+//! coordinates are clamped cubic splines with knots `0, T/2, T`; the start of the step is
+//! the relabelled state after the impact that ends it, so the gait is cyclic by
+//! construction.
+//!
+//! Parameters (16, paper Eq. (37)): `[x_h(T), y_h(T), d, q_trunk(T), q6(T/2) (6),
+//! q̇6(T) (6)]`, with `(x_h, y_h)` the hip relative to the stance ankle, `d` the step
+//! length ankle to ankle, and the end configuration following by the legs' inverse
+//! kinematics (flexions: the smaller non-negative one, SPEC §9).
+
+use super::spline::{simpson_weights, CubicSpline};
+use super::{relabel, ss_coords, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecord};
+use crate::dynamics::{Contact, State};
+use crate::error::{Error, Result};
+use crate::kinematics::leg::FlexionBranch;
+use crate::math::Vec2;
+
+/// Parameter names of gait 1.
+pub const PARAM_NAMES: [&str; 16] = [
+    "x_h(T)",
+    "y_h(T)",
+    "d",
+    "q_trunk(T)",
+    "q_foot2(T/2)",
+    "q_shin1(T/2)",
+    "q_thigh1(T/2)",
+    "q_thigh2(T/2)",
+    "q_shin2(T/2)",
+    "q_trunk(T/2)",
+    "qd_foot2(T)",
+    "qd_shin1(T)",
+    "qd_thigh1(T)",
+    "qd_thigh2(T)",
+    "qd_shin2(T)",
+    "qd_trunk(T)",
+];
+
+/// The end configuration of a step with both feet flat: the hip at `(x_h, y_h)` from the
+/// stance ankle, the swing ankle `d` ahead, the trunk at `q_trunk`; returns the six
+/// single-support coordinates.
+pub fn end_configuration_flat(
+    gait: &Gait,
+    x_h: f64,
+    y_h: f64,
+    d: f64,
+    q_trunk: f64,
+) -> Result<[f64; 6]> {
+    let hp = gait.biped().model().foot.ankle_height;
+    let hip = Vec2::new(x_h, y_h + hp);
+    let leg = gait.leg();
+    let (qs1, qt1) = leg.inverse(hip, Vec2::new(0.0, hp), FlexionBranch::SmallestNonNegative)?;
+    let (qs2, qt2) = leg.inverse(hip, Vec2::new(d, hp), FlexionBranch::SmallestNonNegative)?;
+    Ok([0.0, qs1, qt1, qt2, qs2, q_trunk])
+}
+
+/// Samples a single-support phase on `[t0, t0 + dur]` (splines through `start`, `mid`,
+/// `end` with end velocities `v0`, `vn`): inverse dynamics, constraints, record. Returns
+/// `int sum Gamma² dt` and the state at the end.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn single_support_phase(
+    ctx: &mut Ctx,
+    t0: f64,
+    dur: f64,
+    start: &[f64; 6],
+    mid: &[f64],
+    end: &[f64; 6],
+    v0: &[f64; 6],
+    vn: &[f64],
+) -> Result<(f64, State)> {
+    let gait = ctx.gait;
+    let b = gait.biped();
+    let n = gait.settings().samples_ss;
+    let knots = [t0, t0 + 0.5 * dur, t0 + dur];
+    let splines: Vec<CubicSpline> = (0..6)
+        .map(|i| CubicSpline::new(&knots, &[start[i], mid[i], end[i]], v0[i], vn[i]))
+        .collect::<Result<_>>()?;
+    let w = simpson_weights(n, dur / n as f64);
+    let m = b.model();
+    let f = &m.foot;
+    let weight = b.total_mass() * m.gravity;
+    let mu = m.run.friction;
+    let clearance = m.run.clearance;
+    let mut integral = 0.0;
+    let mut last = None;
+    for (k, wk) in w.iter().enumerate() {
+        let t = t0 + dur * k as f64 / n as f64;
+        let (mut q, mut qd, mut qdd) = ([0.0; 6], [0.0; 6], [0.0; 6]);
+        for i in 0..6 {
+            let e = splines[i].eval(t);
+            q[i] = e[0];
+            qd[i] = e[1];
+            qdd[i] = e[2];
+        }
+        let s = b.complete_single_support(&q, &qd, &qdd)?;
+        let fr = b.inverse_dynamics_single_support(&s.x, &s.xd, &s.xdd, &mut ctx.data)?;
+        let speeds = ctx.joint_speeds(&s.xd);
+        integral += wk * fr.torques.iter().map(|g| g * g).sum::<f64>();
+        let [fx, fy, mc] = fr.reaction;
+        let sink = &mut ctx.sink;
+        sink.push((fx - mu * fy) / weight, "ss", t, || {
+            format!("ss.friction+[{k}]")
+        });
+        sink.push((-fx - mu * fy) / weight, "ss", t, || {
+            format!("ss.friction-[{k}]")
+        });
+        // CoP inside the foot, multiplied by fy (>= 0 by the friction pair).
+        sink.push(
+            (mc - (f.length - f.heel_to_ankle) * fy) / (weight * f.length),
+            "ss",
+            t,
+            || format!("ss.zmp_toe[{k}]"),
+        );
+        sink.push(
+            (-f.heel_to_ankle * fy - mc) / (weight * f.length),
+            "ss",
+            t,
+            || format!("ss.zmp_heel[{k}]"),
+        );
+        if k > 0 && k < n {
+            let lp = b.leg_points(1);
+            let (hy, ty) = (lp.heel.position(&s.x).y, lp.toe.position(&s.x).y);
+            sink.push(clearance - hy, "ss", t, || {
+                format!("ss.clearance_heel2[{k}]")
+            });
+            sink.push(clearance - ty, "ss", t, || {
+                format!("ss.clearance_toe2[{k}]")
+            });
+        }
+        ctx.joint_constraints("ss", t, k, &s.x, &fr.torques, &speeds)?;
+        ctx.record(
+            t,
+            "ss",
+            &s,
+            fr.torques,
+            speeds,
+            fr.reaction.to_vec(),
+            Some(fr.zmp_x),
+        );
+        last = Some(s);
+    }
+    let last = last.ok_or_else(|| Error::invalid("samples_ss", 0.0, "no samples"))?;
+    Ok((integral, last))
+}
+
+/// Pushes the constraints of a flat-foot impulse (friction cone, CoP under the foot).
+pub(crate) fn flat_impulse_constraints(
+    ctx: &mut Ctx,
+    phase: &'static str,
+    t: f64,
+    tag: &str,
+    imp: &[f64],
+) {
+    let b = ctx.gait.biped();
+    let m = b.model();
+    let f = &m.foot;
+    let mu = m.run.friction;
+    // Impulses scaled by m * (1 m/s).
+    let scale = b.total_mass();
+    let (ix, iy, c) = (imp[0], imp[1], imp[2]);
+    let sink = &mut ctx.sink;
+    sink.push((ix - mu * iy) / scale, phase, t, || {
+        format!("{phase}.{tag}_friction+")
+    });
+    sink.push((-ix - mu * iy) / scale, phase, t, || {
+        format!("{phase}.{tag}_friction-")
+    });
+    sink.push(
+        (c - (f.length - f.heel_to_ankle) * iy) / (scale * f.length),
+        phase,
+        t,
+        || format!("{phase}.{tag}_cop_toe"),
+    );
+    sink.push(
+        (-f.heel_to_ankle * iy - c) / (scale * f.length),
+        phase,
+        t,
+        || format!("{phase}.{tag}_cop_heel"),
+    );
+}
+
+/// Evaluates gait 1.
+pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvaluation> {
+    let b = gait.biped();
+    let d = p[2];
+    if d <= 0.0 {
+        return Err(Error::invalid("d", d, "the step length must be positive"));
+    }
+    let dur = d / gait.settings().speed;
+    let end = end_configuration_flat(gait, p[0], p[1], d, p[3])?;
+    let mid = &p[4..10];
+    let vn = &p[10..16];
+    let mut ctx = Ctx::new(gait, record);
+    // The impact at T, from the end configuration and velocity.
+    let pre = b.complete_single_support(&end, vn, &[0.0; 6])?;
+    let imp = b.impact(
+        &pre.x,
+        &pre.xd,
+        &[Contact::Flat(1)],
+        &[Contact::Flat(0)],
+        &mut ctx.data,
+    )?;
+    // The step starts from the relabelled post-impact state.
+    let x0 = relabel(b, &pre.x, d);
+    let xd0 = relabel(b, &imp.xd_plus, 0.0);
+    let start = ss_coords(b, &x0);
+    let v0 = ss_coords(b, &xd0);
+    let (integral, _) = single_support_phase(&mut ctx, 0.0, dur, &start, mid, &end, &v0, vn)?;
+    // Impact constraints.
+    flat_impulse_constraints(&mut ctx, "impact", dur, "flat", &imp.contacts[0].impulse);
+    let [[h1, t1], _] = imp.foot_vy_plus;
+    ctx.sink
+        .push(-h1, "impact", dur, || "impact.heel1_leaves_up".into());
+    ctx.sink
+        .push(-t1, "impact", dur, || "impact.toe1_leaves_up".into());
+    let approach = b.leg_points(1).sole.velocity(&pre.x, &pre.xd).y;
+    ctx.sink
+        .push(approach, "impact", dur, || "impact.foot2_approaches".into());
+    let criterion = integral / d;
+    let constraints = std::mem::take(&mut ctx.sink.values);
+    let record = if record {
+        let max_violation = constraints
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        Some(GaitRecord {
+            gait: 1,
+            knee: b.knee().kind().to_string(),
+            speed: gait.settings().speed,
+            step_length: d,
+            duration: dur,
+            duration_ds: 0.0,
+            duration_ss: dur,
+            criterion,
+            criterion_ds: 0.0,
+            criterion_ss: criterion,
+            params: p.to_vec(),
+            param_names: PARAM_NAMES.iter().map(|s| s.to_string()).collect(),
+            samples: ctx.samples.take().unwrap_or_default(),
+            impacts: vec![GaitImpact {
+                name: "flat",
+                t: dur,
+                x: pre.x.clone(),
+                xd_minus: pre.xd.clone(),
+                impact: imp,
+            }],
+            constraints: constraints.clone(),
+            constraint_info: ctx.sink.info.take().unwrap_or_default(),
+            max_violation,
+        })
+    } else {
+        None
+    };
+    Ok(GaitEvaluation {
+        criterion,
+        constraints,
+        record,
+    })
+}

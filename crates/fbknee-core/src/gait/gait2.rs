@@ -1,0 +1,341 @@
+//! Gait 2 (paper Fig. 11, SPEC §9): double support with the front foot (leg 1) rotating on
+//! its heel and the rear foot (leg 2) on its toe; toe impact of the front foot, which
+//! becomes flat while the rear foot takes off; single support on the flat front foot; heel
+//! impact of the swing foot with the stance foot staying flat through it. The relabelled
+//! state after the heel impact starts the next double support (rear foot flat, at rest).
+//!
+//! Parameters (30, SPEC §9 order): double-support end configuration (`q_foot2, q_shin1,
+//! q_thigh1, q_trunk`, front foot flat), double-support end velocity (5), `T_DS`, the rear
+//! toe's horizontal reaction `d0 + d1 t + d2 t²` (double support's own time), single-support
+//! middle configuration (6), single-support end configuration at heel strike (`x_h, y_h,
+//! q_trunk, d, q_foot2`), single-support end velocity (6).
+
+use super::gait1::{flat_impulse_constraints, single_support_phase};
+use super::spline::{simpson_weights, CubicSpline};
+use super::{ds_coords, relabel, ss_coords, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecord};
+use crate::dynamics::Contact;
+use crate::error::{Error, Result};
+use crate::kinematics::leg::FlexionBranch;
+use crate::math::Vec2;
+
+/// Parameter names of gait 2.
+pub const PARAM_NAMES: [&str; 30] = [
+    "q_foot2(T_DS)",
+    "q_shin1(T_DS)",
+    "q_thigh1(T_DS)",
+    "q_trunk(T_DS)",
+    "qd_foot1(T_DS)",
+    "qd_foot2(T_DS)",
+    "qd_shin1(T_DS)",
+    "qd_thigh1(T_DS)",
+    "qd_trunk(T_DS)",
+    "T_DS",
+    "d0",
+    "d1",
+    "d2",
+    "q_foot2(T_SS/2)",
+    "q_shin1(T_SS/2)",
+    "q_thigh1(T_SS/2)",
+    "q_thigh2(T_SS/2)",
+    "q_shin2(T_SS/2)",
+    "q_trunk(T_SS/2)",
+    "x_h(T)",
+    "y_h(T)",
+    "q_trunk(T)",
+    "d",
+    "q_foot2(T)",
+    "qd_foot2(T)",
+    "qd_shin1(T)",
+    "qd_thigh1(T)",
+    "qd_thigh2(T)",
+    "qd_shin2(T)",
+    "qd_trunk(T)",
+];
+
+/// Minimum double-support duration (s), SPEC §9.
+pub const MIN_T_DS: f64 = 0.01;
+/// Minimum single-support duration (s), SPEC §9.
+pub const MIN_T_SS: f64 = 0.05;
+
+/// The heel-strike configuration: hip at `(x_h, y_h)` from the stance ankle, swing heel on
+/// the ground at `d - l_p` with foot angle `q_foot2`; returns the six single-support
+/// coordinates.
+pub fn end_configuration_heel(
+    gait: &Gait,
+    x_h: f64,
+    y_h: f64,
+    q_trunk: f64,
+    d: f64,
+    q_foot2: f64,
+) -> Result<[f64; 6]> {
+    let f = &gait.biped().model().foot;
+    let hip = Vec2::new(x_h, y_h + f.ankle_height);
+    let leg = gait.leg();
+    let (qs1, qt1) = leg.inverse(
+        hip,
+        Vec2::new(0.0, f.ankle_height),
+        FlexionBranch::SmallestNonNegative,
+    )?;
+    let heel = Vec2::new(d - f.heel_to_ankle, 0.0);
+    let ankle2 =
+        heel - crate::dynamics::chain::rot(q_foot2, &Vec2::new(-f.heel_to_ankle, -f.ankle_height));
+    let (qs2, qt2) = leg.inverse(hip, ankle2, FlexionBranch::SmallestNonNegative)?;
+    Ok([q_foot2, qs1, qt1, qt2, qs2, q_trunk])
+}
+
+/// The rear leg's flexion branch in double support: the side of the flexion of maximum
+/// reach on which the rear knee starts.
+pub fn rear_branch(gait: &Gait, rear_flexion: f64) -> FlexionBranch {
+    if rear_flexion >= gait.leg().max_reach().0 {
+        FlexionBranch::Flexed
+    } else {
+        FlexionBranch::Extended
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn double_support_phase(
+    ctx: &mut Ctx,
+    dur: f64,
+    step: f64,
+    branch: FlexionBranch,
+    start: &[f64; 5],
+    v0: &[f64; 5],
+    end: &[f64; 5],
+    vn: &[f64],
+    rx: [f64; 3],
+) -> Result<f64> {
+    let gait = ctx.gait;
+    let b = gait.biped();
+    let n = gait.settings().samples_ds;
+    let splines: Vec<CubicSpline> = (0..5)
+        .map(|i| CubicSpline::new(&[0.0, dur], &[start[i], end[i]], v0[i], vn[i]))
+        .collect::<Result<_>>()?;
+    let w = simpson_weights(n, dur / n as f64);
+    let m = b.model();
+    let weight = b.total_mass() * m.gravity;
+    let mu = m.run.friction;
+    let mut integral = 0.0;
+    for (k, wk) in w.iter().enumerate() {
+        let t = dur * k as f64 / n as f64;
+        let (mut q, mut qd, mut qdd) = ([0.0; 5], [0.0; 5], [0.0; 5]);
+        for i in 0..5 {
+            let e = splines[i].eval(t);
+            q[i] = e[0];
+            qd[i] = e[1];
+            qdd[i] = e[2];
+        }
+        let s = b.complete_double_support(&q, &qd, &qdd, step, branch)?;
+        let r2x = rx[0] + rx[1] * t + rx[2] * t * t;
+        let fr = b.inverse_dynamics_double_support(&s.x, &s.xd, &s.xdd, r2x, &mut ctx.data)?;
+        let speeds = ctx.joint_speeds(&s.xd);
+        integral += wk * fr.torques.iter().map(|g| g * g).sum::<f64>();
+        let lay = *b.layout();
+        let toe1 = b.leg_points(0).toe.position(&s.x).y;
+        let heel2 = b.leg_points(1).heel.position(&s.x).y;
+        let sink = &mut ctx.sink;
+        for (tag, r) in [("heel1", fr.front_heel), ("toe2", fr.rear_toe)] {
+            sink.push((r[0] - mu * r[1]) / weight, "ds", t, || {
+                format!("ds.friction_{tag}+[{k}]")
+            });
+            sink.push((-r[0] - mu * r[1]) / weight, "ds", t, || {
+                format!("ds.friction_{tag}-[{k}]")
+            });
+        }
+        if k < n {
+            sink.push(-toe1, "ds", t, || format!("ds.toe1_above_ground[{k}]"));
+            sink.push(-s.x[lay.legs[0].foot], "ds", t, || {
+                format!("ds.foot1_angle_nonneg[{k}]")
+            });
+        }
+        if k > 0 {
+            sink.push(-heel2, "ds", t, || format!("ds.heel2_above_ground[{k}]"));
+            sink.push(s.x[lay.legs[1].foot], "ds", t, || {
+                format!("ds.foot2_angle_nonpos[{k}]")
+            });
+        }
+        ctx.joint_constraints("ds", t, k, &s.x, &fr.torques, &speeds)?;
+        let reaction = vec![
+            fr.front_heel[0],
+            fr.front_heel[1],
+            fr.rear_toe[0],
+            fr.rear_toe[1],
+        ];
+        ctx.record(t, "ds", &s, fr.torques, speeds, reaction, None);
+    }
+    Ok(integral)
+}
+
+/// Evaluates gait 2.
+pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvaluation> {
+    let b = gait.biped();
+    let t_ds = p[9];
+    let d = p[22];
+    if d <= 0.0 {
+        return Err(Error::invalid("d", d, "the step length must be positive"));
+    }
+    if t_ds <= 1e-4 {
+        return Err(Error::invalid(
+            "T_DS",
+            t_ds,
+            "the double support must last (T_DS > 0)",
+        ));
+    }
+    let dur = d / gait.settings().speed;
+    let t_ss = dur - t_ds;
+    if t_ss <= 1e-3 {
+        return Err(Error::invalid(
+            "T_DS",
+            t_ds,
+            format!("leaves no single support (step lasts {dur} s)"),
+        ));
+    }
+    let mut ctx = Ctx::new(gait, record);
+    // Heel strike at T, both feet staying.
+    let ss_end = end_configuration_heel(gait, p[19], p[20], p[21], d, p[23])?;
+    let ss_vn = &p[24..30];
+    let pre_heel = b.complete_single_support(&ss_end, ss_vn, &[0.0; 6])?;
+    let heel = b.impact(
+        &pre_heel.x,
+        &pre_heel.xd,
+        &[Contact::Flat(0), Contact::Heel(1)],
+        &[],
+        &mut ctx.data,
+    )?;
+    // The step starts with the relabelled state: front heel at (-l_p, 0), rear foot flat.
+    let x0 = relabel(b, &pre_heel.x, d);
+    let xd0 = relabel(b, &heel.xd_plus, 0.0);
+    let ds_start = ds_coords(b, &x0);
+    let ds_v0 = ds_coords(b, &xd0);
+    let branch = rear_branch(gait, b.flexions(&x0)[1]);
+    // Double-support end (front foot flat).
+    let ds_end = [0.0, p[0], p[1], p[2], p[3]];
+    let ds_vn = &p[4..9];
+    let pre_toe = b.complete_double_support(&ds_end, ds_vn, &[0.0; 5], d, branch)?;
+    let integral_ds = double_support_phase(
+        &mut ctx,
+        t_ds,
+        d,
+        branch,
+        &ds_start,
+        &ds_v0,
+        &ds_end,
+        ds_vn,
+        [p[10], p[11], p[12]],
+    )?;
+    // Toe impact: the front foot becomes flat, the rear foot leaves from its toe.
+    let toe = b.impact(
+        &pre_toe.x,
+        &pre_toe.xd,
+        &[Contact::Flat(0)],
+        &[Contact::Toe(1)],
+        &mut ctx.data,
+    )?;
+    flat_impulse_constraints(
+        &mut ctx,
+        "toe_impact",
+        t_ds,
+        "flat1",
+        &toe.contacts[0].impulse,
+    );
+    let toe2_vy = toe.foot_vy_plus[1][1];
+    ctx.sink.push(-toe2_vy, "toe_impact", t_ds, || {
+        "toe_impact.toe2_leaves_up".into()
+    });
+    let approach = b.leg_points(0).toe.velocity(&pre_toe.x, &pre_toe.xd).y;
+    ctx.sink.push(approach, "toe_impact", t_ds, || {
+        "toe_impact.toe1_approaches".into()
+    });
+    // Single support from the post-impact state.
+    let ss_start = ss_coords(b, &pre_toe.x);
+    let ss_v0 = ss_coords(b, &toe.xd_plus);
+    let (integral_ss, _) = single_support_phase(
+        &mut ctx,
+        t_ds,
+        t_ss,
+        &ss_start,
+        &p[13..19],
+        &ss_end,
+        &ss_v0,
+        ss_vn,
+    )?;
+    // Heel impact constraints: the stance foot's flat impulse and the heel's impulse.
+    flat_impulse_constraints(
+        &mut ctx,
+        "heel_impact",
+        dur,
+        "flat1",
+        &heel.contacts[0].impulse,
+    );
+    let m = b.model();
+    let mu = m.run.friction;
+    let hi = &heel.contacts[1].impulse;
+    let scale = b.total_mass();
+    ctx.sink
+        .push((hi[0] - mu * hi[1]) / scale, "heel_impact", dur, || {
+            "heel_impact.heel2_friction+".into()
+        });
+    ctx.sink
+        .push((-hi[0] - mu * hi[1]) / scale, "heel_impact", dur, || {
+            "heel_impact.heel2_friction-".into()
+        });
+    let approach = b.leg_points(1).heel.velocity(&pre_heel.x, &pre_heel.xd).y;
+    ctx.sink.push(approach, "heel_impact", dur, || {
+        "heel_impact.heel2_approaches".into()
+    });
+    ctx.sink
+        .push(MIN_T_DS - t_ds, "gait", 0.0, || "gait.T_DS_min".into());
+    ctx.sink
+        .push(MIN_T_SS - t_ss, "gait", 0.0, || "gait.T_SS_min".into());
+    let criterion_ds = integral_ds / d;
+    let criterion_ss = integral_ss / d;
+    let criterion = criterion_ds + criterion_ss;
+    let constraints = std::mem::take(&mut ctx.sink.values);
+    let record = if record {
+        let max_violation = constraints
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        Some(GaitRecord {
+            gait: 2,
+            knee: b.knee().kind().to_string(),
+            speed: gait.settings().speed,
+            step_length: d,
+            duration: dur,
+            duration_ds: t_ds,
+            duration_ss: t_ss,
+            criterion,
+            criterion_ds,
+            criterion_ss,
+            params: p.to_vec(),
+            param_names: PARAM_NAMES.iter().map(|s| s.to_string()).collect(),
+            samples: ctx.samples.take().unwrap_or_default(),
+            impacts: vec![
+                GaitImpact {
+                    name: "toe",
+                    t: t_ds,
+                    x: pre_toe.x.clone(),
+                    xd_minus: pre_toe.xd.clone(),
+                    impact: toe,
+                },
+                GaitImpact {
+                    name: "heel",
+                    t: dur,
+                    x: pre_heel.x.clone(),
+                    xd_minus: pre_heel.xd.clone(),
+                    impact: heel,
+                },
+            ],
+            constraints: constraints.clone(),
+            constraint_info: ctx.sink.info.take().unwrap_or_default(),
+            max_violation,
+        })
+    } else {
+        None
+    };
+    Ok(GaitEvaluation {
+        criterion,
+        constraints,
+        record,
+    })
+}

@@ -1,0 +1,495 @@
+//! Cyclic gaits (SPEC §9–§10): cubic splines ([`spline`]), gait 1 (single support and a
+//! flat-foot impact, [`gait1`]) and gait 2 (double support with both feet rotating, toe
+//! impact, single support, heel impact, [`gait2`]), their criterion `C_W` (paper Eq. (40))
+//! and every constraint of SPEC §10 as one named vector `g(P) <= 0`.
+//!
+//! A [`Gait`] is built once (model, kind, speed); [`Gait::evaluate`] maps a parameter
+//! vector to the criterion, the constraint values and, on request, the full record (time
+//! series, impacts, constraint names). Parameters that cannot be assembled are an `Err`.
+
+pub mod gait1;
+pub mod gait2;
+pub mod spline;
+
+use serde::{Deserialize, Serialize};
+
+use crate::dynamics::{Biped, BipedData, State};
+use crate::error::{check_finite, check_len, Error, Result};
+use crate::impact::Impact;
+use crate::kinematics::leg::LegGeometry;
+use crate::model::Model;
+
+/// Which gait.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum GaitKind {
+    /// Gait 1: single support on a flat foot, flat-foot impact, the stance foot taking off.
+    #[serde(rename = "1")]
+    One,
+    /// Gait 2: double support (front heel, rear toe), toe impact, single support, heel
+    /// impact with both feet staying.
+    #[serde(rename = "2")]
+    Two,
+}
+
+impl GaitKind {
+    /// 1 or 2.
+    pub fn number(self) -> u8 {
+        match self {
+            GaitKind::One => 1,
+            GaitKind::Two => 2,
+        }
+    }
+
+    /// From 1 or 2.
+    pub fn from_number(n: u8) -> Result<Self> {
+        match n {
+            1 => Ok(GaitKind::One),
+            2 => Ok(GaitKind::Two),
+            _ => Err(Error::UnknownOption {
+                what: "gait".into(),
+                value: n.to_string(),
+                expected: "1, 2".into(),
+            }),
+        }
+    }
+}
+
+/// Where a constraint applies.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConstraintInfo {
+    /// Name, e.g. `ss.friction+[12]`, `impact.cop_toe`.
+    pub name: String,
+    /// `ds`, `ss`, `toe_impact`, `heel_impact`, `impact`, `gait`.
+    pub phase: &'static str,
+    /// Time within the step (s).
+    pub time: f64,
+}
+
+/// Collects constraint values, and their names when asked to.
+#[derive(Debug, Default)]
+pub struct ConstraintSink {
+    /// Values (`<= 0` is feasible).
+    pub values: Vec<f64>,
+    /// Names, times, phases (only when built with names).
+    pub info: Option<Vec<ConstraintInfo>>,
+}
+
+impl ConstraintSink {
+    /// A sink that records names too when `named`.
+    pub fn new(named: bool) -> Self {
+        ConstraintSink {
+            values: Vec::with_capacity(2048),
+            info: named.then(Vec::new),
+        }
+    }
+
+    /// Adds one constraint `value <= 0`.
+    #[inline]
+    pub fn push(
+        &mut self,
+        value: f64,
+        phase: &'static str,
+        time: f64,
+        name: impl FnOnce() -> String,
+    ) {
+        self.values.push(value);
+        if let Some(info) = &mut self.info {
+            info.push(ConstraintInfo {
+                name: name(),
+                phase,
+                time,
+            });
+        }
+    }
+}
+
+/// One sample of a gait's time series.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Sample {
+    /// Time in the step (s).
+    pub t: f64,
+    /// `ds` or `ss`.
+    pub phase: &'static str,
+    /// State.
+    pub x: Vec<f64>,
+    /// Velocities.
+    pub xd: Vec<f64>,
+    /// Accelerations.
+    pub xdd: Vec<f64>,
+    /// Torques (SPEC §5 order).
+    pub torques: [f64; 6],
+    /// Joint speeds (SPEC §5 order).
+    pub joint_speeds: [f64; 6],
+    /// Ground reactions: single support `[fx, fy, m]` of the flat stance foot; double
+    /// support `[fx_heel1, fy_heel1, fx_toe2, fy_toe2]`.
+    pub reaction: Vec<f64>,
+    /// Centre of pressure of the flat stance foot relative to its ankle (single support).
+    pub zmp_x: Option<f64>,
+    /// Robot CoM.
+    pub com: [f64; 2],
+    /// Hip position.
+    pub hip: [f64; 2],
+    /// Kinetic energy.
+    pub kinetic: f64,
+    /// Potential energy.
+    pub potential: f64,
+}
+
+/// An impact of a gait.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GaitImpact {
+    /// `flat`, `toe` or `heel`.
+    pub name: &'static str,
+    /// Time (s).
+    pub t: f64,
+    /// State before.
+    pub x: Vec<f64>,
+    /// Velocities before.
+    pub xd_minus: Vec<f64>,
+    /// The impact's outcome.
+    pub impact: Impact,
+}
+
+/// A gait's full evaluation record (JSON through serde).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GaitRecord {
+    /// 1 or 2.
+    pub gait: u8,
+    /// Knee kind.
+    pub knee: String,
+    /// Speed (m/s).
+    pub speed: f64,
+    /// Step length (m), ankle to ankle.
+    pub step_length: f64,
+    /// Step duration (s).
+    pub duration: f64,
+    /// Double-support duration (s; 0 for gait 1).
+    pub duration_ds: f64,
+    /// Single-support duration (s).
+    pub duration_ss: f64,
+    /// The criterion `C_W` (N² m s... per m: (N m)² s / m).
+    pub criterion: f64,
+    /// Double-support part of `C_W`.
+    pub criterion_ds: f64,
+    /// Single-support part of `C_W`.
+    pub criterion_ss: f64,
+    /// The parameters.
+    pub params: Vec<f64>,
+    /// Parameter names.
+    pub param_names: Vec<String>,
+    /// Samples of every phase in time order.
+    pub samples: Vec<Sample>,
+    /// The impacts in time order.
+    pub impacts: Vec<GaitImpact>,
+    /// Constraint values (`<= 0` feasible).
+    pub constraints: Vec<f64>,
+    /// Constraint names.
+    pub constraint_info: Vec<ConstraintInfo>,
+    /// Largest constraint value (> 0 means infeasible).
+    pub max_violation: f64,
+}
+
+impl GaitRecord {
+    /// The `k` largest constraint values with their names, largest first.
+    pub fn worst_constraints(&self, k: usize) -> Vec<(ConstraintInfo, f64)> {
+        let mut idx: Vec<usize> = (0..self.constraints.len()).collect();
+        idx.sort_by(|&a, &b| self.constraints[b].total_cmp(&self.constraints[a]));
+        idx.into_iter()
+            .take(k)
+            .map(|i| (self.constraint_info[i].clone(), self.constraints[i]))
+            .collect()
+    }
+}
+
+/// The outcome of [`Gait::evaluate`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaitEvaluation {
+    /// `C_W`.
+    pub criterion: f64,
+    /// Constraint values `g(P)` (`<= 0` feasible).
+    pub constraints: Vec<f64>,
+    /// The record, when asked for.
+    pub record: Option<GaitRecord>,
+}
+
+/// Run settings of a gait, resolved from the model's run defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GaitSettings {
+    /// Walking speed (m/s).
+    pub speed: f64,
+    /// Intervals per single-support phase (multiple of 4).
+    pub samples_ss: usize,
+    /// Intervals per double-support phase (even).
+    pub samples_ds: usize,
+}
+
+/// A gait problem: model, kind, speed. Evaluate parameter vectors with [`Gait::evaluate`].
+#[derive(Debug, Clone)]
+pub struct Gait {
+    kind: GaitKind,
+    biped: Biped,
+    leg: LegGeometry,
+    settings: GaitSettings,
+}
+
+/// Converts km/h to m/s.
+pub fn kmh_to_mps(v: f64) -> f64 {
+    v / 3.6
+}
+
+impl Gait {
+    /// A gait at `speed` (m/s) on a model; samples per phase from the model's run defaults.
+    pub fn new(model: &Model, kind: GaitKind, speed: f64) -> Result<Gait> {
+        if !speed.is_finite() || speed <= 0.0 {
+            return Err(Error::invalid(
+                "speed",
+                speed,
+                "the walking speed must be positive",
+            ));
+        }
+        let biped = Biped::new(model)?;
+        let leg = LegGeometry::new(model)?;
+        Ok(Gait {
+            kind,
+            biped,
+            leg,
+            settings: GaitSettings {
+                speed,
+                samples_ss: model.run.samples_single_support,
+                samples_ds: model.run.samples_double_support,
+            },
+        })
+    }
+
+    /// Changes the samples per phase (validated as the model's are).
+    pub fn with_samples(mut self, ss: usize, ds: usize) -> Result<Self> {
+        if ss < 4 || !ss.is_multiple_of(4) {
+            return Err(Error::invalid(
+                "samples_ss",
+                ss as f64,
+                "must be a positive multiple of 4",
+            ));
+        }
+        if ds < 2 || !ds.is_multiple_of(2) {
+            return Err(Error::invalid(
+                "samples_ds",
+                ds as f64,
+                "must be a positive even number",
+            ));
+        }
+        self.settings.samples_ss = ss;
+        self.settings.samples_ds = ds;
+        Ok(self)
+    }
+
+    /// The gait's kind.
+    pub fn kind(&self) -> GaitKind {
+        self.kind
+    }
+
+    /// The biped.
+    pub fn biped(&self) -> &Biped {
+        &self.biped
+    }
+
+    /// The leg geometry.
+    pub fn leg(&self) -> &LegGeometry {
+        &self.leg
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &GaitSettings {
+        &self.settings
+    }
+
+    /// Number of parameters (16 or 30).
+    pub fn n_params(&self) -> usize {
+        match self.kind {
+            GaitKind::One => gait1::PARAM_NAMES.len(),
+            GaitKind::Two => gait2::PARAM_NAMES.len(),
+        }
+    }
+
+    /// Parameter names (the public, paper-like parameterisation of SPEC §9).
+    pub fn parameter_names(&self) -> &'static [&'static str] {
+        match self.kind {
+            GaitKind::One => &gait1::PARAM_NAMES,
+            GaitKind::Two => &gait2::PARAM_NAMES,
+        }
+    }
+
+    /// Evaluates a parameter vector: criterion, constraints, and the record if `record`.
+    pub fn evaluate(&self, params: &[f64], record: bool) -> Result<GaitEvaluation> {
+        check_len("params", params, self.n_params())?;
+        check_finite("params", params)?;
+        match self.kind {
+            GaitKind::One => gait1::evaluate(self, params, record),
+            GaitKind::Two => gait2::evaluate(self, params, record),
+        }
+    }
+
+    /// Constraint names and phases (times of a given evaluation are in its record).
+    pub fn constraint_names(&self, params: &[f64]) -> Result<Vec<ConstraintInfo>> {
+        Ok(self
+            .evaluate(params, true)?
+            .record
+            .map(|r| r.constraint_info)
+            .unwrap_or_default())
+    }
+}
+
+/// Context shared by the phases of one evaluation.
+pub(crate) struct Ctx<'a> {
+    pub gait: &'a Gait,
+    pub data: BipedData,
+    pub sink: ConstraintSink,
+    pub samples: Option<Vec<Sample>>,
+}
+
+impl<'a> Ctx<'a> {
+    pub fn new(gait: &'a Gait, record: bool) -> Self {
+        Ctx {
+            gait,
+            data: gait.biped.data(),
+            sink: ConstraintSink::new(record),
+            samples: record.then(Vec::new),
+        }
+    }
+
+    /// Joint speeds `D_Gamma^T ẋ`.
+    pub fn joint_speeds(&self, xd: &[f64]) -> [f64; 6] {
+        let d = &self.data.actuation;
+        let mut w = [0.0; 6];
+        for (i, wi) in w.iter_mut().enumerate() {
+            *wi = (0..xd.len()).map(|j| d[(j, i)] * xd[j]).sum();
+        }
+        w
+    }
+
+    /// The constraints every sample carries: joint stops, transmission factor, motor
+    /// template (SPEC §10).
+    pub fn joint_constraints(
+        &mut self,
+        phase: &'static str,
+        t: f64,
+        k: usize,
+        x: &[f64],
+        torques: &[f64; 6],
+        speeds: &[f64; 6],
+    ) -> Result<()> {
+        let b = &self.gait.biped;
+        let m = b.model();
+        let lim = &m.run.limits;
+        let lay = b.layout();
+        let sink = &mut self.sink;
+        for (i, lc) in lay.legs.iter().enumerate() {
+            let s = i + 1;
+            let ankle = x[lc.foot] - x[lc.shin];
+            let a = lim.ankle_deg.to_radians();
+            sink.push(ankle - a, phase, t, || format!("{phase}.ankle{s}_max[{k}]"));
+            sink.push(-a - ankle, phase, t, || {
+                format!("{phase}.ankle{s}_min[{k}]")
+            });
+            let th = x[lc.thigh] - x[lc.shin];
+            sink.push(th - lim.knee_max_deg.to_radians(), phase, t, || {
+                format!("{phase}.knee{s}_max[{k}]")
+            });
+            sink.push(lim.knee_min_deg.to_radians() - th, phase, t, || {
+                format!("{phase}.knee{s}_min[{k}]")
+            });
+            let hip = x[lc.thigh] - x[lay.trunk];
+            sink.push(hip - lim.hip_max_deg.to_radians(), phase, t, || {
+                format!("{phase}.hip{s}_max[{k}]")
+            });
+            sink.push(lim.hip_min_deg.to_radians() - hip, phase, t, || {
+                format!("{phase}.hip{s}_min[{k}]")
+            });
+            if let Some(fb) = b.knee().four_bar() {
+                let mu = fb.pose(th)?.mu();
+                sink.push(m.run.mu_min - mu, phase, t, || {
+                    format!("{phase}.mu{s}[{k}]")
+                });
+            }
+        }
+        let tq = &m.run.torque;
+        for j in 0..6 {
+            let name = crate::dynamics::TORQUE_NAMES[j];
+            for (sg, sw, tag) in [
+                (1.0, 1.0, "++"),
+                (1.0, -1.0, "+-"),
+                (-1.0, 1.0, "-+"),
+                (-1.0, -1.0, "--"),
+            ] {
+                let v = (sg * torques[j] + sw * tq.k_w * speeds[j] - tq.gamma_max) / tq.gamma_max;
+                sink.push(v, phase, t, || format!("{phase}.torque_{name}{tag}[{k}]"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Records a sample (when recording).
+    #[allow(clippy::too_many_arguments)]
+    pub fn record(
+        &mut self,
+        t: f64,
+        phase: &'static str,
+        s: &State,
+        torques: [f64; 6],
+        speeds: [f64; 6],
+        reaction: Vec<f64>,
+        zmp_x: Option<f64>,
+    ) {
+        if let Some(samples) = &mut self.samples {
+            let b = &self.gait.biped;
+            let com = b.com(&s.x);
+            let lay = b.layout();
+            samples.push(Sample {
+                t,
+                phase,
+                x: s.x.clone(),
+                xd: s.xd.clone(),
+                xdd: s.xdd.clone(),
+                torques,
+                joint_speeds: speeds,
+                reaction,
+                zmp_x,
+                com: [com.x, com.y],
+                hip: [s.x[lay.hip_x], s.x[lay.hip_y]],
+                kinetic: b.kinetic_energy(&s.x, &s.xd),
+                potential: b.potential_energy(&s.x),
+            });
+        }
+    }
+}
+
+/// The independent single-support coordinates `[q_foot2, q_shin1, q_thigh1, q_thigh2,
+/// q_shin2, q_trunk]` of a full vector.
+pub(crate) fn ss_coords(b: &Biped, x: &[f64]) -> [f64; 6] {
+    let l = b.layout();
+    let [l1, l2] = l.legs;
+    [
+        x[l2.foot],
+        x[l1.shin],
+        x[l1.thigh],
+        x[l2.thigh],
+        x[l2.shin],
+        x[l.trunk],
+    ]
+}
+
+/// The independent double-support coordinates `[q_foot1, q_foot2, q_shin1, q_thigh1,
+/// q_trunk]` of a full vector.
+pub(crate) fn ds_coords(b: &Biped, x: &[f64]) -> [f64; 5] {
+    let l = b.layout();
+    let [l1, l2] = l.legs;
+    [x[l1.foot], x[l2.foot], x[l1.shin], x[l1.thigh], x[l.trunk]]
+}
+
+/// Relabels a state at the end of a step (legs swap, paper Eq. (33)) and shifts the world
+/// by `-shift` in x (positions only: pass `0` for velocities).
+pub fn relabel(b: &Biped, x: &[f64], shift: f64) -> Vec<f64> {
+    let perm = b.layout().swap_permutation();
+    let mut y: Vec<f64> = perm.iter().map(|&i| x[i]).collect();
+    y[b.layout().hip_x] -= shift;
+    y
+}

@@ -1,0 +1,150 @@
+//! Results: the termination [`Status`], the [`SqpSolution`] with multipliers
+//! and KKT residuals, the per-iteration [`IterationRecord`] log, and the
+//! best points seen during the run.
+
+use serde::{Deserialize, Serialize};
+
+use super::qp::QpStatus;
+
+/// Why the solver stopped. Non-convergence is reported here, never as an `Err`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Status {
+    /// Scaled KKT residuals are below their tolerances.
+    Converged,
+    /// Stopped at a point of nonzero violation that is stationary for the
+    /// violation (or the elastic penalty reached its maximum): the
+    /// constraints appear locally inconsistent.
+    Infeasible,
+    /// `max_iterations` steps were taken without convergence.
+    MaxIterations,
+    /// The line search could not make progress, even after a Hessian reset.
+    StepTooSmall,
+    /// The QP subproblem could not be solved, even after a Hessian reset.
+    QpFailure,
+    /// The problem cannot be evaluated (or differentiated) at the start point.
+    EvaluationFailed,
+}
+
+/// Scaled first-order optimality residuals at a point.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct KktResiduals {
+    /// `|grad f + J_E' l_E + J_I' l_I + mu_b|_inf / max(1, |(l_E, l_I, mu_b)|_inf)`.
+    pub stationarity: f64,
+    /// Largest constraint violation (absolute, bounds included).
+    pub feasibility: f64,
+    /// `max(|l_I,i c_I,i|, |mu_b,j| dist(x_j, bound)) / max(1, |multipliers|_inf)`.
+    pub complementarity: f64,
+}
+
+impl KktResiduals {
+    /// Largest of the three residuals.
+    pub fn max(&self) -> f64 {
+        self.stationarity
+            .max(self.feasibility)
+            .max(self.complementarity)
+    }
+}
+
+/// One row of the iteration log (values at the iterate where the iteration started).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IterationRecord {
+    /// Iteration number (0 = start point).
+    pub iteration: usize,
+    /// Objective `f(x_k)`.
+    pub objective: f64,
+    /// Largest constraint violation at `x_k`.
+    pub max_violation: f64,
+    /// Infinity norm of the step actually taken from `x_k` (0 if none).
+    pub step_norm: f64,
+    /// Largest scaled KKT residual at `x_k` (with the QP multipliers).
+    pub kkt: f64,
+    /// ℓ1 merit at `x_k` with the penalty of this iteration.
+    pub merit: f64,
+    /// ℓ1 merit penalty `mu` used in this iteration.
+    pub penalty: f64,
+    /// Accepted step length (0 if no step was taken).
+    pub alpha: f64,
+    /// How the QP subproblem ended.
+    pub qp_status: QpStatus,
+    /// True if the second-order correction step was accepted.
+    pub soc: bool,
+    /// Number of inequality rows in the QP (less than `n_ineq` with screening).
+    pub qp_inequalities: usize,
+    /// True if the Hessian approximation was reset in this iteration.
+    pub hessian_reset: bool,
+}
+
+/// A point remembered during the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BestPoint {
+    /// The point.
+    pub x: Vec<f64>,
+    /// Objective there.
+    pub f: f64,
+    /// Largest constraint violation there.
+    pub max_violation: f64,
+    /// Iteration at which it was the iterate.
+    pub iteration: usize,
+}
+
+/// The most violated constraint at the returned point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConstraintViolation {
+    /// Name from [`Nlp::constraint_name`](super::Nlp::constraint_name) or
+    /// [`Nlp::variable_name`](super::Nlp::variable_name) for a bound.
+    pub name: String,
+    /// Amount of violation (`|c_E|`, `c_I`, or distance outside a bound).
+    pub violation: f64,
+}
+
+/// Result of a solve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SqpSolution {
+    /// Final iterate (see [`SqpSolution::best`] for the best point seen).
+    pub x: Vec<f64>,
+    /// Objective at `x` (NaN if the start point could not be evaluated).
+    pub f: f64,
+    /// Why the solver stopped.
+    pub status: Status,
+    /// Number of steps taken.
+    pub iterations: usize,
+    /// Multipliers of `c_E = 0` (from the last QP; `grad L = grad f + J_E' l_E + ...`).
+    pub multipliers_eq: Vec<f64>,
+    /// Multipliers of `c_I <= 0`, nonnegative.
+    pub multipliers_ineq: Vec<f64>,
+    /// Bound multipliers: positive at an active upper bound, negative at a lower one.
+    pub multipliers_bounds: Vec<f64>,
+    /// Largest constraint violation at `x`.
+    pub max_violation: f64,
+    /// The most violated constraint at `x`, if any is violated.
+    pub most_violated: Option<ConstraintViolation>,
+    /// Scaled KKT residuals at `x` with the multipliers above.
+    pub kkt: KktResiduals,
+    /// One record per iteration.
+    pub log: Vec<IterationRecord>,
+    /// Calls to `Nlp::evaluate` made by the solver (not counting those made
+    /// inside a finite-difference `derivatives`).
+    pub evaluations: usize,
+    /// Calls to `Nlp::derivatives` (and `Nlp::residuals` in Gauss–Newton mode).
+    pub derivative_evaluations: usize,
+    /// Number of QP (and LP) subproblems solved by Clarabel.
+    pub qp_solves: usize,
+    /// Lowest objective among the iterates with violation `<= tol_feasibility`.
+    pub best_feasible: Option<BestPoint>,
+    /// Iterate of lowest violation (ties: lower objective).
+    pub least_violation: Option<BestPoint>,
+}
+
+impl SqpSolution {
+    /// Best point seen: `best_feasible` if any iterate was feasible, else `least_violation`.
+    pub fn best(&self) -> Option<&BestPoint> {
+        self.best_feasible
+            .as_ref()
+            .or(self.least_violation.as_ref())
+    }
+
+    /// True if the status is [`Status::Converged`].
+    pub fn converged(&self) -> bool {
+        self.status == Status::Converged
+    }
+}
