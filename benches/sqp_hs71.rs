@@ -1,8 +1,8 @@
 //! Criterion benchmark: SQP on Hock–Schittkowski 71 from its published start
 //! (analytic derivatives, and the finite-difference default).
 
-#[path = "../tests/common/mod.rs"]
-mod common;
+#[path = "../tests/hs/mod.rs"]
+mod hs;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use fbknee_core::optim::{Solver, SqpSettings, Status};
@@ -10,8 +10,8 @@ use std::hint::black_box;
 
 fn bench_hs71(c: &mut Criterion) {
     let settings = SqpSettings::default();
-    let analytic = common::hs71();
-    let fd = common::hs71().with_fd();
+    let analytic = hs::hs71();
+    let fd = hs::hs71().with_fd();
     let check = Solver::solve(&analytic, &analytic.x0, &settings).expect("valid input");
     assert_eq!(check.status, Status::Converged);
     c.bench_function("sqp_hs71_analytic", |b| {
