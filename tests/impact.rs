@@ -20,7 +20,7 @@ fn reference_impacts_reproduced() {
         let xdm = vec_of(&case["xd_minus"]);
         let mut d = b.data();
         let imp = b
-            .impact(&x, &xdm, &[Contact::Flat(1)], &[0], &mut d)
+            .impact(&x, &xdm, &[Contact::Flat(1)], &[Contact::Flat(0)], &mut d)
             .unwrap();
         let tag = format!("{knee}");
         assert_close_rel(
@@ -106,7 +106,9 @@ fn impact_invariants_random_states() {
                 (Contact::Flat(1), lp2.sole.position(&x), true),
             ];
             for (c, pivot, flat) in cases {
-                let imp = b.impact(&x, &xdm, &[c], &[0], &mut d).unwrap();
+                let imp = b
+                    .impact(&x, &xdm, &[c], &[Contact::Flat(0)], &mut d)
+                    .unwrap();
                 // Kinetic energy never increases.
                 assert!(
                     imp.kinetic[1] <= imp.kinetic[0] * (1.0 + 1e-12),
