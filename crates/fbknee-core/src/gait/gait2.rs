@@ -339,3 +339,60 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
         record,
     })
 }
+
+/// The double-support end configuration from a chart that avoids the rear leg's fold:
+/// front shin angle `q_shin1`, front flexion `theta1` (front foot flat, ankle at
+/// `(0, H_p)`), trunk, and the rear knee's flexion `theta_rear`; the rear foot angle
+/// follows from the rear toe at `(L_p - l_p - step, 0)` (the solution with the heel up,
+/// closest to flat). Returns `[q_foot2, q_shin1, q_thigh1, q_trunk]` (the public
+/// double-support end parameters).
+pub fn ds_end_from_chart(
+    gait: &Gait,
+    q_shin1: f64,
+    theta1: f64,
+    q_trunk: f64,
+    theta_rear: f64,
+    step: f64,
+    branch: FlexionBranch,
+) -> Result<[f64; 4]> {
+    let _ = branch;
+    let f = &gait.biped().model().foot;
+    let leg = gait.leg();
+    let (w1, _, _) = leg.hip_to_ankle(theta1)?;
+    let hip = Vec2::new(0.0, f.ankle_height) - crate::dynamics::chain::rot(q_shin1, &w1);
+    let len = leg.length(theta_rear)?;
+    let toe = Vec2::new(f.length - f.heel_to_ankle - step, 0.0);
+    let r = Vec2::new(f.length - f.heel_to_ankle, -f.ankle_height);
+    let rt = r.norm();
+    // Circles (hip, len) and (toe, rt).
+    let delta = toe - hip;
+    let l = delta.norm();
+    if l > len + rt || l < (len - rt).abs() || l == 0.0 {
+        return Err(Error::OutOfReach {
+            what: "rear leg length in double support".into(),
+            value: l,
+            lo: (len - rt).abs(),
+            hi: len + rt,
+        });
+    }
+    let e = delta / l;
+    let a = (l * l + len * len - rt * rt) / (2.0 * l);
+    let h = (len * len - a * a).max(0.0).sqrt();
+    let mut best: Option<f64> = None;
+    for s in [1.0, -1.0] {
+        let ankle = hip + e * a + crate::math::perp(&e) * (s * h);
+        // toe - ankle = R(q_foot2) r.
+        let tv = toe - ankle;
+        let q = crate::math::wrap_angle(tv.y.atan2(tv.x) - r.y.atan2(r.x));
+        if q <= 1e-12 && best.is_none_or(|b| q > b) {
+            best = Some(q);
+        }
+    }
+    let q_foot2 = best.ok_or_else(|| Error::OutOfReach {
+        what: "rear foot angle (no heel-up solution)".into(),
+        value: 0.0,
+        lo: -std::f64::consts::FRAC_PI_2,
+        hi: 0.0,
+    })?;
+    Ok([q_foot2, q_shin1, q_shin1 + theta1, q_trunk])
+}

@@ -9,6 +9,7 @@
 
 pub mod gait1;
 pub mod gait2;
+pub mod initial;
 pub mod spline;
 
 use serde::{Deserialize, Serialize};

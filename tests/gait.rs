@@ -1,0 +1,202 @@
+//! Gaits: cyclicity on random assemblable parameters, Newton's balance on every sample,
+//! convergence of C_W with the samples per phase, the paper's vectors, bad parameters.
+
+mod common;
+
+use common::Rng;
+use fbknee_core::gait::{initial::initial_guess, kmh_to_mps, relabel, Gait, GaitKind};
+use fbknee_core::{Error, KneeKind, Model};
+
+fn gait(kind: GaitKind, knee: KneeKind) -> Gait {
+    Gait::new(&Model::with_knee(knee), kind, kmh_to_mps(2.2)).unwrap()
+}
+
+/// Random parameter vectors near the built-in start that assemble.
+fn random_params(g: &Gait, rng: &mut Rng, count: usize) -> Vec<Vec<f64>> {
+    let p0 = initial_guess(g).unwrap();
+    let mut out = Vec::new();
+    let mut tries = 0;
+    while out.len() < count && tries < 50 * count {
+        tries += 1;
+        let p: Vec<f64> = p0
+            .iter()
+            .zip(g.parameter_names())
+            .map(|(v, name)| {
+                let scale = if name.starts_with("qd") {
+                    0.3
+                } else if name.starts_with('d') && name.len() == 2 {
+                    5.0
+                } else {
+                    0.02
+                };
+                v + rng.uniform(-scale, scale)
+            })
+            .collect();
+        if g.evaluate(&p, false).is_ok() {
+            out.push(p);
+        }
+    }
+    assert!(out.len() == count, "only {} assemblable vectors", out.len());
+    out
+}
+
+#[test]
+fn initial_guesses_evaluate_for_every_gait_and_knee() {
+    for kind in [GaitKind::One, GaitKind::Two] {
+        for knee in KneeKind::ALL {
+            let g = gait(kind, knee);
+            let p = initial_guess(&g).unwrap();
+            let e = g.evaluate(&p, true).unwrap();
+            assert!(e.criterion.is_finite() && e.criterion > 0.0);
+            let r = e.record.unwrap();
+            assert_eq!(r.constraints.len(), r.constraint_info.len());
+            assert_eq!(e.constraints, r.constraints);
+        }
+    }
+}
+
+#[test]
+fn gaits_are_cyclic() {
+    let mut rng = Rng(17);
+    for kind in [GaitKind::One, GaitKind::Two] {
+        for knee in KneeKind::ALL {
+            let g = gait(kind, knee);
+            let b = g.biped();
+            for p in random_params(&g, &mut rng, 5) {
+                let r = g.evaluate(&p, true).unwrap().record.unwrap();
+                let last = r.impacts.last().unwrap();
+                let x_next = relabel(b, &last.x, r.step_length);
+                let xd_next = relabel(b, &last.impact.xd_plus, 0.0);
+                let first = &r.samples[0];
+                for i in 0..b.n() {
+                    assert!(
+                        (first.x[i] - x_next[i]).abs() < 1e-10,
+                        "{kind:?} {knee} x[{i}]: {} vs {}",
+                        first.x[i],
+                        x_next[i]
+                    );
+                    assert!(
+                        (first.xd[i] - xd_next[i]).abs() < 1e-10,
+                        "{kind:?} {knee} xd[{i}]: {} vs {}",
+                        first.xd[i],
+                        xd_next[i]
+                    );
+                }
+                // Phases join: the first single-support sample of gait 2 is the toe impact's outcome.
+                if kind == GaitKind::Two {
+                    let toe = &r.impacts[0];
+                    let ss0 = r.samples.iter().find(|s| s.phase == "ss").unwrap();
+                    for i in 0..b.n() {
+                        assert!((ss0.x[i] - toe.x[i]).abs() < 1e-10);
+                        assert!((ss0.xd[i] - toe.impact.xd_plus[i]).abs() < 1e-10);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn sampled_reactions_satisfy_newtons_balance() {
+    for kind in [GaitKind::One, GaitKind::Two] {
+        for knee in [KneeKind::Crossed, KneeKind::Revolute] {
+            let g = gait(kind, knee);
+            let b = g.biped();
+            let p = initial_guess(&g).unwrap();
+            let r = g.evaluate(&p, true).unwrap().record.unwrap();
+            let m = b.total_mass();
+            let grav = b.model().gravity;
+            for s in &r.samples {
+                let a = b.com_acceleration(&s.x, &s.xd, &s.xdd);
+                let (rx, ry) = match s.phase {
+                    "ss" => (s.reaction[0], s.reaction[1]),
+                    _ => (s.reaction[0] + s.reaction[2], s.reaction[1] + s.reaction[3]),
+                };
+                assert!(
+                    (m * a.x - rx).abs() < 1e-8 * m * grav,
+                    "{kind:?} {knee} t={}",
+                    s.t
+                );
+                assert!((m * a.y - (ry - m * grav)).abs() < 1e-8 * m * grav);
+            }
+        }
+    }
+}
+
+#[test]
+fn criterion_converges_with_samples() {
+    for kind in [GaitKind::One, GaitKind::Two] {
+        let g0 = gait(kind, KneeKind::Crossed);
+        let p = initial_guess(&g0).unwrap();
+        let mut values = Vec::new();
+        for n in [8, 16, 32, 64, 128] {
+            let g = gait(kind, KneeKind::Crossed)
+                .with_samples(n, n / 2)
+                .unwrap();
+            values.push((n, g.evaluate(&p, false).unwrap().criterion));
+        }
+        let best = values.last().unwrap().1;
+        println!("{kind:?}: {values:?}");
+        let errs: Vec<f64> = values[..4]
+            .iter()
+            .map(|(_, c)| ((c - best) / best).abs())
+            .collect();
+        assert!(
+            errs[3] < errs[2] && errs[2] < errs[1] && errs[1] < errs[0],
+            "{errs:?}"
+        );
+        assert!(errs[2] < 1e-3, "32 intervals within 0.1 %: {errs:?}");
+    }
+}
+
+#[test]
+fn paper_vectors_evaluate() {
+    // Paper §6, gait 1 at 2.2 km/h (our public order is the paper's Eq. (37)).
+    let p1 = [
+        0.1221, 0.7938, 0.2485, -0.0338, 0.0124, 0.0165, -0.0194, -0.0419, -0.0894, -0.0063,
+        0.7358, -2.6541, 0.2075, -1.6897, 3.3207, 0.8978,
+    ];
+    let g = gait(GaitKind::One, KneeKind::Crossed);
+    let e = g.evaluate(&p1, true).unwrap();
+    let r = e.record.unwrap();
+    println!(
+        "paper gait 1 (crossed): C_W = {:.1}, max violation {:.3}",
+        e.criterion, r.max_violation
+    );
+    for (c, v) in r.worst_constraints(5) {
+        println!("  {} = {v:.4}", c.name);
+    }
+}
+
+#[test]
+fn bad_parameter_vectors_are_errors() {
+    let g = gait(GaitKind::One, KneeKind::Crossed);
+    let mut p = initial_guess(&g).unwrap();
+    assert!(matches!(
+        g.evaluate(&p[..15], false),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    p[3] = f64::NAN;
+    assert!(matches!(
+        g.evaluate(&p, false),
+        Err(Error::NotFinite { .. })
+    ));
+    p[3] = 0.0;
+    p[1] = 2.0; // hip 2 m above the ankle
+    assert!(matches!(
+        g.evaluate(&p, false),
+        Err(Error::OutOfReach { .. })
+    ));
+    p[1] = 0.7;
+    p[2] = -0.3;
+    assert!(matches!(
+        g.evaluate(&p, false),
+        Err(Error::InvalidParameter { .. })
+    ));
+    assert!(Gait::new(&Model::default(), GaitKind::One, 0.0).is_err());
+    assert!(Gait::new(&Model::default(), GaitKind::One, f64::NAN).is_err());
+    let g2 = gait(GaitKind::Two, KneeKind::Crossed);
+    let mut p2 = initial_guess(&g2).unwrap();
+    p2[9] = 10.0; // T_DS longer than the step
+    assert!(g2.evaluate(&p2, false).is_err());
+}
