@@ -96,6 +96,8 @@ pub(crate) fn single_support_phase(
         let fr = b.inverse_dynamics_single_support(&s.x, &s.xd, &s.xdd, &mut ctx.data)?;
         let speeds = ctx.joint_speeds(&s.xd);
         integral += wk * fr.torques.iter().map(|g| g * g).sum::<f64>();
+        ctx.weights.push(*wk);
+        ctx.torques.extend_from_slice(&fr.torques);
         let [fx, fy, mc] = fr.reaction;
         let sink = &mut ctx.sink;
         sink.push((fx - mu * fy) / weight, "ss", t, || {
@@ -179,20 +181,116 @@ pub(crate) fn flat_impulse_constraints(
     );
 }
 
-/// Evaluates gait 1.
+/// A gait-1 step in configuration form: the end configuration (both feet flat), step
+/// length, mid-step configuration and end velocities.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gait1Config {
+    /// Six single-support coordinates at `T` (`q_foot2 = 0`).
+    pub end: [f64; 6],
+    /// Step length, ankle to ankle (m).
+    pub d: f64,
+    /// Configuration at `T/2`.
+    pub mid: [f64; 6],
+    /// Velocities at `T⁻`.
+    pub vn: [f64; 6],
+}
+
+/// The joint-space chart of the end configuration (SPEC §9, "Conditioning"): stance shin
+/// angle, both knee flexions and the trunk angle at `T`. Returns the configuration and the
+/// step length.
+pub fn end_from_chart(
+    gait: &Gait,
+    q_shin1: f64,
+    theta1: f64,
+    theta2: f64,
+    q_trunk: f64,
+) -> Result<([f64; 6], f64)> {
+    let hp = gait.biped().model().foot.ankle_height;
+    let leg = gait.leg();
+    let (w1, _, _) = leg.hip_to_ankle(theta1)?;
+    let hip = Vec2::new(0.0, hp) - crate::dynamics::chain::rot(q_shin1, &w1);
+    let (w2, _, _) = leg.hip_to_ankle(theta2)?;
+    let l2 = w2.norm();
+    let h = hip.y - hp;
+    if h > l2 || h <= 0.0 {
+        return Err(Error::OutOfReach {
+            what: "swing leg length at the end of the step".into(),
+            value: h,
+            lo: 0.0,
+            hi: l2,
+        });
+    }
+    let ankle2 = hip + Vec2::new((l2 * l2 - h * h).sqrt(), -h);
+    let q_shin2 = crate::math::wrap_angle(
+        crate::math::angle_of_v(&(ankle2 - hip)) - crate::math::angle_of_v(&w2),
+    );
+    Ok((
+        [
+            0.0,
+            q_shin1,
+            q_shin1 + theta1,
+            q_shin2 + theta2,
+            q_shin2,
+            q_trunk,
+        ],
+        ankle2.x,
+    ))
+}
+
+impl Gait1Config {
+    /// From the public parameters (inverse kinematics, smaller non-negative flexions).
+    pub fn from_params(gait: &Gait, p: &[f64]) -> Result<Self> {
+        let d = p[2];
+        if d <= 0.0 {
+            return Err(Error::invalid("d", d, "the step length must be positive"));
+        }
+        let end = end_configuration_flat(gait, p[0], p[1], d, p[3])?;
+        Ok(Gait1Config {
+            end,
+            d,
+            mid: p[4..10].try_into().unwrap_or([0.0; 6]),
+            vn: p[10..16].try_into().unwrap_or([0.0; 6]),
+        })
+    }
+
+    /// The public parameters of this configuration.
+    pub fn to_params(&self, gait: &Gait) -> Result<Vec<f64>> {
+        let b = gait.biped();
+        let x = b
+            .complete_single_support(&self.end, &[0.0; 6], &[0.0; 6])?
+            .x;
+        let hp = b.model().foot.ankle_height;
+        let lay = b.layout();
+        let mut p = vec![x[lay.hip_x], x[lay.hip_y] - hp, self.d, self.end[5]];
+        p.extend_from_slice(&self.mid);
+        p.extend_from_slice(&self.vn);
+        Ok(p)
+    }
+}
+
+/// Evaluates gait 1 from its public parameters.
 pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvaluation> {
+    let cfg = Gait1Config::from_params(gait, p)?;
+    evaluate_config(gait, &cfg, p.to_vec(), record)
+}
+
+/// Evaluates a gait-1 configuration (`params`: its public parameters, for the record).
+pub fn evaluate_config(
+    gait: &Gait,
+    cfg: &Gait1Config,
+    params: Vec<f64>,
+    record: bool,
+) -> Result<GaitEvaluation> {
     let b = gait.biped();
-    let d = p[2];
-    if d <= 0.0 {
+    let d = cfg.d;
+    if !(d > 0.0) {
         return Err(Error::invalid("d", d, "the step length must be positive"));
     }
     let dur = d / gait.settings().speed;
-    let end = end_configuration_flat(gait, p[0], p[1], d, p[3])?;
-    let mid = &p[4..10];
-    let vn = &p[10..16];
+    let (end, mid, vn) = (&cfg.end, &cfg.mid, &cfg.vn);
     let mut ctx = Ctx::new(gait, record);
     // The impact at T, from the end configuration and velocity.
-    let pre = b.complete_single_support(&end, vn, &[0.0; 6])?;
+    let pre = b.complete_single_support(end, vn, &[0.0; 6])?;
     let imp = b.impact(
         &pre.x,
         &pre.xd,
@@ -205,7 +303,7 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
     let xd0 = relabel(b, &imp.xd_plus, 0.0);
     let start = ss_coords(b, &x0);
     let v0 = ss_coords(b, &xd0);
-    let (integral, _) = single_support_phase(&mut ctx, 0.0, dur, &start, mid, &end, &v0, vn)?;
+    let (integral, _) = single_support_phase(&mut ctx, 0.0, dur, &start, mid, end, &v0, vn)?;
     // Impact constraints.
     flat_impulse_constraints(&mut ctx, "impact", dur, "flat", &imp.contacts[0].impulse);
     let [[h1, t1], _] = imp.foot_vy_plus;
@@ -218,6 +316,7 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
         .push(approach, "impact", dur, || "impact.foot2_approaches".into());
     let criterion = integral / d;
     let constraints = std::mem::take(&mut ctx.sink.values);
+    let residuals = ctx.residuals(d);
     let record = if record {
         let max_violation = constraints
             .iter()
@@ -234,7 +333,7 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
             criterion,
             criterion_ds: 0.0,
             criterion_ss: criterion,
-            params: p.to_vec(),
+            params: params.clone(),
             param_names: PARAM_NAMES.iter().map(|s| s.to_string()).collect(),
             samples: ctx.samples.take().unwrap_or_default(),
             impacts: vec![GaitImpact {
@@ -254,6 +353,8 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
     Ok(GaitEvaluation {
         criterion,
         constraints,
+        residuals,
+        params,
         record,
     })
 }

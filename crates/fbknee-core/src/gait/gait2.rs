@@ -54,6 +54,9 @@ pub const PARAM_NAMES: [&str; 30] = [
 
 /// Minimum double-support duration (s), SPEC §9.
 pub const MIN_T_DS: f64 = 0.01;
+/// Margin (rad) kept between the rear knee's flexion and the fold of the double-support
+/// chart (the flexion of maximum reach), where the velocity completion is singular.
+pub const FOLD_MARGIN: f64 = 1e-3;
 /// Minimum single-support duration (s), SPEC §9.
 pub const MIN_T_SS: f64 = 0.05;
 
@@ -130,6 +133,8 @@ fn double_support_phase(
         let fr = b.inverse_dynamics_double_support(&s.x, &s.xd, &s.xdd, r2x, &mut ctx.data)?;
         let speeds = ctx.joint_speeds(&s.xd);
         integral += wk * fr.torques.iter().map(|g| g * g).sum::<f64>();
+        ctx.weights.push(*wk);
+        ctx.torques.extend_from_slice(&fr.torques);
         let lay = *b.layout();
         let toe1 = b.leg_points(0).toe.position(&s.x).y;
         let heel2 = b.leg_points(1).heel.position(&s.x).y;
@@ -154,6 +159,17 @@ fn double_support_phase(
                 format!("ds.foot2_angle_nonpos[{k}]")
             });
         }
+        // The rear knee stays on its side of the fold (maximum reach) with a margin.
+        let (ts, _) = gait.leg().max_reach();
+        let th2 = b.flexions(&s.x)[1];
+        let side = if branch == FlexionBranch::Extended {
+            -1.0
+        } else {
+            1.0
+        };
+        ctx.sink.push(side * (ts - th2) + FOLD_MARGIN, "ds", t, || {
+            format!("ds.rear_knee_fold[{k}]")
+        });
         ctx.joint_constraints("ds", t, k, &s.x, &fr.torques, &speeds)?;
         let reaction = vec![
             fr.front_heel[0],
@@ -166,15 +182,146 @@ fn double_support_phase(
     Ok(integral)
 }
 
-/// Evaluates gait 2.
+/// A gait-2 step in configuration form.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gait2Config {
+    /// Six single-support coordinates at heel strike.
+    pub ss_end: [f64; 6],
+    /// Step length between successive flat stance ankles (m).
+    pub d: f64,
+    /// Double-support end `[q_foot2, q_shin1, q_thigh1, q_trunk]` (front foot flat).
+    pub ds_end: [f64; 4],
+    /// Double-support end velocities `[q_foot1, q_foot2, q_shin1, q_thigh1, q_trunk]`.
+    pub ds_vn: [f64; 5],
+    /// Double-support duration (s).
+    pub t_ds: f64,
+    /// Rear toe horizontal reaction polynomial `[d0, d1, d2]`.
+    pub rx: [f64; 3],
+    /// Single-support middle configuration.
+    pub mid: [f64; 6],
+    /// Single-support end velocities.
+    pub ss_vn: [f64; 6],
+    /// The rear leg's flexion branch in double support (`None`: the side its knee starts on).
+    pub branch: Option<FlexionBranch>,
+}
+
+fn arr<const N: usize>(s: &[f64]) -> [f64; N] {
+    let mut a = [0.0; N];
+    a.copy_from_slice(&s[..N]);
+    a
+}
+
+impl Gait2Config {
+    /// From the public parameters (inverse kinematics, smaller non-negative flexions).
+    pub fn from_params(gait: &Gait, p: &[f64]) -> Result<Self> {
+        let d = p[22];
+        if d <= 0.0 {
+            return Err(Error::invalid("d", d, "the step length must be positive"));
+        }
+        Ok(Gait2Config {
+            ss_end: end_configuration_heel(gait, p[19], p[20], p[21], d, p[23])?,
+            d,
+            ds_end: arr(&p[0..4]),
+            ds_vn: arr(&p[4..9]),
+            t_ds: p[9],
+            rx: arr(&p[10..13]),
+            mid: arr(&p[13..19]),
+            ss_vn: arr(&p[24..30]),
+            branch: None,
+        })
+    }
+
+    /// The public parameters of this configuration.
+    pub fn to_params(&self, gait: &Gait) -> Result<Vec<f64>> {
+        let b = gait.biped();
+        let x = b
+            .complete_single_support(&self.ss_end, &[0.0; 6], &[0.0; 6])?
+            .x;
+        let hp = b.model().foot.ankle_height;
+        let lay = b.layout();
+        let mut p = self.ds_end.to_vec();
+        p.extend_from_slice(&self.ds_vn);
+        p.push(self.t_ds);
+        p.extend_from_slice(&self.rx);
+        p.extend_from_slice(&self.mid);
+        p.extend_from_slice(&[
+            x[lay.hip_x],
+            x[lay.hip_y] - hp,
+            self.ss_end[5],
+            self.d,
+            self.ss_end[0],
+        ]);
+        p.extend_from_slice(&self.ss_vn);
+        Ok(p)
+    }
+}
+
+/// The joint-space chart of heel strike: stance shin angle, both flexions, trunk and swing
+/// foot angles; the swing heel on the ground ahead. Returns the configuration and the step
+/// length (stance ankle to the swing ankle once its foot is flat).
+pub fn heel_from_chart(
+    gait: &Gait,
+    q_shin1: f64,
+    theta1: f64,
+    theta2: f64,
+    q_trunk: f64,
+    q_foot2: f64,
+) -> Result<([f64; 6], f64)> {
+    let f = &gait.biped().model().foot;
+    let leg = gait.leg();
+    let (w1, _, _) = leg.hip_to_ankle(theta1)?;
+    let hip = Vec2::new(0.0, f.ankle_height) - crate::dynamics::chain::rot(q_shin1, &w1);
+    let (w2, _, _) = leg.hip_to_ankle(theta2)?;
+    let l2 = w2.norm();
+    let heel_off =
+        crate::dynamics::chain::rot(q_foot2, &Vec2::new(-f.heel_to_ankle, -f.ankle_height));
+    let h = hip.y + heel_off.y;
+    if h > l2 || h <= 0.0 {
+        return Err(Error::OutOfReach {
+            what: "swing leg length at heel strike".into(),
+            value: h,
+            lo: 0.0,
+            hi: l2,
+        });
+    }
+    let ankle2 = hip + Vec2::new((l2 * l2 - h * h).sqrt(), -h);
+    let q_shin2 = crate::math::wrap_angle(
+        crate::math::angle_of_v(&(ankle2 - hip)) - crate::math::angle_of_v(&w2),
+    );
+    let heel_x = ankle2.x + heel_off.x;
+    Ok((
+        [
+            q_foot2,
+            q_shin1,
+            q_shin1 + theta1,
+            q_shin2 + theta2,
+            q_shin2,
+            q_trunk,
+        ],
+        heel_x + f.heel_to_ankle,
+    ))
+}
+
+/// Evaluates gait 2 from its public parameters.
 pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvaluation> {
+    let cfg = Gait2Config::from_params(gait, p)?;
+    evaluate_config(gait, &cfg, p.to_vec(), record)
+}
+
+/// Evaluates a gait-2 configuration (`params`: its public parameters, for the record).
+pub fn evaluate_config(
+    gait: &Gait,
+    cfg: &Gait2Config,
+    params: Vec<f64>,
+    record: bool,
+) -> Result<GaitEvaluation> {
     let b = gait.biped();
-    let t_ds = p[9];
-    let d = p[22];
-    if d <= 0.0 {
+    let t_ds = cfg.t_ds;
+    let d = cfg.d;
+    if !(d > 0.0) {
         return Err(Error::invalid("d", d, "the step length must be positive"));
     }
-    if t_ds <= 1e-4 {
+    if !(t_ds > 1e-4) {
         return Err(Error::invalid(
             "T_DS",
             t_ds,
@@ -192,8 +339,8 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
     }
     let mut ctx = Ctx::new(gait, record);
     // Heel strike at T, both feet staying.
-    let ss_end = end_configuration_heel(gait, p[19], p[20], p[21], d, p[23])?;
-    let ss_vn = &p[24..30];
+    let ss_end = cfg.ss_end;
+    let ss_vn = &cfg.ss_vn;
     let pre_heel = b.complete_single_support(&ss_end, ss_vn, &[0.0; 6])?;
     let heel = b.impact(
         &pre_heel.x,
@@ -207,21 +354,21 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
     let xd0 = relabel(b, &heel.xd_plus, 0.0);
     let ds_start = ds_coords(b, &x0);
     let ds_v0 = ds_coords(b, &xd0);
-    let branch = rear_branch(gait, b.flexions(&x0)[1]);
+    let branch = cfg
+        .branch
+        .unwrap_or_else(|| rear_branch(gait, b.flexions(&x0)[1]));
     // Double-support end (front foot flat).
-    let ds_end = [0.0, p[0], p[1], p[2], p[3]];
-    let ds_vn = &p[4..9];
+    let ds_end = [
+        0.0,
+        cfg.ds_end[0],
+        cfg.ds_end[1],
+        cfg.ds_end[2],
+        cfg.ds_end[3],
+    ];
+    let ds_vn = &cfg.ds_vn;
     let pre_toe = b.complete_double_support(&ds_end, ds_vn, &[0.0; 5], d, branch)?;
     let integral_ds = double_support_phase(
-        &mut ctx,
-        t_ds,
-        d,
-        branch,
-        &ds_start,
-        &ds_v0,
-        &ds_end,
-        ds_vn,
-        [p[10], p[11], p[12]],
+        &mut ctx, t_ds, d, branch, &ds_start, &ds_v0, &ds_end, ds_vn, cfg.rx,
     )?;
     // Toe impact: the front foot becomes flat, the rear foot leaves from its toe.
     let toe = b.impact(
@@ -250,14 +397,7 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
     let ss_start = ss_coords(b, &pre_toe.x);
     let ss_v0 = ss_coords(b, &toe.xd_plus);
     let (integral_ss, _) = single_support_phase(
-        &mut ctx,
-        t_ds,
-        t_ss,
-        &ss_start,
-        &p[13..19],
-        &ss_end,
-        &ss_v0,
-        ss_vn,
+        &mut ctx, t_ds, t_ss, &ss_start, &cfg.mid, &ss_end, &ss_v0, ss_vn,
     )?;
     // Heel impact constraints: the stance foot's flat impulse and the heel's impulse.
     flat_impulse_constraints(
@@ -291,6 +431,7 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
     let criterion_ss = integral_ss / d;
     let criterion = criterion_ds + criterion_ss;
     let constraints = std::mem::take(&mut ctx.sink.values);
+    let residuals = ctx.residuals(d);
     let record = if record {
         let max_violation = constraints
             .iter()
@@ -307,7 +448,7 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
             criterion,
             criterion_ds,
             criterion_ss,
-            params: p.to_vec(),
+            params: params.clone(),
             param_names: PARAM_NAMES.iter().map(|s| s.to_string()).collect(),
             samples: ctx.samples.take().unwrap_or_default(),
             impacts: vec![
@@ -336,6 +477,8 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
     Ok(GaitEvaluation {
         criterion,
         constraints,
+        residuals,
+        params,
         record,
     })
 }
@@ -355,7 +498,18 @@ pub fn ds_end_from_chart(
     step: f64,
     branch: FlexionBranch,
 ) -> Result<[f64; 4]> {
-    let _ = branch;
+    let (ts, _) = gait.leg().max_reach();
+    let on_side = match branch {
+        FlexionBranch::Extended => theta_rear <= ts,
+        _ => theta_rear >= ts,
+    };
+    if !on_side {
+        return Err(Error::invalid(
+            "theta_rear",
+            theta_rear,
+            format!("is on the other side of the fold ({ts} rad) than the {branch:?} branch"),
+        ));
+    }
     let f = &gait.biped().model().foot;
     let leg = gait.leg();
     let (w1, _, _) = leg.hip_to_ankle(theta1)?;

@@ -209,6 +209,10 @@ pub struct GaitEvaluation {
     pub criterion: f64,
     /// Constraint values `g(P)` (`<= 0` feasible).
     pub constraints: Vec<f64>,
+    /// Least-squares residuals `sqrt(w_k / d) Gamma_i(t_k)`: `C_W` is their squared norm.
+    pub residuals: Vec<f64>,
+    /// The public parameters of the evaluated step.
+    pub params: Vec<f64>,
     /// The record, when asked for.
     pub record: Option<GaitRecord>,
 }
@@ -345,6 +349,10 @@ pub(crate) struct Ctx<'a> {
     pub data: BipedData,
     pub sink: ConstraintSink,
     pub samples: Option<Vec<Sample>>,
+    /// Quadrature weights of every sample, in order.
+    pub weights: Vec<f64>,
+    /// Torques of every sample, 6 per sample.
+    pub torques: Vec<f64>,
 }
 
 impl<'a> Ctx<'a> {
@@ -354,7 +362,19 @@ impl<'a> Ctx<'a> {
             data: gait.biped.data(),
             sink: ConstraintSink::new(record),
             samples: record.then(Vec::new),
+            weights: Vec::with_capacity(64),
+            torques: Vec::with_capacity(6 * 64),
         }
+    }
+
+    /// The least-squares residuals `sqrt(w_k / d) Gamma` of the samples so far.
+    pub fn residuals(&self, d: f64) -> Vec<f64> {
+        let mut r = Vec::with_capacity(self.torques.len());
+        for (k, w) in self.weights.iter().enumerate() {
+            let s = (w / d).sqrt();
+            r.extend(self.torques[6 * k..6 * k + 6].iter().map(|g| s * g));
+        }
+        r
     }
 
     /// Joint speeds `D_Gamma^T ẋ`.
