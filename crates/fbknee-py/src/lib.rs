@@ -10,11 +10,13 @@
 //! - [`errors`]: the exception hierarchy and the one mapping from `fbknee_core::Error`;
 //! - [`util`]: the one GIL-release helper ([`util::detach`]) and input/output conversions;
 //! - [`model`]: `Model` (`fbknee_core::model`);
-//! - [`fourbar`]: `FourBar` (`fbknee_core::kinematics::fourbar`).
+//! - [`fourbar`]: `FourBar` (`fbknee_core::kinematics::fourbar`);
+//! - [`biped`]: `Biped` (`fbknee_core::dynamics`, `fbknee_core::impact`).
 //!
 //! pyo3's `extension-module` feature is off by default (maturin turns it on), so
 //! `cargo test --workspace` and clippy link this crate.
 
+pub mod biped;
 pub mod errors;
 pub mod fourbar;
 pub mod model;
@@ -29,5 +31,6 @@ fn _fbknee(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     model::register(m)?;
     fourbar::register(m)?;
+    biped::register(m)?;
     Ok(())
 }

@@ -283,7 +283,7 @@ pub fn evaluate_config(
 ) -> Result<GaitEvaluation> {
     let b = gait.biped();
     let d = cfg.d;
-    if !(d > 0.0) {
+    if d.is_nan() || d <= 0.0 {
         return Err(Error::invalid("d", d, "the step length must be positive"));
     }
     let dur = d / gait.settings().speed;

@@ -318,10 +318,10 @@ pub fn evaluate_config(
     let b = gait.biped();
     let t_ds = cfg.t_ds;
     let d = cfg.d;
-    if !(d > 0.0) {
+    if d.is_nan() || d <= 0.0 {
         return Err(Error::invalid("d", d, "the step length must be positive"));
     }
-    if !(t_ds > 1e-4) {
+    if t_ds.is_nan() || t_ds <= 1e-4 {
         return Err(Error::invalid(
             "T_DS",
             t_ds,

@@ -6,12 +6,16 @@ the shin's top point K_s. Arrays come back as new 1-D C-contiguous float64 numpy
 
 - ``Model``: the robot model as data (TOML, JSON, dict, file), always validated.
 - ``FourBar``: the four-bar knee, one pose (``pose``) or vectorised (``curve``).
+- ``Biped``: the closed-loop biped (SPEC §4–§8): mass matrix, Jacobians, points, energies,
+  state completion, inverse and forward dynamics, impacts. Contacts are named ``"flat1"``,
+  ``"heel2"``, ``"toe1"``, ...
 - Errors: every exception is a ``FbkneeError``, itself a ``ValueError``; one subclass per
   kind of bad input (``InvalidParameterError``, ``ParseError``, ...), carrying the offending
   field and value as attributes.
 """
 
 from fbknee._fbknee import (
+    Biped,
     CannotAssembleError,
     DimensionError,
     FbkneeError,
@@ -31,6 +35,7 @@ from fbknee._fbknee import (
 __all__ = [
     "Model",
     "FourBar",
+    "Biped",
     "FbkneeError",
     "InvalidParameterError",
     "ParseError",

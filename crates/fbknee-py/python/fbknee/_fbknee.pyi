@@ -2,7 +2,7 @@
 # against the module both ways (names, methods, properties, static methods, signatures).
 # Names starting with `_` are typing helpers that exist only here.
 import os
-from typing import Any, Literal, Optional, TypedDict, Union, final
+from typing import Any, Literal, Optional, Sequence, TypedDict, Union, final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -13,6 +13,8 @@ _KneeKind = Literal["crossed", "open", "revolute"]
 _FourBarKind = Literal["crossed", "open"]
 _MotorPlace = Literal["shin_b", "shin_a", "thigh_c", "thigh_d", "flexion"]
 _SingularityKind = Literal["motor_dead_point", "assembly_limit"]
+_Contact = Literal["flat1", "flat2", "heel1", "heel2", "toe1", "toe2"]
+_RearBranch = Literal["flexed", "extended", "smallest_non_negative"]
 _GrashofClass = Literal[
     "double_crank",
     "crank_rocker",
@@ -53,6 +55,42 @@ class _Curve(TypedDict):
     icr_y: NDArray[np.float64]
     k_t_x: NDArray[np.float64]
     k_t_y: NDArray[np.float64]
+
+class _SingleSupportForces(TypedDict):
+    torques: NDArray[np.float64]
+    loop_forces: NDArray[np.float64]
+    reaction: NDArray[np.float64]
+    zmp_x: float
+
+class _DoubleSupportForces(TypedDict):
+    torques: NDArray[np.float64]
+    loop_forces: NDArray[np.float64]
+    front_heel: NDArray[np.float64]
+    rear_toe: NDArray[np.float64]
+
+class _ForwardDynamics(TypedDict):
+    xdd: NDArray[np.float64]
+    multipliers: NDArray[np.float64]
+
+class _ContactImpulse(TypedDict):
+    kind: Literal["flat", "heel", "toe"]
+    leg: Literal[1, 2]
+    impulse: NDArray[np.float64]
+    cop_x: Optional[float]
+
+class _ImpactValidity(TypedDict):
+    normal_impulse_positive: bool
+    friction_cone: bool
+    cop_inside_foot: bool
+    leaving_upwards: bool
+
+class _Impact(TypedDict):
+    xd_plus: NDArray[np.float64]
+    loop_impulses: NDArray[np.float64]
+    contacts: list[_ContactImpulse]
+    kinetic: tuple[float, float]
+    foot_vy_plus: NDArray[np.float64]
+    validity: _ImpactValidity
 
 class FbkneeError(ValueError): ...
 
@@ -154,4 +192,87 @@ class FourBar:
     def grashof(self) -> _GrashofClass: ...
     def freudenstein(self, phi_b: float, theta: float) -> float: ...
     def __eq__(self, other: object, /) -> bool: ...
+    def __repr__(self) -> str: ...
+
+@final
+class Biped:
+    @staticmethod
+    def default(knee: _KneeKind = "crossed") -> Biped: ...
+    @staticmethod
+    def from_file(path: Union[str, os.PathLike[str]]) -> Biped: ...
+    @staticmethod
+    def from_model(model: Model) -> Biped: ...
+    @property
+    def model(self) -> Model: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def n_loop(self) -> int: ...
+    @property
+    def coordinates(self) -> list[str]: ...
+    @property
+    def torque_names(self) -> list[str]: ...
+    @property
+    def total_mass(self) -> float: ...
+    @property
+    def knee_kind(self) -> _KneeKind: ...
+    def mass_matrix(self, x: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def bias_forces(self, x: NDArray[np.float64], xd: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def gravity_forces(self, x: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def actuation_matrix(self) -> NDArray[np.float64]: ...
+    def loop_jacobian(self, x: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def loop_jdot_xd(self, x: NDArray[np.float64], xd: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def loop_residual(self, x: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def contact_jacobian(
+        self, x: NDArray[np.float64], xd: NDArray[np.float64], contact: _Contact
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+    def contact_position(self, x: NDArray[np.float64], contact: _Contact) -> NDArray[np.float64]: ...
+    def points(self, x: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]: ...
+    def com(self, x: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def com_velocity(self, x: NDArray[np.float64], xd: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def kinetic_energy(self, x: NDArray[np.float64], xd: NDArray[np.float64]) -> float: ...
+    def potential_energy(self, x: NDArray[np.float64]) -> float: ...
+    def linear_momentum(self, x: NDArray[np.float64], xd: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def angular_momentum(
+        self, x: NDArray[np.float64], xd: NDArray[np.float64], point: NDArray[np.float64]
+    ) -> float: ...
+    def complete_single_support(
+        self, q: NDArray[np.float64], qd: NDArray[np.float64], qdd: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+    def complete_double_support(
+        self,
+        q: NDArray[np.float64],
+        qd: NDArray[np.float64],
+        qdd: NDArray[np.float64],
+        step: float,
+        rear_branch: _RearBranch = "flexed",
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+    def inverse_dynamics_single_support(
+        self,
+        x: NDArray[np.float64],
+        xd: NDArray[np.float64],
+        xdd: NDArray[np.float64],
+        reduced: bool = False,
+    ) -> _SingleSupportForces: ...
+    def inverse_dynamics_double_support(
+        self,
+        x: NDArray[np.float64],
+        xd: NDArray[np.float64],
+        xdd: NDArray[np.float64],
+        rear_toe_fx: float,
+    ) -> _DoubleSupportForces: ...
+    def forward_dynamics(
+        self,
+        x: NDArray[np.float64],
+        xd: NDArray[np.float64],
+        torques: NDArray[np.float64],
+        contacts: Sequence[_Contact] = ["flat1"],
+    ) -> _ForwardDynamics: ...
+    def impact(
+        self,
+        x: NDArray[np.float64],
+        xd_minus: NDArray[np.float64],
+        after: Sequence[_Contact] = ["flat2"],
+        leaving: Sequence[_Contact] = ["flat1"],
+    ) -> _Impact: ...
     def __repr__(self) -> str: ...
