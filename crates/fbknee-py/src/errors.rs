@@ -125,7 +125,11 @@ fn build(py: Python<'_>, e: Error) -> PyResult<PyErr> {
         Error::Io { path, message } => {
             exception!(py, PyErr::from_type(io_error_type(py)?, msg); path, message)
         }
-        Error::CannotAssemble { what, theta, theta_deg } => {
+        Error::CannotAssemble {
+            what,
+            theta,
+            theta_deg,
+        } => {
             exception!(py, CannotAssembleError::new_err(msg); what, theta, theta_deg)
         }
         Error::OutOfReach {
