@@ -10,6 +10,8 @@
 pub mod gait1;
 pub mod gait2;
 pub mod initial;
+pub mod optimize;
+pub mod problem;
 pub mod spline;
 
 use serde::{Deserialize, Serialize};

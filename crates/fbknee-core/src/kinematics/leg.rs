@@ -108,6 +108,10 @@ impl LegGeometry {
             });
         }
         let (ts, reach) = (self.theta_star, self.reach);
+        // A straight leg at full reach, up to round-off, is the flexion of maximum reach.
+        if len > reach && len <= reach * (1.0 + 1e-12) {
+            return Ok(ts);
+        }
         if len > reach {
             return Err(Error::OutOfReach {
                 what: "leg length".into(),

@@ -1,0 +1,183 @@
+//! Gait optimisation (SPEC §10): our SQP ([`crate::optim`]) on the [`GaitProblem`], from
+//! the built-in start or a given one, with deterministic multistart; the best feasible run
+//! is kept (or, if none is feasible, the least violating one), and a failed run still
+//! returns its best point, status and worst constraints.
+
+use serde::{Deserialize, Serialize};
+
+use super::problem::GaitProblem;
+use super::{initial::initial_guess, Gait, GaitKind, GaitRecord};
+use crate::error::{Error, Result};
+use crate::optim::{IterationRecord, Solver, SqpSettings, Status};
+
+/// Settings of [`optimize`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OptimizeSettings {
+    /// Number of starts: the first is the given (or built-in) start, the others its
+    /// deterministic perturbations. Default 1.
+    pub starts: usize,
+    /// Relative size of the perturbations (in scaled chart units). Default 0.1.
+    pub perturbation: f64,
+    /// Feasibility tolerance on the constraints. Default 1e-6.
+    pub feasibility_tolerance: f64,
+    /// The SQP's settings (default: 300 iterations, constraint screening at 0.5).
+    pub sqp: SqpSettings,
+}
+
+impl Default for OptimizeSettings {
+    fn default() -> Self {
+        OptimizeSettings {
+            starts: 1,
+            perturbation: 0.1,
+            feasibility_tolerance: 1e-6,
+            sqp: SqpSettings {
+                max_iterations: 300,
+                screening: Some(0.5),
+                ..SqpSettings::default()
+            },
+        }
+    }
+}
+
+/// One start of a multistart run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StartSummary {
+    /// Start index.
+    pub start: usize,
+    /// SQP status.
+    pub status: Status,
+    /// `C_W` at the returned point.
+    pub criterion: f64,
+    /// Largest constraint value there.
+    pub max_violation: f64,
+    /// SQP iterations.
+    pub iterations: usize,
+}
+
+/// The outcome of [`optimize`].
+#[derive(Debug, Clone, Serialize)]
+pub struct OptimizeResult {
+    /// Status of the kept run.
+    pub status: Status,
+    /// Converged and every constraint within tolerance.
+    pub success: bool,
+    /// Every constraint within tolerance.
+    pub feasible: bool,
+    /// `C_W` of the kept point.
+    pub criterion: f64,
+    /// Public parameters of the kept point.
+    pub params: Vec<f64>,
+    /// Chart values of the kept point.
+    pub chart: Vec<f64>,
+    /// Chart variable names.
+    pub chart_names: Vec<String>,
+    /// Full evaluation record of the kept point.
+    pub record: GaitRecord,
+    /// The kept run's iteration log.
+    pub log: Vec<IterationRecord>,
+    /// One line per start.
+    pub starts: Vec<StartSummary>,
+    /// Gait evaluations over all starts (line searches; finite differences not counted).
+    pub evaluations: usize,
+    /// Wall time (s).
+    pub elapsed_s: f64,
+}
+
+fn xorshift(state: &mut u64) -> f64 {
+    *state ^= *state >> 12;
+    *state ^= *state << 25;
+    *state ^= *state >> 27;
+    let x = state.wrapping_mul(0x2545_F491_4F6C_DD1D);
+    (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+}
+
+/// Optimises a gait from `start` (public parameters; the built-in start if `None`).
+pub fn optimize(
+    gait: &Gait,
+    start: Option<&[f64]>,
+    settings: &OptimizeSettings,
+) -> Result<OptimizeResult> {
+    if settings.starts == 0 {
+        return Err(Error::invalid("starts", 0.0, "at least one start"));
+    }
+    settings
+        .sqp
+        .validate()
+        .map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))?;
+    let t0 = std::time::Instant::now();
+    let prob = GaitProblem::new(gait.clone())?;
+    let p0 = match start {
+        Some(p) => p.to_vec(),
+        None => initial_guess(gait)?,
+    };
+    let z0 = prob.chart_from_params(&p0)?;
+    let y0 = prob.to_scaled(&z0);
+    let (lo, hi) = crate::optim::Nlp::bounds(&prob);
+    let mut best: Option<(f64, bool, crate::optim::SqpSolution)> = None;
+    let mut starts = Vec::new();
+    let mut evaluations = 0;
+    for k in 0..settings.starts {
+        let mut y = y0.clone();
+        if k > 0 {
+            let mut state =
+                0x9E37_79B9_7F4A_7C15u64 ^ (k as u64).wrapping_mul(0xD1B5_4A32_D192_ED03);
+            for (j, v) in y.iter_mut().enumerate() {
+                *v = (*v + settings.perturbation * xorshift(&mut state)).clamp(lo[j], hi[j]);
+            }
+            if gait.kind() == GaitKind::Two {
+                // Spread the double-support durations: the good basin is short (SPEC §9).
+                let t_ds = [0.02, 0.04, 0.08, 0.12][k % 4];
+                y[9] = t_ds / 0.05;
+            }
+        }
+        let sol = Solver::solve(&prob, &y, &settings.sqp)
+            .map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))?;
+        evaluations += sol.evaluations;
+        let feasible = sol.max_violation <= settings.feasibility_tolerance && sol.f.is_finite();
+        starts.push(StartSummary {
+            start: k,
+            status: sol.status,
+            criterion: sol.f * prob.criterion_scale(),
+            max_violation: sol.max_violation,
+            iterations: sol.iterations,
+        });
+        let better = match &best {
+            None => true,
+            Some((f, feas, _)) => match (feasible, *feas) {
+                (true, false) => true,
+                (false, true) => false,
+                (true, true) => sol.f < *f,
+                (false, false) => {
+                    sol.max_violation
+                        < best
+                            .as_ref()
+                            .map(|b| b.2.max_violation)
+                            .unwrap_or(f64::INFINITY)
+                }
+            },
+        };
+        if better {
+            best = Some((sol.f, feasible, sol));
+        }
+    }
+    let (_, feasible, sol) = best.ok_or_else(|| Error::invalid("starts", 0.0, "no start ran"))?;
+    let chart = prob.from_scaled(&sol.x);
+    let eval = prob.evaluate_chart(&chart, true)?;
+    let record = eval
+        .record
+        .ok_or_else(|| Error::invalid("record", 0.0, "missing"))?;
+    Ok(OptimizeResult {
+        status: sol.status,
+        success: feasible && sol.status == Status::Converged,
+        feasible,
+        criterion: eval.criterion,
+        params: eval.params,
+        chart,
+        chart_names: prob.chart_names().iter().map(|s| s.to_string()).collect(),
+        record,
+        log: sol.log,
+        starts,
+        evaluations,
+        elapsed_s: t0.elapsed().as_secs_f64(),
+    })
+}

@@ -1,0 +1,325 @@
+//! The gait optimisation problem of SPEC §10 as an [`Nlp`]: minimise `C_W` subject to
+//! `g(P) <= 0`, in the joint-space chart of SPEC §9 ("Conditioning": knee flexions instead
+//! of hip positions at the step's ends, the rear knee's flexion instead of the rear foot
+//! angle at the end of double support), with every variable scaled to O(1). The public,
+//! paper-like parameters stay the interface: [`GaitProblem::params_from_chart`] and
+//! [`GaitProblem::chart_from_params`] map between the two.
+
+use super::gait1::{end_from_chart, Gait1Config};
+use super::gait2::{ds_end_from_chart, heel_from_chart, rear_branch, Gait2Config};
+use super::{initial::initial_guess, relabel, Gait, GaitEvaluation, GaitKind};
+use crate::error::{check_finite, check_len, Result};
+use crate::kinematics::leg::FlexionBranch;
+use crate::optim::{EvalError, Nlp, Values};
+
+/// Chart variable names of gait 1.
+pub const CHART1: [&str; 16] = [
+    "q_shin1(T)",
+    "theta1(T)",
+    "theta2(T)",
+    "q_trunk(T)",
+    "q_foot2(T/2)",
+    "q_shin1(T/2)",
+    "q_thigh1(T/2)",
+    "q_thigh2(T/2)",
+    "q_shin2(T/2)",
+    "q_trunk(T/2)",
+    "qd_foot2(T)",
+    "qd_shin1(T)",
+    "qd_thigh1(T)",
+    "qd_thigh2(T)",
+    "qd_shin2(T)",
+    "qd_trunk(T)",
+];
+
+/// Chart variable names of gait 2.
+pub const CHART2: [&str; 30] = [
+    "theta_rear(T_DS)",
+    "q_shin1(T_DS)",
+    "theta1(T_DS)",
+    "q_trunk(T_DS)",
+    "qd_foot1(T_DS)",
+    "qd_foot2(T_DS)",
+    "qd_shin1(T_DS)",
+    "qd_thigh1(T_DS)",
+    "qd_trunk(T_DS)",
+    "T_DS",
+    "d0",
+    "d1",
+    "d2",
+    "q_foot2(T_SS/2)",
+    "q_shin1(T_SS/2)",
+    "q_thigh1(T_SS/2)",
+    "q_thigh2(T_SS/2)",
+    "q_shin2(T_SS/2)",
+    "q_trunk(T_SS/2)",
+    "q_shin1(T)",
+    "theta1(T)",
+    "theta2(T)",
+    "q_trunk(T)",
+    "q_foot2(T)",
+    "qd_foot2(T)",
+    "qd_shin1(T)",
+    "qd_thigh1(T)",
+    "qd_thigh2(T)",
+    "qd_shin2(T)",
+    "qd_trunk(T)",
+];
+
+/// A gait as an NLP over scaled chart variables.
+#[derive(Debug, Clone)]
+pub struct GaitProblem {
+    gait: Gait,
+    scale: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    c_ref: f64,
+    n_ineq: usize,
+}
+
+fn kind_of(name: &str) -> (f64, f64, f64) {
+    // (scale, lower, upper) of a chart variable, from its name.
+    if name.starts_with("qd") {
+        (1.0, -20.0, 20.0)
+    } else if name.starts_with("theta") {
+        (0.1, 0.0, 100f64.to_radians())
+    } else if name == "T_DS" {
+        (0.05, super::gait2::MIN_T_DS, 1.0)
+    } else if name == "d0" {
+        (50.0, -2000.0, 2000.0)
+    } else if name == "d1" {
+        (500.0, -2e4, 2e4)
+    } else if name == "d2" {
+        (5000.0, -2e5, 2e5)
+    } else {
+        (0.1, -1.5, 1.5)
+    }
+}
+
+impl GaitProblem {
+    /// The problem of a gait; `C_W` is scaled by its value at the built-in start.
+    pub fn new(gait: Gait) -> Result<Self> {
+        let names: &[&str] = match gait.kind() {
+            GaitKind::One => &CHART1,
+            GaitKind::Two => &CHART2,
+        };
+        let lim = &gait.biped().model().run.limits;
+        let mut scale = Vec::new();
+        let mut lower = Vec::new();
+        let mut upper = Vec::new();
+        for n in names {
+            let (s, mut l, mut u) = kind_of(n);
+            if n.starts_with("theta") {
+                l = lim.knee_min_deg.to_radians();
+                u = lim.knee_max_deg.to_radians();
+            }
+            scale.push(s);
+            lower.push(l);
+            upper.push(u);
+        }
+        let mut p = GaitProblem {
+            gait,
+            scale,
+            lower,
+            upper,
+            c_ref: 1.0,
+            n_ineq: 0,
+        };
+        let start = initial_guess(&p.gait)?;
+        let z = p.chart_from_params(&start)?;
+        let e = p.evaluate_chart(&z, false)?;
+        p.c_ref = e.criterion.max(1.0);
+        p.n_ineq = e.constraints.len();
+        Ok(p)
+    }
+
+    /// The gait.
+    pub fn gait(&self) -> &Gait {
+        &self.gait
+    }
+
+    /// Chart variable names.
+    pub fn chart_names(&self) -> &'static [&'static str] {
+        match self.gait.kind() {
+            GaitKind::One => &CHART1,
+            GaitKind::Two => &CHART2,
+        }
+    }
+
+    /// The objective's scale (`f = C_W / c_ref`).
+    pub fn criterion_scale(&self) -> f64 {
+        self.c_ref
+    }
+
+    /// Scaled variables from chart values.
+    pub fn to_scaled(&self, z: &[f64]) -> Vec<f64> {
+        z.iter().zip(&self.scale).map(|(v, s)| v / s).collect()
+    }
+
+    /// Chart values from scaled variables.
+    pub fn from_scaled(&self, y: &[f64]) -> Vec<f64> {
+        y.iter().zip(&self.scale).map(|(v, s)| v * s).collect()
+    }
+
+    /// Chart values from public parameters.
+    pub fn chart_from_params(&self, p: &[f64]) -> Result<Vec<f64>> {
+        let g = &self.gait;
+        check_len("params", p, g.n_params())?;
+        check_finite("params", p)?;
+        let b = g.biped();
+        match g.kind() {
+            GaitKind::One => {
+                let c = Gait1Config::from_params(g, p)?;
+                let e = c.end;
+                let mut z = vec![e[1], e[2] - e[1], e[3] - e[4], e[5]];
+                z.extend_from_slice(&c.mid);
+                z.extend_from_slice(&c.vn);
+                Ok(z)
+            }
+            GaitKind::Two => {
+                let c = Gait2Config::from_params(g, p)?;
+                let pre = b.complete_single_support(&c.ss_end, &[0.0; 6], &[0.0; 6])?;
+                let x0 = relabel(b, &pre.x, c.d);
+                let branch = rear_branch(g, b.flexions(&x0)[1]);
+                let ds = [0.0, c.ds_end[0], c.ds_end[1], c.ds_end[2], c.ds_end[3]];
+                let x_ds = b
+                    .complete_double_support(&ds, &[0.0; 5], &[0.0; 5], c.d, branch)?
+                    .x;
+                let mut z = vec![
+                    b.flexions(&x_ds)[1],
+                    c.ds_end[1],
+                    c.ds_end[2] - c.ds_end[1],
+                    c.ds_end[3],
+                ];
+                z.extend_from_slice(&c.ds_vn);
+                z.push(c.t_ds);
+                z.extend_from_slice(&c.rx);
+                z.extend_from_slice(&c.mid);
+                let e = c.ss_end;
+                z.extend_from_slice(&[e[1], e[2] - e[1], e[3] - e[4], e[5], e[0]]);
+                z.extend_from_slice(&c.ss_vn);
+                Ok(z)
+            }
+        }
+    }
+
+    fn config2(&self, z: &[f64]) -> Result<Gait2Config> {
+        let g = &self.gait;
+        let (ss_end, d) = heel_from_chart(g, z[19], z[20], z[21], z[22], z[23])?;
+        let (ts, _) = g.leg().max_reach();
+        let branch = if z[0] >= ts {
+            FlexionBranch::Flexed
+        } else {
+            FlexionBranch::Extended
+        };
+        let ds_end = ds_end_from_chart(g, z[1], z[2], z[3], z[0], d, branch)?;
+        let a = |r: std::ops::Range<usize>| -> Vec<f64> { z[r].to_vec() };
+        Ok(Gait2Config {
+            ss_end,
+            d,
+            ds_end,
+            ds_vn: a(4..9).try_into().unwrap_or([0.0; 5]),
+            t_ds: z[9],
+            rx: a(10..13).try_into().unwrap_or([0.0; 3]),
+            mid: a(13..19).try_into().unwrap_or([0.0; 6]),
+            ss_vn: a(24..30).try_into().unwrap_or([0.0; 6]),
+            branch: Some(branch),
+        })
+    }
+
+    /// Public parameters from chart values.
+    pub fn params_from_chart(&self, z: &[f64]) -> Result<Vec<f64>> {
+        let g = &self.gait;
+        check_len("chart", z, g.n_params())?;
+        match g.kind() {
+            GaitKind::One => {
+                let (end, d) = end_from_chart(g, z[0], z[1], z[2], z[3])?;
+                let c = Gait1Config {
+                    end,
+                    d,
+                    mid: z[4..10].try_into().unwrap_or([0.0; 6]),
+                    vn: z[10..16].try_into().unwrap_or([0.0; 6]),
+                };
+                c.to_params(g)
+            }
+            GaitKind::Two => self.config2(z)?.to_params(g),
+        }
+    }
+
+    /// Evaluates chart values (the record's parameters are the public ones).
+    pub fn evaluate_chart(&self, z: &[f64], record: bool) -> Result<GaitEvaluation> {
+        let g = &self.gait;
+        check_len("chart", z, g.n_params())?;
+        check_finite("chart", z)?;
+        match g.kind() {
+            GaitKind::One => {
+                let (end, d) = end_from_chart(g, z[0], z[1], z[2], z[3])?;
+                let c = Gait1Config {
+                    end,
+                    d,
+                    mid: z[4..10].try_into().unwrap_or([0.0; 6]),
+                    vn: z[10..16].try_into().unwrap_or([0.0; 6]),
+                };
+                let p = if record { c.to_params(g)? } else { Vec::new() };
+                super::gait1::evaluate_config(g, &c, p, record)
+            }
+            GaitKind::Two => {
+                let c = self.config2(z)?;
+                let p = if record { c.to_params(g)? } else { Vec::new() };
+                super::gait2::evaluate_config(g, &c, p, record)
+            }
+        }
+    }
+
+    /// Unscaled bounds of the chart variables.
+    pub fn chart_bounds(&self) -> (&[f64], &[f64]) {
+        (&self.lower, &self.upper)
+    }
+}
+
+impl Nlp for GaitProblem {
+    fn n(&self) -> usize {
+        self.scale.len()
+    }
+
+    fn n_eq(&self) -> usize {
+        0
+    }
+
+    fn n_ineq(&self) -> usize {
+        self.n_ineq
+    }
+
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (self.to_scaled(&self.lower), self.to_scaled(&self.upper))
+    }
+
+    fn evaluate(&self, y: &[f64], out: &mut Values) -> std::result::Result<(), EvalError> {
+        let z = self.from_scaled(y);
+        let e = self
+            .evaluate_chart(&z, false)
+            .map_err(|e| EvalError::Undefined(e.to_string()))?;
+        if e.constraints.len() != self.n_ineq {
+            return Err(EvalError::Undefined(format!(
+                "constraint count changed ({} vs {})",
+                e.constraints.len(),
+                self.n_ineq
+            )));
+        }
+        out.f = e.criterion / self.c_ref;
+        for (o, v) in out.ineq.iter_mut().zip(&e.constraints) {
+            *o = *v;
+        }
+        if !out.is_finite() {
+            return Err(EvalError::NonFinite("gait evaluation"));
+        }
+        Ok(())
+    }
+
+    fn variable_name(&self, j: usize) -> String {
+        self.chart_names()
+            .get(j)
+            .map(|s| s.to_string())
+            .unwrap_or_else(|| format!("z[{j}]"))
+    }
+}

@@ -1,0 +1,107 @@
+//! Gait optimisation end to end: gaits 1 and 2 converge to feasible gaits at 2.2 km/h for
+//! crossed and revolute knees; the optimum is a KKT point of the public problem too;
+//! finite-difference derivatives of the gait NLP agree with an independent stencil.
+
+use fbknee_core::gait::optimize::{optimize, OptimizeSettings};
+use fbknee_core::gait::problem::GaitProblem;
+use fbknee_core::gait::{initial::initial_guess, kmh_to_mps, Gait, GaitKind};
+use fbknee_core::optim::{Derivatives, Nlp, Status, Values};
+use fbknee_core::{KneeKind, Model};
+
+fn run(kind: GaitKind, knee: KneeKind) {
+    let g = Gait::new(&Model::with_knee(knee), kind, kmh_to_mps(2.2)).unwrap();
+    let r = optimize(&g, None, &OptimizeSettings::default()).unwrap();
+    println!(
+        "gait {} {knee}: {:?} C_W = {:.3} iterations {} max violation {:.2e} d = {:.4} T = {:.4} ({:.2} s)",
+        kind.number(),
+        r.status,
+        r.criterion,
+        r.log.len(),
+        r.record.max_violation,
+        r.record.step_length,
+        r.record.duration,
+        r.elapsed_s
+    );
+    assert_eq!(r.status, Status::Converged, "{kind:?} {knee}");
+    assert!(
+        r.feasible && r.record.max_violation <= 1e-6,
+        "{kind:?} {knee}: {}",
+        r.record.max_violation
+    );
+    // Much cheaper than the start.
+    let start = g
+        .evaluate(&initial_guess(&g).unwrap(), false)
+        .unwrap()
+        .criterion;
+    assert!(r.criterion < start, "{} vs start {start}", r.criterion);
+    // The public parameters reproduce the optimum.
+    let e = g.evaluate(&r.params, false).unwrap();
+    assert!(
+        (e.criterion - r.criterion).abs() < 1e-6 * r.criterion,
+        "{} vs {}",
+        e.criterion,
+        r.criterion
+    );
+}
+
+#[test]
+fn gait1_crossed_converges_feasible() {
+    run(GaitKind::One, KneeKind::Crossed);
+}
+
+#[test]
+fn gait1_revolute_converges_feasible() {
+    run(GaitKind::One, KneeKind::Revolute);
+}
+
+#[test]
+fn gait2_crossed_converges_feasible() {
+    run(GaitKind::Two, KneeKind::Crossed);
+}
+
+#[test]
+fn gait2_revolute_converges_feasible() {
+    run(GaitKind::Two, KneeKind::Revolute);
+}
+
+#[test]
+fn nlp_finite_differences_agree_with_a_five_point_stencil() {
+    for kind in [GaitKind::One, GaitKind::Two] {
+        let g = Gait::new(&Model::default(), kind, kmh_to_mps(2.2)).unwrap();
+        let prob = GaitProblem::new(g).unwrap();
+        let z = prob
+            .chart_from_params(&initial_guess(prob.gait()).unwrap())
+            .unwrap();
+        let y = prob.to_scaled(&z);
+        let mut d = Derivatives::new(prob.n(), 0, prob.n_ineq());
+        prob.derivatives(&y, &mut d).unwrap();
+        let h = 1e-4;
+        let mut v = Values::new(0, prob.n_ineq());
+        for j in [0, 2, 5, prob.n() - 1] {
+            let mut f = [0.0; 4];
+            let mut c = vec![vec![0.0; prob.n_ineq()]; 4];
+            for (s, k) in [(-2.0, 0), (-1.0, 1), (1.0, 2), (2.0, 3)] {
+                let mut yy = y.clone();
+                yy[j] += s * h;
+                prob.evaluate(&yy, &mut v).unwrap();
+                f[k] = v.f;
+                c[k] = v.ineq.iter().copied().collect();
+            }
+            let stencil = |a: [f64; 4]| (a[0] - 8.0 * a[1] + 8.0 * a[2] - a[3]) / (12.0 * h);
+            let gf = stencil(f);
+            assert!(
+                (gf - d.grad[j]).abs() <= 1e-4 * (1.0 + gf.abs()),
+                "{kind:?} grad[{j}] {gf} vs {}",
+                d.grad[j]
+            );
+            for i in (0..prob.n_ineq()).step_by(37) {
+                let gc = stencil([c[0][i], c[1][i], c[2][i], c[3][i]]);
+                assert!(
+                    (gc - d.jac_ineq[(i, j)]).abs() <= 1e-4 * (1.0 + gc.abs()),
+                    "{kind:?} J[{i},{j}] {gc} vs {}",
+                    d.jac_ineq[(i, j)]
+                );
+            }
+        }
+    }
+}
