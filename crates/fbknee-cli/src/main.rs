@@ -16,6 +16,7 @@
 mod cmd;
 mod output;
 mod plot;
+mod speed;
 
 use std::io::Write;
 use std::process::ExitCode;
@@ -25,7 +26,8 @@ use clap::Parser;
 
 use cmd::{Command, InputError};
 
-/// Four-bar knees for bipedal robots: model files, knee kinematics and plots.
+/// Four-bar knees for bipedal robots: model files, knee kinematics and plots, inverse
+/// dynamics of a state, and gait evaluation.
 ///
 /// Every quantity is SI (m, kg, s, rad) unless a flag or column names another unit.
 #[derive(Debug, Parser)]
@@ -153,11 +155,15 @@ fn is_input_error(e: &fbknee_core::Error) -> bool {
     )
 }
 
-/// Whether the error is stdout closed under us (`fbknee ... | head`): not a failure.
+/// Whether the error is stdout closed under us (`fbknee ... | head`): not a failure. A
+/// JSON writer's error hides its I/O error from the chain, so it is asked for the kind.
 fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    use std::io::ErrorKind::BrokenPipe;
     e.chain().any(|c| {
         c.downcast_ref::<std::io::Error>()
-            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            .is_some_and(|io| io.kind() == BrokenPipe)
+            || c.downcast_ref::<serde_json::Error>()
+                .is_some_and(|j| j.io_error_kind() == Some(BrokenPipe))
     })
 }
 

@@ -469,3 +469,521 @@ fn a_panic_is_reported_as_an_internal_error() {
         .unwrap();
     assert_clean_error(&o, 1, &["internal error"]);
 }
+
+// ---- dynamics -----------------------------------------------------------------------
+
+/// The independent reference data of `tests/data/reference_states.json`.
+fn reference_states() -> serde_json::Value {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/reference_states.json");
+    let text = std::fs::read_to_string(&path).expect("reference states");
+    serde_json::from_str(&text).expect("reference states parse")
+}
+
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("an array")
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect()
+}
+
+/// Runs `fbknee dynamics --format json` on `state` (written to `dir/name`), expecting
+/// success, and returns the parsed output.
+fn dynamics_json(
+    dir: &Path,
+    name: &str,
+    state: &serde_json::Value,
+    knee: &str,
+) -> serde_json::Value {
+    let path = dir.join(name);
+    std::fs::write(&path, state.to_string()).unwrap();
+    let o = fbknee(&[
+        "dynamics",
+        "--state",
+        path_str(&path),
+        "--knee",
+        knee,
+        "--format",
+        "json",
+    ]);
+    assert!(o.status.success(), "{name}: {}", stderr(&o));
+    serde_json::from_slice(&o.stdout).expect("dynamics JSON parses")
+}
+
+fn named_values(v: &serde_json::Value, names: &[&str]) -> Vec<f64> {
+    names
+        .iter()
+        .map(|n| {
+            v[n].as_f64()
+                .unwrap_or_else(|| panic!("{n} missing in {v}"))
+        })
+        .collect()
+}
+
+const TORQUES: [&str; 6] = ["ankle1", "ankle2", "knee1", "hip1", "hip2", "knee2"];
+
+#[test]
+fn dynamics_reproduces_the_reference_single_support_torques() {
+    let dir = scratch("dynamics_reference");
+    let refs = reference_states();
+    let cases = refs["single_support_cases"].as_array().unwrap();
+    for (i, case) in cases.iter().enumerate() {
+        let knee = case["knee"].as_str().unwrap();
+        let independent = serde_json::json!({
+            "phase": "single_support",
+            "q": case["q6"], "qd": case["qd6"], "qdd": case["qdd6"],
+        });
+        let full = serde_json::json!({"x": case["x"], "xd": case["xd"], "xdd": case["xdd"]});
+        let gamma = floats(&case["Gamma"]);
+        let r1 = floats(&case["r1"]);
+        for (tag, state) in [("q", &independent), ("x", &full)] {
+            let v = dynamics_json(&dir, &format!("case{i}_{tag}.json"), state, knee);
+            assert_eq!(v["phase"], "single_support");
+            assert_eq!(v["knee"], knee);
+            let torques = named_values(&v["torques"], &TORQUES);
+            for (a, b) in torques.iter().zip(&gamma) {
+                assert!(
+                    (a - b).abs() < 1e-9,
+                    "case {i} ({tag}): {torques:?} vs {gamma:?}"
+                );
+            }
+            let r = named_values(&v["reaction"], &["fx", "fy", "couple"]);
+            for (a, b) in r.iter().zip(&r1) {
+                assert!((a - b).abs() < 1e-9, "case {i}: reaction {r:?} vs {r1:?}");
+            }
+            let zmp = case["zmp_x_rel_ankle1"].as_f64().unwrap();
+            assert!((v["zmp_x"].as_f64().unwrap() - zmp).abs() < 1e-9);
+            assert!(v["reduced"]["max_difference"].as_f64().unwrap() < 1e-8);
+            let kinetic = case["kinetic"].as_f64().unwrap();
+            assert!((v["kinetic_energy"].as_f64().unwrap() - kinetic).abs() < 1e-9);
+            // The completed state is the reference's full state.
+            let x = floats(&case["x"]);
+            let names: Vec<&String> = v["coordinates"].as_object().unwrap().keys().collect();
+            assert_eq!(names.len(), x.len());
+            for res in v["residuals"].as_object().unwrap().values() {
+                assert!(res.as_f64().unwrap() < 1e-8, "{}", v["residuals"]);
+            }
+        }
+    }
+}
+
+#[test]
+fn dynamics_table_names_every_quantity() {
+    let dir = scratch("dynamics_table");
+    let case = &reference_states()["single_support_cases"][0];
+    let path = dir.join("ss.json");
+    let state = serde_json::json!({
+        "phase": "single_support", "q": case["q6"], "qd": case["qd6"], "qdd": case["qdd6"],
+    });
+    std::fs::write(&path, state.to_string()).unwrap();
+    let o = fbknee(&["dynamics", "--state", path_str(&path)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    for s in [
+        "q_thigh2",
+        "y_hip",
+        "torque knee1",
+        "force loop2_y",
+        "couple",
+        "ZMP",
+        "reduced model",
+        "CoM",
+        "kinetic",
+        "residuals",
+    ] {
+        assert!(text.contains(s), "{s:?} missing from:\n{text}");
+    }
+    assert!(!text.contains("warning"), "{text}");
+}
+
+#[test]
+fn dynamics_of_a_double_support_sample_gives_the_gaits_torques() {
+    let dir = scratch("dynamics_ds");
+    let out = dir.join("g2.json");
+    let o = fbknee(&["evaluate", "--gait", "2", "--out", path_str(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let record = &file["record"];
+    let step = record["step_length"].as_f64().unwrap();
+    let samples = record["samples"].as_array().unwrap();
+    let ds: Vec<&serde_json::Value> = samples.iter().filter(|s| s["phase"] == "ds").collect();
+    assert!(ds.len() >= 3);
+    for (k, s) in ds.iter().enumerate().skip(1).take(2) {
+        // [q_foot1, q_foot2, q_shin1, q_thigh1, q_trunk] of the full state.
+        let pick = |key: &str| -> Vec<f64> {
+            let v = floats(&s[key]);
+            [0, 1, 2, 3, 6].iter().map(|&i| v[i]).collect()
+        };
+        let reaction = floats(&s["reaction"]);
+        let state = serde_json::json!({
+            "phase": "double_support",
+            "q": pick("x"), "qd": pick("xd"), "qdd": pick("xdd"),
+            "step": step, "rear_toe_fx": reaction[2],
+        });
+        let v = dynamics_json(&dir, &format!("ds{k}.json"), &state, "crossed");
+        assert_eq!(v["phase"], "double_support");
+        let torques = named_values(&v["torques"], &TORQUES);
+        let expected = floats(&s["torques"]);
+        for (a, b) in torques.iter().zip(&expected) {
+            assert!(
+                (a - b).abs() < 1e-9 * (1.0 + b.abs()),
+                "{torques:?} vs {expected:?}"
+            );
+        }
+        let heel = named_values(&v["front_heel"], &["fx", "fy"]);
+        let toe = named_values(&v["rear_toe"], &["fx", "fy"]);
+        for (a, b) in heel.iter().chain(&toe).zip(&reaction) {
+            assert!(
+                (a - b).abs() < 1e-8 * (1.0 + b.abs()),
+                "{heel:?} {toe:?} vs {reaction:?}"
+            );
+        }
+        for res in v["residuals"].as_object().unwrap().values() {
+            assert!(res.as_f64().unwrap() < 1e-8, "{}", v["residuals"]);
+        }
+    }
+    // The table form.
+    let path = dir.join("ds1.json");
+    let o = fbknee(&["dynamics", "--state", path_str(&path)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("front heel") && text.contains("rear toe") && text.contains("step"));
+}
+
+#[test]
+fn bad_state_files_are_one_line_input_errors() {
+    let dir = scratch("dynamics_bad");
+    let case = &reference_states()["single_support_cases"][0];
+    let good = serde_json::json!({
+        "phase": "single_support", "q": case["q6"], "qd": case["qd6"], "qdd": case["qdd6"],
+    });
+    let edit = |f: &dyn Fn(&mut serde_json::Map<String, serde_json::Value>)| {
+        let mut v = good.clone();
+        f(v.as_object_mut().unwrap());
+        v.to_string()
+    };
+    let (zeros5, zeros9) = (vec![0.0; 5], vec![0.0; 9]);
+    let ds = serde_json::json!({
+        "phase": "double_support", "q": [0.0, 0.0, 0.0, 0.1, 0.0], "qd": zeros5,
+        "qdd": zeros5, "step": 5.0, "rear_toe_fx": 0.0,
+    });
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "syntax.json",
+            "{\"phase\": \"single_support\", \"q\": [1,".into(),
+            vec!["JSON", "line"],
+        ),
+        (
+            "short.json",
+            edit(&|m| {
+                m["q"].as_array_mut().unwrap().pop();
+            }),
+            vec!["`q`", "5 entries", "expected 6", "q_foot2"],
+        ),
+        (
+            "type.json",
+            edit(&|m| {
+                m["qd"][2] = serde_json::json!("nan");
+            }),
+            vec!["invalid type", "nan"],
+        ),
+        (
+            "unknown.json",
+            edit(&|m| {
+                m.insert("qddd".into(), serde_json::json!([0.0]));
+            }),
+            vec!["unknown field", "qddd"],
+        ),
+        (
+            "missing.json",
+            edit(&|m| {
+                m.remove("qdd");
+            }),
+            vec!["missing field", "qdd"],
+        ),
+        (
+            "phase.json",
+            edit(&|m| {
+                m["phase"] = serde_json::json!("flight");
+            }),
+            vec!["unknown phase", "flight"],
+        ),
+        ("array.json", "[1, 2, 3]".into(), vec!["object"]),
+        (
+            "full_len.json",
+            serde_json::json!({"x": zeros9, "xd": zeros9, "xdd": zeros9}).to_string(),
+            vec!["`x`", "expected 13", "q_bc1"],
+        ),
+        (
+            "reach.json",
+            ds.to_string(),
+            vec!["cannot complete", "double-support"],
+        ),
+    ];
+    for (name, text, mentions) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        let o = fbknee(&["dynamics", "--state", path_str(&path)]);
+        let mut m = vec![name];
+        m.extend(mentions);
+        assert_clean_error(&o, 2, &m);
+    }
+    let o = fbknee(&["dynamics", "--state", path_str(&dir.join("absent.json"))]);
+    assert_clean_error(&o, 2, &["absent.json"]);
+}
+
+// ---- evaluate -----------------------------------------------------------------------
+
+/// The value of the `C_W:` line of an `evaluate` report.
+fn printed_cw(text: &str) -> f64 {
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("C_W:"))
+        .unwrap_or_else(|| panic!("no C_W line in:\n{text}"));
+    line["C_W:".len()..]
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .parse()
+        .expect("C_W is a number")
+}
+
+#[test]
+fn evaluate_runs_both_gaits_with_every_knee_from_the_built_in_start() {
+    for gait in ["1", "2"] {
+        for knee in ["crossed", "open", "revolute"] {
+            let o = fbknee(&["evaluate", "--gait", gait, "--knee", knee]);
+            assert!(o.status.success(), "gait {gait}, {knee}: {}", stderr(&o));
+            let text = stdout(&o);
+            let cw = printed_cw(&text);
+            assert!(cw.is_finite() && cw > 0.0, "{text}");
+            for s in [
+                &format!("gait:         {gait}")[..],
+                &format!("knee:         {knee}"),
+                "2.200 km/h (0.6111 m/s)",
+                "built-in starting point",
+                "step length:",
+                "duration:",
+                "feasibility:",
+                "worst constraints (10 of",
+                "impacts:",
+            ] {
+                assert!(text.contains(s), "{s:?} missing from:\n{text}");
+            }
+            assert!(text.contains("feasible when <= 1e-6"));
+            let impacts = if gait == "1" {
+                &["flat"][..]
+            } else {
+                &["toe", "heel"]
+            };
+            for i in impacts {
+                assert!(
+                    text.lines().any(|l| l.trim_start().starts_with(i)),
+                    "{text}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn evaluate_out_feeds_back_through_params_with_the_same_criterion() {
+    let dir = scratch("evaluate_out");
+    for gait in ["1", "2"] {
+        let first = dir.join(format!("g{gait}.json"));
+        let o = fbknee(&[
+            "evaluate",
+            "--gait",
+            gait,
+            "--knee",
+            "open",
+            "--out",
+            path_str(&first),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let cw = printed_cw(&stdout(&o));
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&first).unwrap()).expect("valid JSON");
+        for key in [
+            "fbknee_version",
+            "gait",
+            "knee",
+            "speed_kmh",
+            "params",
+            "param_names",
+            "model",
+            "record",
+        ] {
+            assert!(v.get(key).is_some(), "{key} missing");
+        }
+        assert_eq!(v["gait"].as_u64(), Some(gait.parse().unwrap()));
+        assert_eq!(v["knee"], "open");
+        assert_eq!(v["model"]["knee"]["kind"], "open");
+        assert!((v["speed_kmh"].as_f64().unwrap() - 2.2).abs() < 1e-12);
+        let n = if gait == "1" { 16 } else { 30 };
+        assert_eq!(v["params"].as_array().unwrap().len(), n);
+        assert_eq!(v["param_names"].as_array().unwrap().len(), n);
+        let criterion = v["record"]["criterion"].as_f64().unwrap();
+        assert!((criterion - cw).abs() <= 1e-3 * cw.max(1.0));
+        // The whole file, and its bare parameter array, give the same criterion.
+        let bare = dir.join(format!("bare{gait}.json"));
+        std::fs::write(&bare, v["params"].to_string()).unwrap();
+        for (i, input) in [&first, &bare].into_iter().enumerate() {
+            let again = dir.join(format!("again{gait}_{i}.json"));
+            let o = fbknee(&[
+                "evaluate",
+                "--gait",
+                gait,
+                "--knee",
+                "open",
+                "--params",
+                path_str(input),
+                "--out",
+                path_str(&again),
+            ]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            assert!(stdout(&o).contains(path_str(input)));
+            let w: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&again).unwrap()).unwrap();
+            assert_eq!(w["record"]["criterion"].as_f64(), Some(criterion));
+            assert_eq!(w["params"], v["params"]);
+        }
+    }
+    // Nothing but the files written (no temporary files left).
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 8);
+}
+
+#[test]
+fn evaluate_samples_set_the_grid() {
+    let dir = scratch("evaluate_samples");
+    let out = dir.join("g2.json");
+    let o = fbknee(&[
+        "evaluate",
+        "--gait",
+        "2",
+        "--samples",
+        "8",
+        "--out",
+        path_str(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("8 intervals per single support, 2 per double support"));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let samples = v["record"]["samples"].as_array().unwrap();
+    let count = |p: &str| samples.iter().filter(|s| s["phase"] == p).count();
+    assert_eq!((count("ss"), count("ds")), (9, 3));
+    for bad in ["30", "0", "2"] {
+        assert_clean_error(
+            &fbknee(&["evaluate", "--gait", "1", "--samples", bad]),
+            2,
+            &["--samples"],
+        );
+    }
+    assert_usage_error(
+        &fbknee(&["evaluate", "--gait", "1", "--samples", "four"]),
+        &["--samples"],
+    );
+}
+
+#[test]
+fn evaluate_refuses_bad_parameter_files() {
+    let dir = scratch("evaluate_bad");
+    let start = dir.join("g1.json");
+    let o = fbknee(&["evaluate", "--gait", "1", "--out", path_str(&start)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&start).unwrap()).unwrap();
+    let params = floats(&v["params"]);
+
+    // Wrong length: exit 2, the expected names listed.
+    let short = dir.join("short.json");
+    std::fs::write(&short, serde_json::json!(params[..15]).to_string()).unwrap();
+    let o = fbknee(&["evaluate", "--gait", "1", "--params", path_str(&short)]);
+    assert_clean_error(
+        &o,
+        2,
+        &[
+            "short.json",
+            "15 parameters",
+            "takes 16",
+            "x_h(T)",
+            "qd_trunk(T)",
+        ],
+    );
+    // A gait-1 file for gait 2.
+    let o = fbknee(&["evaluate", "--gait", "2", "--params", path_str(&start)]);
+    assert_clean_error(&o, 2, &["g1.json", "gait 1"]);
+    // Not numbers, not an array.
+    for (name, text, mention) in [
+        ("type.json", "[1.0, \"x\"]", "params[1]"),
+        ("object.json", "{\"p\": [1.0]}", "params"),
+        ("syntax.json", "[1.0,", "JSON"),
+        ("scalar.json", "3.0", "array"),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        let o = fbknee(&["evaluate", "--gait", "1", "--params", path_str(&path)]);
+        assert_clean_error(&o, 2, &[name, mention]);
+    }
+    // Parameters that cannot be assembled (the hip 2 m above the ankle): exit 1, one line.
+    let mut far = params.clone();
+    far[1] = 2.0;
+    let path = dir.join("far.json");
+    std::fs::write(&path, serde_json::json!(far).to_string()).unwrap();
+    let o = fbknee(&["evaluate", "--gait", "1", "--params", path_str(&path)]);
+    assert_clean_error(&o, 1, &["cannot be assembled", "gait 1", "out of reach"]);
+    assert_eq!(stderr(&o).lines().count(), 1, "{}", stderr(&o));
+}
+
+#[test]
+fn speeds_need_a_unit_and_a_positive_value() {
+    for bad in [
+        "2.2", "-1km/h", "fastkm/h", "2.2mph", "0m/s", "nankm/h", "km/h",
+    ] {
+        let o = fbknee(&["evaluate", "--gait", "1", "--speed", bad]);
+        assert_usage_error(&o, &["--speed", bad]);
+        assert!(o.stdout.is_empty());
+    }
+    assert_usage_error(
+        &fbknee(&["evaluate", "--gait", "1", "--speed", "2.2"]),
+        &["unit", "km/h"],
+    );
+    assert_usage_error(
+        &fbknee(&["evaluate", "--gait", "1", "--speed", "-1km/h"]),
+        &["positive"],
+    );
+    assert_usage_error(
+        &fbknee(&["evaluate", "--gait", "1", "--speed", "2.2mph"]),
+        &["mph"],
+    );
+    // Both units, the same speed.
+    let a = fbknee(&[
+        "evaluate", "--gait", "1", "--speed", "3.6km/h", "--worst", "0",
+    ]);
+    let b = fbknee(&["evaluate", "--gait", "1", "--speed", "1m/s", "--worst", "0"]);
+    assert!(
+        a.status.success() && b.status.success(),
+        "{}{}",
+        stderr(&a),
+        stderr(&b)
+    );
+    assert!(stdout(&a).contains("3.600 km/h (1.0000 m/s)"));
+    assert_eq!(printed_cw(&stdout(&a)), printed_cw(&stdout(&b)));
+    assert!(!stdout(&a).contains("worst constraints"));
+    // And other bad flags.
+    assert_usage_error(&fbknee(&["evaluate", "--gait", "3"]), &["1, 2"]);
+    assert_usage_error(&fbknee(&["evaluate"]), &["--gait"]);
+}
+
+#[test]
+fn help_of_the_new_commands_succeeds() {
+    for cmd in ["dynamics", "evaluate"] {
+        let o = fbknee(&[cmd, "--help"]);
+        assert!(o.status.success(), "{cmd}: {}", stderr(&o));
+        assert!(!o.stdout.is_empty());
+    }
+    assert!(stdout(&fbknee(&["evaluate", "--help"])).contains("0.61m/s"));
+    assert!(stdout(&fbknee(&["dynamics", "--help"])).contains("rear_toe_fx"));
+}

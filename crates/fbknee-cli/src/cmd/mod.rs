@@ -5,6 +5,8 @@
 //! `run(self, out)` method, plus one variant of [`Command`] and its arm in
 //! [`Command::run`].
 
+pub mod dynamics;
+pub mod evaluate;
 pub mod fourbar;
 pub mod model;
 
@@ -23,6 +25,13 @@ pub enum Command {
     /// Four-bar knee kinematics: singular angles, usable range, theta(alpha), mu, ICR; plots
     /// of paper Figs. 4, 6, 7 and 8.
     Fourbar(fourbar::FourbarArgs),
+    /// Inverse dynamics of one state (single or double support): torques, loop forces,
+    /// ground reactions and ZMP, CoM, energies and constraint residuals.
+    Dynamics(dynamics::DynamicsArgs),
+    /// Evaluate a gait's parameter vector (a file, or the built-in start): C_W, step,
+    /// durations, feasibility, the worst constraints and the impacts; optionally write
+    /// the full record as JSON.
+    Evaluate(evaluate::EvaluateArgs),
 }
 
 impl Command {
@@ -31,6 +40,8 @@ impl Command {
         match self {
             Command::Model(args) => args.run(out),
             Command::Fourbar(args) => args.run(out),
+            Command::Dynamics(args) => args.run(out),
+            Command::Evaluate(args) => args.run(out),
         }
     }
 }

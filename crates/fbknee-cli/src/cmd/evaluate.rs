@@ -1,0 +1,429 @@
+//! `fbknee evaluate`: one evaluation of a gait's parameter vector (SPEC §9–§10) with the
+//! full record: step length, durations, the criterion `C_W` and its phase parts, the
+//! feasibility (largest constraint value), the worst constraints by name, and the impacts
+//! with their validity checks. The parameters come from a JSON file (a plain array, or an
+//! object with a `params` array such as the `--out` file of an earlier run) or are the
+//! built-in starting point; `--out` writes the parameters, the model and the record as one
+//! JSON object that `--params` reads back.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::anyhow;
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind, GaitRecord};
+use fbknee_core::model::write_atomic;
+use fbknee_core::{KneeKind, Model};
+use serde::Serialize;
+
+use super::{knee_parser, override_knee, InputError, ModelFlag};
+use crate::output::{self, cell};
+use crate::speed::{speed_parser, Speed};
+
+/// A gait is feasible when its largest constraint value is at most this.
+pub const FEASIBILITY_TOLERANCE: f64 = 1e-6;
+
+/// Largest `--samples` accepted (a sanity bound on the work and the record's size).
+const MAX_SAMPLES: usize = 4096;
+
+/// Flags of `fbknee evaluate`.
+#[derive(Debug, clap::Args)]
+#[command(
+    after_help = "A --params file is a JSON array of numbers in the gait's parameter \
+    order, or an object whose `params` array holds them (the --out file of `evaluate` or \
+    `optimize`). Exit code 0 when the evaluation ran, feasible or not; 2 for bad input; 1 when \
+    the parameters cannot be assembled into a step.\n\n\
+    Examples:\n  \
+    fbknee evaluate --gait 1\n  \
+    fbknee evaluate --gait 2 --knee open --speed 3km/h --out start.json\n  \
+    fbknee evaluate --gait 2 --params start.json --samples 64 --worst 20"
+)]
+pub struct EvaluateArgs {
+    /// Which gait: 1 (single support, flat-foot impact) or 2 (double support, toe impact,
+    /// single support, heel impact).
+    #[arg(long, value_parser = gait_parser())]
+    pub gait: GaitKind,
+
+    /// Knee kind, overriding the model's.
+    #[arg(long, value_parser = knee_parser(&KneeKind::ALL))]
+    pub knee: Option<KneeKind>,
+
+    /// `--model FILE`.
+    #[command(flatten)]
+    pub model: ModelFlag,
+
+    /// Walking speed with its unit, e.g. 2.2km/h or 0.61m/s [default: the model's
+    /// run.speed_kmh].
+    #[arg(long, value_parser = speed_parser(), allow_hyphen_values = true)]
+    pub speed: Option<Speed>,
+
+    /// Parameter file (JSON); the built-in starting point if not given.
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+
+    /// Write the parameters, the model and the full record to FILE (JSON, atomically).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+
+    /// Sample intervals per single-support phase (a multiple of 4; double support gets
+    /// N/4 rounded up to even) [default: the model's run settings].
+    #[arg(long, value_name = "N")]
+    pub samples: Option<usize>,
+
+    /// How many of the largest constraint values to list.
+    #[arg(long, value_name = "K", default_value_t = 10)]
+    pub worst: usize,
+}
+
+/// Parser of `--gait`: `1` or `2`.
+fn gait_parser() -> impl TypedValueParser<Value = GaitKind> {
+    PossibleValuesParser::new(["1", "2"])
+        .try_map(|s| GaitKind::from_number(s.parse::<u8>().unwrap_or(0)))
+}
+
+/// The `--out` file: everything needed to read the parameters back and to redo the run.
+#[derive(Debug, Serialize)]
+pub struct EvaluationFile<'a> {
+    /// Version of the tool that wrote the file.
+    pub fbknee_version: &'static str,
+    /// 1 or 2.
+    pub gait: u8,
+    /// Knee kind.
+    pub knee: &'static str,
+    /// Walking speed (km/h).
+    pub speed_kmh: f64,
+    /// The parameters (the gait's public parameterisation).
+    pub params: &'a [f64],
+    /// Their names.
+    pub param_names: &'a [String],
+    /// The model evaluated.
+    pub model: &'a Model,
+    /// The record of the evaluation.
+    pub record: &'a GaitRecord,
+}
+
+/// Where the parameters came from, and what their file says about them.
+struct ParamsSource {
+    /// For the report: the file's name, or the built-in start.
+    label: String,
+    /// The knee the file records, if any.
+    knee: Option<String>,
+    /// The speed (km/h) the file records, if any.
+    speed_kmh: Option<f64>,
+}
+
+/// Samples per double-support phase for `ss` per single-support phase: `ss / 4` rounded
+/// up to even.
+pub fn double_support_samples(ss: usize) -> usize {
+    let ds = ss.div_ceil(4);
+    ds + ds % 2
+}
+
+/// Reads a parameter file for `gait`: a JSON array of numbers, or an object with a
+/// `params` array. Every failure is an [`InputError`] starting with the file's name; a
+/// wrong length lists the expected names.
+fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>, ParamsSource)> {
+    let name = path.display().to_string();
+    let bad = |msg: String| InputError::new(format!("{name}: {msg}"));
+    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| bad(format!("not valid JSON: {e}")))?;
+    let mut source = ParamsSource {
+        label: name.clone(),
+        knee: None,
+        speed_kmh: None,
+    };
+    let array = match &value {
+        serde_json::Value::Array(a) => a,
+        serde_json::Value::Object(o) => {
+            let Some(p) = o.get("params") else {
+                return Err(bad("an object of parameters needs a `params` array".into()).into());
+            };
+            let Some(a) = p.as_array() else {
+                return Err(bad("`params` must be an array of numbers".into()).into());
+            };
+            if let Some(g) = o.get("gait") {
+                let n = g
+                    .as_u64()
+                    .or_else(|| g.as_str().and_then(|s| s.trim().parse().ok()));
+                if n != Some(u64::from(gait.kind().number())) {
+                    return Err(bad(format!(
+                        "the file is for gait {g}, not gait {}",
+                        gait.kind().number()
+                    ))
+                    .into());
+                }
+            }
+            source.knee = o.get("knee").and_then(|k| k.as_str()).map(str::to_string);
+            source.speed_kmh = o.get("speed_kmh").and_then(|v| v.as_f64());
+            a
+        }
+        _ => {
+            return Err(bad(
+                "expected an array of numbers or an object with a `params` array".into(),
+            )
+            .into())
+        }
+    };
+    let params: Vec<f64> = array
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            v.as_f64()
+                .ok_or_else(|| bad(format!("`params[{i}]` is not a number: {v}")))
+        })
+        .collect::<Result<_, _>>()?;
+    let names = gait.parameter_names();
+    if params.len() != names.len() {
+        return Err(bad(format!(
+            "{} parameters, but gait {} takes {}: {}",
+            params.len(),
+            gait.kind().number(),
+            names.len(),
+            names.join(", ")
+        ))
+        .into());
+    }
+    Ok((params, source))
+}
+
+/// A one-line failure with exit code 1 (no core error in its chain, so it is not taken for
+/// bad input).
+fn failure(what: &str, e: &fbknee_core::Error) -> anyhow::Error {
+    anyhow!("{what}: {e}")
+}
+
+impl EvaluateArgs {
+    /// Runs the subcommand.
+    pub fn run(self, out: &mut dyn Write) -> anyhow::Result<()> {
+        let model = override_knee(self.model.load()?, self.knee)?;
+        let speed = match self.speed {
+            Some(v) => v,
+            None => Speed::from_kmh(model.run.speed_kmh)
+                .map_err(|e| InputError::new(format!("the model's run.speed_kmh: {e}")))?,
+        };
+        let n = self.gait.number();
+        let mut gait = Gait::new(&model, self.gait, speed.mps())?;
+        if let Some(ss) = self.samples {
+            if ss < 4 || !ss.is_multiple_of(4) || ss > MAX_SAMPLES {
+                return Err(InputError::new(format!(
+                    "--samples {ss}: must be a multiple of 4 between 4 and {MAX_SAMPLES} \
+                     (intervals per single-support phase)"
+                ))
+                .into());
+            }
+            gait = gait.with_samples(ss, double_support_samples(ss))?;
+        }
+        let (params, source) = match &self.params {
+            Some(path) => read_params(path, &gait)?,
+            None => (
+                initial_guess(&gait).map_err(|e| {
+                    failure(
+                        &format!("the built-in starting point of gait {n} fails"),
+                        &e,
+                    )
+                })?,
+                ParamsSource {
+                    label: "built-in starting point".into(),
+                    knee: None,
+                    speed_kmh: None,
+                },
+            ),
+        };
+        let knee = model.knee.kind.name();
+        if let Some(k) = source.knee.as_deref().filter(|k| *k != knee) {
+            eprintln!("warning: the parameters were recorded for the {k} knee, evaluated with the {knee} knee");
+        }
+        if let Some(v) = source
+            .speed_kmh
+            .filter(|v| (v - speed.kmh()).abs() > 1e-9 * v.abs().max(1.0))
+        {
+            eprintln!(
+                "warning: the parameters were recorded at {v} km/h, evaluated at {:.6} km/h (pass --speed {v}km/h to match)",
+                speed.kmh()
+            );
+        }
+        let evaluation = gait.evaluate(&params, true).map_err(|e| {
+            failure(
+                &format!("the parameters cannot be assembled into a step of gait {n}"),
+                &e,
+            )
+        })?;
+        let record = evaluation
+            .record
+            .ok_or_else(|| anyhow!("the core returned no record of the evaluation"))?;
+
+        if let Some(path) = &self.out {
+            let file = EvaluationFile {
+                fbknee_version: env!("CARGO_PKG_VERSION"),
+                gait: n,
+                knee,
+                speed_kmh: speed.kmh(),
+                params: &record.params,
+                param_names: &record.param_names,
+                model: &model,
+                record: &record,
+            };
+            let mut text = serde_json::to_vec_pretty(&file)?;
+            text.push(b'\n');
+            write_atomic(path, &text)?;
+        }
+        write_report(out, &self, &gait, speed, &source.label, &record)
+    }
+}
+
+fn write_report(
+    out: &mut dyn Write,
+    args: &EvaluateArgs,
+    gait: &Gait,
+    speed: Speed,
+    source: &str,
+    r: &GaitRecord,
+) -> anyhow::Result<()> {
+    let s = gait.settings();
+    let (gait_line, samples) = match gait.kind() {
+        GaitKind::One => (
+            "1 (single support on a flat foot, flat-foot impact)",
+            format!("{} intervals per single support", s.samples_ss),
+        ),
+        GaitKind::Two => (
+            "2 (double support, toe impact, single support, heel impact)",
+            format!(
+                "{} intervals per single support, {} per double support",
+                s.samples_ss, s.samples_ds
+            ),
+        ),
+    };
+    let max = r.max_violation;
+    let feasible = max <= FEASIBILITY_TOLERANCE;
+    let mut lines = vec![
+        ("gait".to_string(), gait_line.to_string()),
+        ("knee".to_string(), r.knee.clone()),
+        ("speed".to_string(), speed.to_string()),
+        (
+            "parameters".to_string(),
+            format!("{source} ({} values)", r.params.len()),
+        ),
+        ("samples".to_string(), samples),
+        (
+            "step length".to_string(),
+            format!("{} m (ankle to ankle)", cell(Some(r.step_length), 4)),
+        ),
+        (
+            "duration".to_string(),
+            format!(
+                "{} s (DS {} s, SS {} s)",
+                cell(Some(r.duration), 4),
+                cell(Some(r.duration_ds), 4),
+                cell(Some(r.duration_ss), 4)
+            ),
+        ),
+        (
+            "C_W".to_string(),
+            format!(
+                "{} (N m)² s / m (DS {}, SS {})",
+                cell(Some(r.criterion), 3),
+                cell(Some(r.criterion_ds), 3),
+                cell(Some(r.criterion_ss), 3)
+            ),
+        ),
+        (
+            "feasibility".to_string(),
+            format!(
+                "{}: max violation {:.3e} over {} constraints (feasible when <= {:.0e})",
+                if feasible { "feasible" } else { "infeasible" },
+                max,
+                r.constraints.len(),
+                FEASIBILITY_TOLERANCE
+            ),
+        ),
+    ];
+    if let Some(p) = &args.out {
+        lines.push(("record".to_string(), format!("written to {}", p.display())));
+    }
+    output::write_summary(out, &lines)?;
+
+    writeln!(out, "\nparameters:")?;
+    let rows: Vec<Vec<String>> = r
+        .param_names
+        .iter()
+        .zip(&r.params)
+        .enumerate()
+        .map(|(i, (n, v))| vec![i.to_string(), n.clone(), format!("{v:.6}")])
+        .collect();
+    output::write_table(out, &["#", "name", "value"], &rows)?;
+
+    let worst = r.worst_constraints(args.worst);
+    if !worst.is_empty() {
+        writeln!(
+            out,
+            "\nworst constraints ({} of {}, largest first; > 0 is violated):",
+            worst.len(),
+            r.constraints.len()
+        )?;
+        let rows: Vec<Vec<String>> = worst
+            .iter()
+            .map(|(info, v)| {
+                vec![
+                    info.name.clone(),
+                    info.phase.to_string(),
+                    cell(Some(info.time), 4),
+                    format!("{v:.4e}"),
+                ]
+            })
+            .collect();
+        output::write_table(out, &["name", "phase", "t[s]", "value"], &rows)?;
+    }
+
+    writeln!(out, "\nimpacts:")?;
+    let yes = |b: bool| if b { "yes" } else { "NO" }.to_string();
+    let rows: Vec<Vec<String>> = r
+        .impacts
+        .iter()
+        .map(|i| {
+            let v = &i.impact.validity;
+            vec![
+                i.name.to_string(),
+                cell(Some(i.t), 4),
+                yes(v.all()),
+                yes(v.normal_impulse_positive),
+                yes(v.friction_cone),
+                yes(v.cop_inside_foot),
+                yes(v.leaving_upwards),
+                cell(Some(i.impact.kinetic[0]), 4),
+                cell(Some(i.impact.kinetic[1]), 4),
+            ]
+        })
+        .collect();
+    output::write_table(
+        out,
+        &[
+            "name",
+            "t[s]",
+            "valid",
+            "normal>=0",
+            "friction",
+            "CoP in foot",
+            "leaves up",
+            "KE- [J]",
+            "KE+ [J]",
+        ],
+        &rows,
+    )?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn double_support_gets_a_quarter_rounded_up_to_even() {
+        assert_eq!(double_support_samples(32), 8);
+        assert_eq!(double_support_samples(4), 2);
+        assert_eq!(double_support_samples(12), 4);
+        assert_eq!(double_support_samples(64), 16);
+        assert_eq!(double_support_samples(40), 10);
+        assert_eq!(double_support_samples(44), 12);
+    }
+}
