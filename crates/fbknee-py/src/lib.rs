@@ -11,7 +11,10 @@
 //! - [`util`]: the one GIL-release helper ([`util::detach`]) and input/output conversions;
 //! - [`model`]: `Model` (`fbknee_core::model`);
 //! - [`fourbar`]: `FourBar` (`fbknee_core::kinematics::fourbar`);
-//! - [`biped`]: `Biped` (`fbknee_core::dynamics`, `fbknee_core::impact`).
+//! - [`biped`]: `Biped` (`fbknee_core::dynamics`, `fbknee_core::impact`);
+//! - [`gait`]: `Gait` (`fbknee_core::gait`, `fbknee_core::gait::initial`);
+//! - [`optimize`]: `optimize`, `OptimizeResult` and `GaitNlp`
+//!   (`fbknee_core::gait::optimize`, `fbknee_core::gait::problem`).
 //!
 //! pyo3's `extension-module` feature is off by default (maturin turns it on), so
 //! `cargo test --workspace` and clippy link this crate.
@@ -19,7 +22,9 @@
 pub mod biped;
 pub mod errors;
 pub mod fourbar;
+pub mod gait;
 pub mod model;
+pub mod optimize;
 pub mod util;
 
 use pyo3::prelude::*;
@@ -32,5 +37,7 @@ fn _fbknee(m: &Bound<'_, PyModule>) -> PyResult<()> {
     model::register(m)?;
     fourbar::register(m)?;
     biped::register(m)?;
+    gait::register(m)?;
+    optimize::register(m)?;
     Ok(())
 }

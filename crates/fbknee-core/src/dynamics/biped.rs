@@ -167,6 +167,7 @@ pub struct Biped {
     /// Trunk top (drawing).
     trunk_top: Chain,
     total_mass: f64,
+    leg: crate::kinematics::leg::LegGeometry,
 }
 
 /// Buffers and results of [`Biped::compute`], allocated once per biped.
@@ -329,6 +330,7 @@ impl Biped {
             loops,
             trunk_top: hip.then(layout.trunk, Vec2::new(0.0, tr.length)),
             total_mass,
+            leg: crate::kinematics::leg::LegGeometry::new(model)?,
         })
     }
 
@@ -346,6 +348,11 @@ impl Biped {
     /// The knee.
     pub fn knee(&self) -> &Knee {
         &self.knee
+    }
+
+    /// The leg geometry (length against flexion, inverse kinematics).
+    pub fn leg(&self) -> &crate::kinematics::leg::LegGeometry {
+        &self.leg
     }
 
     /// The coordinate layout.
@@ -437,13 +444,24 @@ impl Biped {
                 data.mass_matrix[(k, k)] += b.inertia;
             }
         }
-        for (i, l) in self.loops.iter().enumerate() {
-            l.jacobian_into(x, &mut data.loop_jacobian, 2 * i);
-            let jd = l.jdot_xd(x, xd);
-            data.loop_bias[2 * i] = jd.x;
-            data.loop_bias[2 * i + 1] = jd.y;
-        }
+        self.loops_into(x, xd, &mut data.loop_jacobian, &mut data.loop_bias);
         self.actuation_into(&mut data.actuation);
+    }
+
+    /// Writes the loop Jacobian rows (from row 0) and `J̇_loop ẋ` into `jac`, `jdxd`.
+    pub fn loops_into(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        jac: &mut DMatrix<f64>,
+        jdxd: &mut DVector<f64>,
+    ) {
+        for (i, l) in self.loops.iter().enumerate() {
+            l.jacobian_into(x, jac, 2 * i);
+            let jd = l.jdot_xd(x, xd);
+            jdxd[2 * i] = jd.x;
+            jdxd[2 * i + 1] = jd.y;
+        }
     }
 
     /// `D_Gamma` (n×6): column i holds the coefficients of joint variable i (SPEC §5).

@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::biped::{Biped, Contact};
 use crate::error::{check_finite, check_len, Error, Result};
-use crate::kinematics::leg::{FlexionBranch, LegGeometry};
+use crate::kinematics::leg::FlexionBranch;
 use crate::math::Vec2;
 
 /// A full state.
@@ -79,10 +79,7 @@ impl Biped {
         let m = nl + contacts.iter().map(|c| c.rows()).sum::<usize>();
         let mut j = DMatrix::zeros(m, self.n());
         let mut jd = DVector::zeros(m);
-        let mut data = self.data();
-        self.compute_unchecked(x, xd, &mut data);
-        j.rows_mut(0, nl).copy_from(&data.loop_jacobian);
-        jd.rows_mut(0, nl).copy_from(&data.loop_bias);
+        self.loops_into(x, xd, &mut j, &mut jd);
         let mut row = nl;
         for &c in contacts {
             self.contact_into(c, x, xd, &mut j, &mut jd, row);
@@ -212,8 +209,7 @@ impl Biped {
                 &Vec2::new(f.length - f.heel_to_ankle, -f.ankle_height),
             );
         let hip = Vec2::new(x[lay.hip_x], x[lay.hip_y]);
-        let leg = LegGeometry::new(self.model())?;
-        let (qs2, qt2) = leg.inverse(hip, ankle2, rear_branch)?;
+        let (qs2, qt2) = self.leg().inverse(hip, ankle2, rear_branch)?;
         x[l2.shin] = qs2;
         x[l2.thigh] = qt2;
         // Bars of leg 2 (positions only: rates come from the linear solve).

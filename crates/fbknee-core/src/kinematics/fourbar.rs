@@ -213,6 +213,9 @@ pub struct FourBar {
     pub motor: MotorPlace,
     /// Assembly branch `s = sign cross(v(phi_b), v(phi_d))`, fixed along the branch.
     pub branch: f64,
+    /// The usable range of `cached_motor`, computed once at construction.
+    #[serde(skip)]
+    cached_range: Option<(MotorPlace, f64, f64)>,
 }
 
 impl FourBar {
@@ -244,6 +247,7 @@ impl FourBar {
             kind,
             motor,
             branch: 1.0,
+            cached_range: None,
         };
         let up = fb.free_end(0.0, 1.0);
         let down = fb.free_end(0.0, -1.0);
@@ -257,6 +261,8 @@ impl FourBar {
             }
             _ => return Err(Error::cannot_assemble(0.0)),
         };
+        let (lo, hi) = fb.usable_range();
+        fb.cached_range = Some((motor, lo, hi));
         Ok(fb)
     }
 
@@ -523,6 +529,11 @@ impl FourBar {
     /// nearest singular angles below and above `theta = 0` (`(-pi, pi)` if none).
     pub fn usable_range(&self) -> (f64, f64) {
         use std::f64::consts::PI;
+        if let Some((m, lo, hi)) = self.cached_range {
+            if m == self.motor {
+                return (lo, hi);
+            }
+        }
         let s = self.singularities();
         let lo = s
             .iter()

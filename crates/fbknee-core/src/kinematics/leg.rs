@@ -38,6 +38,8 @@ pub struct LegGeometry {
     pub thigh: f64,
     theta_star: f64,
     reach: f64,
+    /// Bracket of flexions searched by the inverse kinematics.
+    range: (f64, f64),
 }
 
 impl LegGeometry {
@@ -50,7 +52,12 @@ impl LegGeometry {
             thigh: model.thigh.length,
             theta_star: 0.0,
             reach: 0.0,
+            range: (-2.6, 2.6),
         };
+        if let Some(fb) = knee.four_bar() {
+            let (l, h) = fb.usable_range();
+            g.range = (l.max(-std::f64::consts::FRAC_PI_2), h.min(2.6));
+        }
         // Maximise |w|² by golden section on [-30°, 40°] (unimodal for physical knees).
         let f = |t: f64| g.hip_to_ankle(t).map(|w| w.0.norm_squared()).unwrap_or(0.0);
         let (mut a, mut b) = ((-30f64).to_radians(), 40f64.to_radians());
@@ -148,13 +155,7 @@ impl LegGeometry {
             }
             Ok(0.5 * (a + b))
         };
-        let (lo, hi) = match self.knee.four_bar() {
-            Some(fb) => {
-                let (l, h) = fb.usable_range();
-                (l.max(-std::f64::consts::FRAC_PI_2), h.min(2.6))
-            }
-            None => (-2.6, 2.6),
-        };
+        let (lo, hi) = self.range;
         let extended = || solve(lo, ts);
         let flexed = || solve(ts, hi);
         match branch {

@@ -9,6 +9,12 @@ the shin's top point K_s. Arrays come back as new 1-D C-contiguous float64 numpy
 - ``Biped``: the closed-loop biped (SPEC §4–§8): mass matrix, Jacobians, points, energies,
   state completion, inverse and forward dynamics, impacts. Contacts are named ``"flat1"``,
   ``"heel2"``, ``"toe1"``, ...
+- ``Gait``: a cyclic gait (SPEC §9; gait 1 or 2) on a model at a speed: its built-in start,
+  and ``evaluate(params)`` into the criterion ``C_W``, the constraints ``g <= 0`` and the
+  record (time series as numpy arrays, impacts).
+- ``optimize``: the SQP of SPEC §10 on a gait, returning an ``OptimizeResult``.
+- ``GaitNlp``: the same NLP as the SQP sees it (scaled chart variables, bounds, objective,
+  constraints, finite-difference derivatives), for other solvers such as scipy's SLSQP.
 - Errors: every exception is a ``FbkneeError``, itself a ``ValueError``; one subclass per
   kind of bad input (``InvalidParameterError``, ``ParseError``, ...), carrying the offending
   field and value as attributes.
@@ -20,22 +26,30 @@ from fbknee._fbknee import (
     DimensionError,
     FbkneeError,
     FourBar,
+    Gait,
+    GaitNlp,
     InvalidParameterError,
     IoError,
     Model,
     NotConvergedError,
     NotFiniteError,
+    OptimizeResult,
     OutOfReachError,
     ParseError,
     SingularError,
     UnknownOptionError,
     __version__,
+    optimize,
 )
 
 __all__ = [
     "Model",
     "FourBar",
     "Biped",
+    "Gait",
+    "optimize",
+    "OptimizeResult",
+    "GaitNlp",
     "FbkneeError",
     "InvalidParameterError",
     "ParseError",

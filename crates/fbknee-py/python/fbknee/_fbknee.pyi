@@ -92,6 +92,78 @@ class _Impact(TypedDict):
     foot_vy_plus: NDArray[np.float64]
     validity: _ImpactValidity
 
+_GaitNumber = Literal[1, 2]
+_Phase = Literal["ds", "ss"]
+_ConstraintPhase = Literal["ds", "ss", "toe_impact", "heel_impact", "impact", "gait"]
+_Status = Literal[
+    "converged",
+    "infeasible",
+    "max_iterations",
+    "step_too_small",
+    "qp_failure",
+    "evaluation_failed",
+]
+
+class _GaitImpact(TypedDict):
+    name: Literal["flat", "toe", "heel"]
+    t: float
+    x: NDArray[np.float64]
+    xd_minus: NDArray[np.float64]
+    xd_plus: NDArray[np.float64]
+    contacts: list[_ContactImpulse]
+    kinetic: tuple[float, float]
+    validity: _ImpactValidity
+
+class _GaitEvaluation(TypedDict):
+    gait: _GaitNumber
+    knee: _KneeKind
+    speed_kmh: float
+    criterion: float
+    constraints: NDArray[np.float64]
+    max_violation: float
+    feasible: bool
+    t: NDArray[np.float64]
+    phase: list[_Phase]
+    x: NDArray[np.float64]
+    xd: NDArray[np.float64]
+    xdd: NDArray[np.float64]
+    torques: NDArray[np.float64]
+    joint_speeds: NDArray[np.float64]
+    reaction: list[NDArray[np.float64]]
+    ground_force: NDArray[np.float64]
+    zmp_x: NDArray[np.float64]
+    com: NDArray[np.float64]
+    hip: NDArray[np.float64]
+    kinetic: NDArray[np.float64]
+    potential: NDArray[np.float64]
+    step_length: float
+    duration: float
+    duration_ds: float
+    duration_ss: float
+    criterion_ds: float
+    criterion_ss: float
+    impacts: list[_GaitImpact]
+    params: NDArray[np.float64]
+    param_names: list[str]
+
+class _StartSummary(TypedDict):
+    start: int
+    status: _Status
+    criterion: float
+    max_violation: float
+    iterations: int
+
+class _IterationRecord(TypedDict):
+    iteration: int
+    objective: float
+    max_violation: float
+    step_norm: float
+    kkt: float
+    merit: float
+    penalty: float
+    alpha: float
+    hessian_reset: bool
+
 class FbkneeError(ValueError): ...
 
 class InvalidParameterError(FbkneeError):
@@ -275,4 +347,111 @@ class Biped:
         after: Sequence[_Contact] = ["flat2"],
         leaving: Sequence[_Contact] = ["flat1"],
     ) -> _Impact: ...
+    def __repr__(self) -> str: ...
+
+@final
+class Gait:
+    def __new__(
+        cls,
+        gait: _GaitNumber,
+        model: Optional[Model] = None,
+        knee: Optional[_KneeKind] = None,
+        speed_kmh: Optional[float] = None,
+        samples: Optional[int] = None,
+    ) -> Gait: ...
+    @property
+    def gait(self) -> _GaitNumber: ...
+    @property
+    def knee(self) -> _KneeKind: ...
+    @property
+    def speed_kmh(self) -> float: ...
+    @property
+    def samples(self) -> int: ...
+    @property
+    def samples_ds(self) -> int: ...
+    @property
+    def model(self) -> Model: ...
+    @property
+    def n_params(self) -> int: ...
+    @property
+    def parameter_names(self) -> list[str]: ...
+    @property
+    def n_constraints(self) -> int: ...
+    def initial_guess(self) -> NDArray[np.float64]: ...
+    def evaluate(self, params: NDArray[np.float64]) -> _GaitEvaluation: ...
+    def constraint_names(
+        self, params: NDArray[np.float64]
+    ) -> list[tuple[str, _ConstraintPhase, float]]: ...
+    def record_json(self, params: NDArray[np.float64]) -> str: ...
+    def __repr__(self) -> str: ...
+
+@final
+class OptimizeResult:
+    @property
+    def status(self) -> _Status: ...
+    @property
+    def success(self) -> bool: ...
+    @property
+    def feasible(self) -> bool: ...
+    @property
+    def criterion(self) -> float: ...
+    @property
+    def params(self) -> NDArray[np.float64]: ...
+    @property
+    def chart(self) -> NDArray[np.float64]: ...
+    @property
+    def chart_names(self) -> list[str]: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def evaluations(self) -> int: ...
+    @property
+    def elapsed_s(self) -> float: ...
+    @property
+    def starts(self) -> list[_StartSummary]: ...
+    @property
+    def log(self) -> list[_IterationRecord]: ...
+    @property
+    def evaluation(self) -> _GaitEvaluation: ...
+    def worst_constraints(self, k: int = 5) -> list[tuple[str, _ConstraintPhase, float, float]]: ...
+    def to_json(self) -> str: ...
+    def __repr__(self) -> str: ...
+
+def optimize(
+    gait: _GaitNumber = 2,
+    knee: Optional[_KneeKind] = "crossed",
+    speed_kmh: Optional[float] = 2.2,
+    model: Optional[Model] = None,
+    start: Optional[NDArray[np.float64]] = None,
+    starts: int = 1,
+    max_iterations: int = 300,
+    verbose: bool = False,
+) -> OptimizeResult: ...
+
+@final
+class GaitNlp:
+    def __new__(cls, gait: Gait) -> GaitNlp: ...
+    @property
+    def gait(self) -> Gait: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def n_ineq(self) -> int: ...
+    @property
+    def x0(self) -> NDArray[np.float64]: ...
+    @property
+    def chart_names(self) -> list[str]: ...
+    @property
+    def criterion_scale(self) -> float: ...
+    def bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+    def objective(self, x: NDArray[np.float64]) -> float: ...
+    def constraints(self, x: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def evaluate(self, x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]: ...
+    def gradient(self, x: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def jacobian(self, x: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def derivatives(
+        self, x: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+    def params(self, x: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def x_from_params(self, params: NDArray[np.float64]) -> NDArray[np.float64]: ...
     def __repr__(self) -> str: ...

@@ -1,0 +1,598 @@
+//! Gait optimisation, mirroring `fbknee_core::gait::optimize` and
+//! `fbknee_core::gait::problem`:
+//! - `fbknee.optimize(...)`: the core's SQP with multistart, returning an `OptimizeResult`;
+//! - `fbknee.GaitNlp`: the very NLP the SQP solves (scaled chart variables, bounds,
+//!   objective `C_W / criterion_scale`, constraints `g <= 0`, finite-difference
+//!   derivatives), so that other solvers (scipy, IPOPT) run on exactly the same problem.
+//!
+//! Every evaluation runs with the GIL released ([`detach`]); derivatives use the core's
+//! `Nlp::derivatives` (central differences, columns in parallel on rayon's pool).
+
+use std::sync::Mutex;
+
+use fbknee_core::error::{check_finite, check_len};
+use fbknee_core::gait::initial::initial_guess;
+use fbknee_core::gait::optimize::{optimize as core_optimize, OptimizeResult, OptimizeSettings};
+use fbknee_core::gait::problem::GaitProblem;
+use fbknee_core::optim::{Derivatives, EvalError, IterationRecord, Nlp, Status, Values};
+use fbknee_core::Error;
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::errors::to_pyerr;
+use crate::gait::{build_gait, json_error, record_dict, resolve_model, PyGait};
+use crate::model::PyModel;
+use crate::util::{array1_f64, detach};
+
+/// The Python name of an SQP status (snake case).
+pub fn status_name(s: Status) -> &'static str {
+    match s {
+        Status::Converged => "converged",
+        Status::Infeasible => "infeasible",
+        Status::MaxIterations => "max_iterations",
+        Status::StepTooSmall => "step_too_small",
+        Status::QpFailure => "qp_failure",
+        Status::EvaluationFailed => "evaluation_failed",
+    }
+}
+
+/// A count argument that must be at least 1 (InvalidParameterError otherwise).
+fn at_least_one(what: &str, n: i64) -> fbknee_core::Result<usize> {
+    usize::try_from(n)
+        .ok()
+        .filter(|&n| n >= 1)
+        .ok_or_else(|| Error::invalid(what, n as f64, "must be at least 1"))
+}
+
+fn log_dict<'py>(py: Python<'py>, r: &IterationRecord) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("iteration", r.iteration)?;
+    d.set_item("objective", r.objective)?;
+    d.set_item("max_violation", r.max_violation)?;
+    d.set_item("step_norm", r.step_norm)?;
+    d.set_item("kkt", r.kkt)?;
+    d.set_item("merit", r.merit)?;
+    d.set_item("penalty", r.penalty)?;
+    d.set_item("alpha", r.alpha)?;
+    d.set_item("hessian_reset", r.hessian_reset)?;
+    Ok(d)
+}
+
+/// The outcome of `fbknee.optimize`: the kept run's status and point (public parameters
+/// and chart), its iteration log, one summary per start, and the full evaluation there.
+///
+/// Non-convergence is a status, never an exception: a failed run still returns its final
+/// point, `feasible` says whether every constraint holds there, and `worst_constraints`
+/// names the most violated ones.
+#[pyclass(name = "OptimizeResult", module = "fbknee", frozen)]
+pub struct PyOptimizeResult {
+    inner: OptimizeResult,
+}
+
+#[pymethods]
+impl PyOptimizeResult {
+    /// Why the kept run stopped: `"converged"`, `"infeasible"`, `"max_iterations"`,
+    /// `"step_too_small"`, `"qp_failure"` or `"evaluation_failed"`.
+    #[getter]
+    fn status(&self) -> &'static str {
+        status_name(self.inner.status)
+    }
+
+    /// Converged and feasible.
+    #[getter]
+    fn success(&self) -> bool {
+        self.inner.success
+    }
+
+    /// Every constraint within the feasibility tolerance (1e-6) at the returned point.
+    #[getter]
+    fn feasible(&self) -> bool {
+        self.inner.feasible
+    }
+
+    /// `C_W` at the returned point ((N m)² s / m).
+    #[getter]
+    fn criterion(&self) -> f64 {
+        self.inner.criterion
+    }
+
+    /// Public parameters of the returned point (a new array; `Gait.evaluate` takes them).
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.inner.params)
+    }
+
+    /// Joint-space chart values of the returned point (unscaled; see `chart_names`).
+    #[getter]
+    fn chart<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.inner.chart)
+    }
+
+    /// Names of the chart variables (a new list of str).
+    #[getter]
+    fn chart_names(&self) -> Vec<String> {
+        self.inner.chart_names.clone()
+    }
+
+    /// SQP steps taken by the kept run.
+    #[getter]
+    fn iterations(&self) -> usize {
+        // The solver logs one record per pass and counts the passes whose step it accepted
+        // (those with a positive step length).
+        self.inner.log.iter().filter(|r| r.alpha > 0.0).count()
+    }
+
+    /// Gait evaluations over all starts (line searches; finite differences not counted).
+    #[getter]
+    fn evaluations(&self) -> usize {
+        self.inner.evaluations
+    }
+
+    /// Wall time of the whole optimisation (s).
+    #[getter]
+    fn elapsed_s(&self) -> f64 {
+        self.inner.elapsed_s
+    }
+
+    /// One dict per start: `start` (index), `status`, `criterion` (`C_W` at its returned
+    /// point), `max_violation`, `iterations`.
+    #[getter]
+    fn starts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let out = PyList::empty(py);
+        for s in &self.inner.starts {
+            let d = PyDict::new(py);
+            d.set_item("start", s.start)?;
+            d.set_item("status", status_name(s.status))?;
+            d.set_item("criterion", s.criterion)?;
+            d.set_item("max_violation", s.max_violation)?;
+            d.set_item("iterations", s.iterations)?;
+            out.append(d)?;
+        }
+        Ok(out)
+    }
+
+    /// The kept run's iteration log: one dict per pass with `iteration`, `objective` (the
+    /// scaled objective `C_W / criterion_scale`), `max_violation` (max(0, g)), `step_norm`,
+    /// `kkt` (largest scaled KKT residual), `merit`, `penalty`, `alpha` (0 when no step was
+    /// taken) and `hessian_reset`.
+    #[getter]
+    fn log<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let out = PyList::empty(py);
+        for r in &self.inner.log {
+            out.append(log_dict(py, r)?)?;
+        }
+        Ok(out)
+    }
+
+    /// The evaluation at the returned point: the same dict as `Gait.evaluate` (a fresh one
+    /// on every access).
+    #[getter]
+    fn evaluation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        record_dict(py, &self.inner.record)
+    }
+
+    /// The `k` largest constraint values at the returned point, largest first: a list of
+    /// `(name, phase, time, value)`.
+    #[pyo3(signature = (k = 5))]
+    fn worst_constraints(&self, k: usize) -> Vec<(String, &'static str, f64, f64)> {
+        self.inner
+            .record
+            .worst_constraints(k)
+            .into_iter()
+            .map(|(c, v)| (c.name, c.phase, c.time, v))
+            .collect()
+    }
+
+    /// The whole result as JSON text (the core's `OptimizeResult` through serde; its
+    /// statuses are spelled as the core's variants, e.g. `"MaxIterations"`).
+    fn to_json(&self, py: Python<'_>) -> PyResult<String> {
+        let r = &self.inner;
+        detach(py, || {
+            serde_json::to_string(r).map_err(|e| json_error("optimize result", e))
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "OptimizeResult(status='{}', success={}, feasible={}, criterion={}, iterations={})",
+            self.status(),
+            if self.success() { "True" } else { "False" },
+            if self.feasible() { "True" } else { "False" },
+            self.criterion(),
+            self.iterations()
+        )
+    }
+}
+
+/// Optimises a gait (SPEC §10): minimises `C_W` subject to every constraint `g <= 0`
+/// with the core's SQP in the joint-space chart, from `start` (public parameters; default
+/// the built-in start) and `starts - 1` deterministic perturbations of it, keeping the
+/// best feasible run (or the least violating one).
+///
+/// - `gait`: 1 or 2; `knee`: the knee kind (None: the model's); `speed_kmh`: walking
+///   speed (None: the model's `run.speed_kmh`); `model`: a `Model` (default built-in);
+/// - `max_iterations`: SQP iterations per start; `verbose`: print the SQP's iteration log
+///   to the process's stderr.
+///
+/// Returns an `OptimizeResult` whatever the outcome (see its `status`). Raises the typed
+/// errors for bad input (UnknownOptionError, InvalidParameterError, DimensionError, ...)
+/// or a start that cannot be evaluated. Runs with the GIL released.
+#[pyfunction]
+#[pyo3(
+    signature = (
+        gait = 2,
+        knee = Some("crossed"),
+        speed_kmh = Some(2.2),
+        model = None,
+        start = None,
+        starts = 1,
+        max_iterations = 300,
+        verbose = false
+    ),
+    text_signature = "(gait=2, knee='crossed', speed_kmh=2.2, model=None, start=None, \
+                      starts=1, max_iterations=300, verbose=False)"
+)]
+#[allow(clippy::too_many_arguments)]
+fn optimize(
+    py: Python<'_>,
+    gait: i64,
+    knee: Option<&str>,
+    speed_kmh: Option<f64>,
+    model: Option<PyRef<'_, PyModel>>,
+    start: Option<&Bound<'_, PyAny>>,
+    starts: i64,
+    max_iterations: i64,
+    verbose: bool,
+) -> PyResult<PyOptimizeResult> {
+    let m = resolve_model(model.as_deref(), knee).map_err(to_pyerr)?;
+    let start = start.map(|s| array1_f64(s, "start")).transpose()?;
+    let mut settings = OptimizeSettings {
+        starts: at_least_one("starts", starts).map_err(to_pyerr)?,
+        ..OptimizeSettings::default()
+    };
+    settings.sqp.max_iterations =
+        at_least_one("max_iterations", max_iterations).map_err(to_pyerr)?;
+    settings.sqp.verbose = verbose;
+    let inner = detach(py, move || {
+        let g = build_gait(gait, m, speed_kmh, None)?;
+        core_optimize(&g, start.as_deref(), &settings)
+    })?;
+    Ok(PyOptimizeResult { inner })
+}
+
+/// A point and its values, remembered to answer the next call at the same point.
+type Cached<T> = Mutex<Option<(Vec<f64>, T)>>;
+
+fn cached<T: Clone>(cache: &Cached<T>, x: &[f64]) -> Option<T> {
+    let guard = cache.lock().ok()?;
+    match guard.as_ref() {
+        Some((cx, v))
+            if cx.len() == x.len() && cx.iter().zip(x).all(|(a, b)| a.to_bits() == b.to_bits()) =>
+        {
+            Some(v.clone())
+        }
+        _ => None,
+    }
+}
+
+fn remember<T>(cache: &Cached<T>, x: Vec<f64>, v: T) {
+    if let Ok(mut guard) = cache.lock() {
+        *guard = Some((x, v));
+    }
+}
+
+/// Derivatives at a point: the gradient and the row-major `(n_ineq, n)` Jacobian.
+type Gradients = (Vec<f64>, Vec<f64>);
+
+/// The gait optimisation problem exactly as the SQP of `fbknee.optimize` sees it:
+///
+/// `min f(x) = C_W / criterion_scale  s.t.  g(x) <= 0,  lower <= x <= upper`
+///
+/// over the `n` **scaled chart variables** `x` (joint-space chart of SPEC §9, each
+/// variable divided by a fixed scale so that all are O(1); `chart_names` lists them, and
+/// `params(x)` maps a point to the public parameters that `Gait.evaluate` takes). `g` holds
+/// the `n_ineq` constraints of SPEC §10 in the order of `Gait.evaluate`'s `constraints`.
+///
+/// For scipy: `scipy.optimize.minimize(nlp.objective, nlp.x0, jac=nlp.gradient,
+/// method="SLSQP", bounds=scipy.optimize.Bounds(*nlp.bounds()), constraints=[{"type":
+/// "ineq", "fun": lambda x: -nlp.constraints(x), "jac": lambda x: -nlp.jacobian(x)}])`:
+/// SLSQP's inequalities are `c(x) >= 0`, so pass `-g` and its Jacobian.
+///
+/// Points are 1-D float64 arrays of length `n` (DimensionError otherwise, NotFiniteError
+/// for NaN). A point where the gait cannot be evaluated (e.g. a knee that cannot be
+/// assembled) raises the core's typed exception (CannotAssembleError, OutOfReachError,
+/// InvalidParameterError, ...; all FbkneeError, hence ValueError): solvers that probe
+/// such points should catch `fbknee.FbkneeError` and return, e.g., a large value.
+/// The last point's values and derivatives are cached, so `objective` then `constraints`
+/// (or `gradient` then `jacobian`) at one point evaluate once. Evaluations release the
+/// GIL; derivatives are central finite differences in parallel.
+#[pyclass(name = "GaitNlp", module = "fbknee", frozen)]
+pub struct PyGaitNlp {
+    inner: GaitProblem,
+    x0: Vec<f64>,
+    values: Cached<(f64, Vec<f64>)>,
+    derivatives: Cached<Gradients>,
+}
+
+impl PyGaitNlp {
+    fn point(&self, x: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+        let x = array1_f64(x, "x")?;
+        check_len("x", &x, self.inner.n()).map_err(to_pyerr)?;
+        check_finite("x", &x).map_err(to_pyerr)?;
+        Ok(x)
+    }
+
+    /// The typed core error behind a failed NLP evaluation at `x`.
+    fn typed(&self, x: &[f64], e: EvalError) -> Error {
+        let p = &self.inner;
+        match p.evaluate_chart(&p.from_scaled(x), false) {
+            Err(core) => core,
+            Ok(v) if v.constraints.len() != p.n_ineq() => Error::DimensionMismatch {
+                what: "constraints (their number changed)".into(),
+                expected: p.n_ineq(),
+                got: v.constraints.len(),
+            },
+            Ok(_) => Error::NotFinite {
+                what: format!("gait NLP at x: {e}"),
+            },
+        }
+    }
+
+    fn values(&self, py: Python<'_>, x: &Bound<'_, PyAny>) -> PyResult<(f64, Vec<f64>)> {
+        let x = self.point(x)?;
+        if let Some(v) = cached(&self.values, &x) {
+            return Ok(v);
+        }
+        let v = detach(py, || {
+            let p = &self.inner;
+            let mut out = Values::new(0, p.n_ineq());
+            match p.evaluate(&x, &mut out) {
+                Ok(()) => Ok((out.f, out.ineq.iter().copied().collect::<Vec<_>>())),
+                Err(e) => Err(self.typed(&x, e)),
+            }
+        })?;
+        remember(&self.values, x, v.clone());
+        Ok(v)
+    }
+
+    fn gradients(&self, py: Python<'_>, x: &Bound<'_, PyAny>) -> PyResult<Gradients> {
+        let x = self.point(x)?;
+        if let Some(v) = cached(&self.derivatives, &x) {
+            return Ok(v);
+        }
+        let v = detach(py, || {
+            let p = &self.inner;
+            let (n, m) = (p.n(), p.n_ineq());
+            let mut d = Derivatives::new(n, 0, m);
+            match p.derivatives(&x, &mut d) {
+                Ok(()) => {
+                    let jac: Vec<f64> = (0..m)
+                        .flat_map(|i| (0..n).map(move |j| (i, j)))
+                        .map(|ij| d.jac_ineq[ij])
+                        .collect();
+                    Ok((d.grad.iter().copied().collect(), jac))
+                }
+                Err(EvalError::FiniteDifference { index, reason }) => Err(Error::NotFinite {
+                    what: format!(
+                        "finite-difference column {index} ({}) of the gait NLP: {reason}",
+                        p.variable_name(index)
+                    ),
+                }),
+                Err(e) => Err(self.typed(&x, e)),
+            }
+        })?;
+        remember(&self.derivatives, x, v.clone());
+        Ok(v)
+    }
+
+    fn jacobian_array<'py>(
+        &self,
+        py: Python<'py>,
+        jac: Vec<f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let shape = (self.inner.n_ineq(), self.inner.n());
+        let a = Array2::from_shape_vec(shape, jac)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        Ok(a.into_pyarray(py))
+    }
+}
+
+#[pymethods]
+impl PyGaitNlp {
+    /// The NLP of a `Gait`; builds the chart and evaluates the built-in start once (which
+    /// fixes `criterion_scale` and `n_ineq`). Raises the start's error if it cannot be
+    /// evaluated.
+    #[new]
+    fn py_new(py: Python<'_>, gait: PyRef<'_, PyGait>) -> PyResult<Self> {
+        let g = gait.inner.clone();
+        let (inner, x0) = detach(py, move || {
+            let p = GaitProblem::new(g)?;
+            let z = p.chart_from_params(&initial_guess(p.gait())?)?;
+            let x0 = p.to_scaled(&z);
+            Ok((p, x0))
+        })?;
+        Ok(PyGaitNlp {
+            inner,
+            x0,
+            values: Mutex::new(None),
+            derivatives: Mutex::new(None),
+        })
+    }
+
+    /// The gait (a new `Gait`).
+    #[getter]
+    fn gait(&self) -> PyGait {
+        PyGait::new(self.inner.gait().clone())
+    }
+
+    /// Number of variables (16 for gait 1, 30 for gait 2).
+    #[getter]
+    fn n(&self) -> usize {
+        self.inner.n()
+    }
+
+    /// Number of inequality constraints `g(x) <= 0`.
+    #[getter]
+    fn n_ineq(&self) -> usize {
+        self.inner.n_ineq()
+    }
+
+    /// The built-in start (the gait's `initial_guess`) in scaled chart variables (a new
+    /// array), the SQP's default starting point.
+    #[getter]
+    fn x0<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.x0)
+    }
+
+    /// Names of the chart variables, in the order of `x` (a new list of str).
+    #[getter]
+    fn chart_names(&self) -> Vec<&'static str> {
+        self.inner.chart_names().to_vec()
+    }
+
+    /// The objective's scale: `C_W = objective(x) * criterion_scale` (`C_W` of the built-in
+    /// start, at least 1).
+    #[getter]
+    fn criterion_scale(&self) -> f64 {
+        self.inner.criterion_scale()
+    }
+
+    /// The bounds of the scaled variables: `(lower, upper)`, two new (n,) arrays.
+    fn bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let (lo, hi) = self.inner.bounds();
+        (PyArray1::from_vec(py, lo), PyArray1::from_vec(py, hi))
+    }
+
+    /// The objective `f(x) = C_W / criterion_scale` at `x`.
+    fn objective(&self, py: Python<'_>, x: &Bound<'_, PyAny>) -> PyResult<f64> {
+        Ok(self.values(py, x)?.0)
+    }
+
+    /// The constraint values `g(x)` at `x`, a new (n_ineq,) array, feasible when every
+    /// entry is `<= 0` (scipy's SLSQP wants `c(x) >= 0`: pass `-g`).
+    fn constraints<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_vec(py, self.values(py, x)?.1))
+    }
+
+    /// `(f(x), g(x))`: the objective and a new (n_ineq,) array of constraint values
+    /// (`g <= 0` feasible), from one gait evaluation.
+    fn evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<(f64, Bound<'py, PyArray1<f64>>)> {
+        let (f, g) = self.values(py, x)?;
+        Ok((f, PyArray1::from_vec(py, g)))
+    }
+
+    /// The gradient of the objective at `x`, a new (n,) array (the core's central finite
+    /// differences, the SQP's own; computed with the Jacobian in one pass).
+    fn gradient<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_vec(py, self.gradients(py, x)?.0))
+    }
+
+    /// The Jacobian of the constraints at `x`, a new (n_ineq, n) array (central finite
+    /// differences, in parallel; scipy's SLSQP wants the Jacobian of `-g`: negate it).
+    fn jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (_, jac) = self.gradients(py, x)?;
+        self.jacobian_array(py, jac)
+    }
+
+    /// `(gradient, jacobian)` at `x` from one finite-difference pass: a new (n,) and a new
+    /// (n_ineq, n) array.
+    #[allow(clippy::type_complexity)]
+    fn derivatives<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+        let (grad, jac) = self.gradients(py, x)?;
+        Ok((PyArray1::from_vec(py, grad), self.jacobian_array(py, jac)?))
+    }
+
+    /// The public parameters (as `Gait.evaluate` takes them) of the point `x`.
+    fn params<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = self.point(x)?;
+        let p = &self.inner;
+        let params = detach(py, || p.params_from_chart(&p.from_scaled(&x)))?;
+        Ok(PyArray1::from_vec(py, params))
+    }
+
+    /// The point `x` (scaled chart variables) of public parameters `params`, e.g. to start
+    /// another solver from an `OptimizeResult.params`.
+    fn x_from_params<'py>(
+        &self,
+        py: Python<'py>,
+        params: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let params = array1_f64(params, "params")?;
+        let p = &self.inner;
+        let x = detach(py, || Ok(p.to_scaled(&p.chart_from_params(&params)?)))?;
+        Ok(PyArray1::from_vec(py, x))
+    }
+
+    fn __repr__(&self) -> String {
+        let g = self.inner.gait();
+        format!(
+            "GaitNlp(gait={}, knee='{}', n={}, n_ineq={})",
+            g.kind().number(),
+            g.biped().knee().kind().name(),
+            self.n(),
+            self.n_ineq()
+        )
+    }
+}
+
+/// Adds the classes and functions of this file to the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyOptimizeResult>()?;
+    m.add_class::<PyGaitNlp>()?;
+    m.add_function(wrap_pyfunction!(optimize, m)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_must_be_positive() {
+        assert_eq!(at_least_one("starts", 3).unwrap(), 3);
+        for bad in [0, -1, i64::MIN] {
+            assert!(matches!(
+                at_least_one("starts", bad),
+                Err(Error::InvalidParameter { .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn the_cache_answers_only_the_same_point() {
+        let c: Cached<f64> = Mutex::new(None);
+        assert_eq!(cached(&c, &[1.0]), None);
+        remember(&c, vec![1.0, 2.0], 5.0);
+        assert_eq!(cached(&c, &[1.0, 2.0]), Some(5.0));
+        assert_eq!(cached(&c, &[1.0, 2.0 + 1e-16 * 4.0]), None);
+        assert_eq!(cached(&c, &[1.0]), None);
+    }
+}

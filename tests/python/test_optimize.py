@@ -1,0 +1,203 @@
+"""fbknee.optimize, OptimizeResult and GaitNlp, on gait 1 only (a few seconds in release):
+convergence below the start's criterion, a run cut short, the NLP's values, derivatives
+and shapes against Gait.evaluate and numpy differences, and scipy's SLSQP on it."""
+
+import ast
+import inspect
+import json
+
+import numpy as np
+import pytest
+
+import fbknee
+from test_stubs import stub_params, stub_top_level
+
+
+@pytest.fixture(scope="module")
+def gait():
+    return fbknee.Gait(1, knee="crossed")
+
+
+@pytest.fixture(scope="module")
+def result():
+    return fbknee.optimize(gait=1, knee="crossed")
+
+
+@pytest.fixture(scope="module")
+def nlp(gait):
+    return fbknee.GaitNlp(gait)
+
+
+# --- optimize ----------------------------------------------------------------------------
+
+
+def test_gait1_converges_below_the_start(gait, result):
+    assert result.status == "converged" and result.success and result.feasible
+    start = gait.evaluate(gait.initial_guess())["criterion"]
+    assert result.criterion < start
+    assert result.iterations > 0 and result.evaluations > 0 and result.elapsed_s > 0
+    assert "converged" in repr(result)
+
+
+def test_result_point_reproduces_its_evaluation(gait, result):
+    p = result.params
+    assert p.shape == (16,) and p.dtype == np.float64
+    e = gait.evaluate(p)
+    assert e["criterion"] == pytest.approx(result.criterion, rel=1e-6)
+    assert e["max_violation"] <= 1e-6 and e["feasible"]
+    ev = result.evaluation
+    assert ev["criterion"] == result.criterion and ev["feasible"]
+    np.testing.assert_array_equal(ev["params"], p)
+    assert ev["x"].shape == e["x"].shape
+    assert result.chart.shape == (16,) and len(result.chart_names) == 16
+
+
+def test_starts_log_and_worst_constraints(result):
+    (s,) = result.starts
+    assert s["start"] == 0 and s["status"] == "converged"
+    assert s["criterion"] == pytest.approx(result.criterion, rel=1e-9)
+    assert s["iterations"] == result.iterations
+    log = result.log
+    assert log[0]["iteration"] == 0 and log[0]["objective"] == pytest.approx(1.0)
+    assert set(log[0]) >= {"iteration", "objective", "max_violation", "step_norm", "kkt", "merit"}
+    assert log[-1]["objective"] < log[0]["objective"]
+    assert log[-1]["max_violation"] <= 1e-6
+    worst = result.worst_constraints(3)
+    assert len(worst) == 3 and worst[0][3] >= worst[1][3] >= worst[2][3]
+    assert worst[0][3] == pytest.approx(result.evaluation["max_violation"])
+
+
+def test_to_json_parses(result):
+    d = json.loads(result.to_json())
+    assert d["status"] == "Converged" and d["success"] is True
+    assert d["criterion"] == pytest.approx(result.criterion)
+    np.testing.assert_allclose(d["params"], result.params)
+    assert len(d["record"]["samples"]) == len(result.evaluation["t"])
+
+
+def test_a_run_cut_short_still_returns_its_point(gait):
+    r = fbknee.optimize(gait=1, knee="crossed", max_iterations=3)
+    assert r.status == "max_iterations" and not r.success
+    assert r.iterations == 3 and len(r.log) == 4
+    assert np.isfinite(r.params).all() and np.isfinite(r.criterion)
+    e = r.evaluation
+    assert e["criterion"] == r.criterion and e["feasible"] == r.feasible
+    assert gait.evaluate(r.params)["criterion"] == pytest.approx(r.criterion, rel=1e-6)
+    assert json.loads(r.to_json())["status"] == "MaxIterations"
+
+
+def test_optimize_takes_a_start_and_checks_its_input(gait):
+    p = gait.initial_guess()
+    r = fbknee.optimize(gait=1, start=p, max_iterations=1)
+    assert r.status == "max_iterations" and r.log[0]["objective"] == pytest.approx(1.0)
+    with pytest.raises(fbknee.DimensionError):
+        fbknee.optimize(gait=1, start=p[:3], max_iterations=1)
+    with pytest.raises(fbknee.InvalidParameterError) as info:
+        fbknee.optimize(gait=1, max_iterations=0)
+    assert info.value.field == "max_iterations"
+    with pytest.raises(fbknee.InvalidParameterError) as info:
+        fbknee.optimize(gait=1, starts=0)
+    assert info.value.field == "starts"
+    with pytest.raises(fbknee.UnknownOptionError):
+        fbknee.optimize(gait=3)
+    with pytest.raises(fbknee.UnknownOptionError):
+        fbknee.optimize(gait=1, knee="bent")
+
+
+def test_optimize_signature_matches_the_stub():
+    fn = stub_top_level()["optimize"]
+    assert stub_params(fn) == list(inspect.signature(fbknee.optimize).parameters)
+    defaults = [ast.literal_eval(d) for d in fn.args.defaults]
+    real = [p.default for p in inspect.signature(fbknee.optimize).parameters.values()]
+    assert defaults == real
+    assert len(inspect.getdoc(fbknee.optimize)) > 40
+
+
+# --- GaitNlp -----------------------------------------------------------------------------
+
+
+def test_nlp_shapes(gait, nlp):
+    assert (nlp.n, nlp.n_ineq) == (16, gait.n_constraints)
+    assert nlp.gait.gait == 1 and len(nlp.chart_names) == nlp.n
+    lo, hi = nlp.bounds()
+    assert lo.shape == hi.shape == (nlp.n,) and lo.dtype == np.float64
+    x0 = nlp.x0
+    assert x0.shape == (nlp.n,) and np.all(lo <= x0) and np.all(x0 <= hi)
+    f, g = nlp.evaluate(x0)
+    assert f == nlp.objective(x0) and g.shape == (nlp.n_ineq,)
+    np.testing.assert_array_equal(g, nlp.constraints(x0))
+    assert nlp.gradient(x0).shape == (nlp.n,)
+    assert nlp.jacobian(x0).shape == (nlp.n_ineq, nlp.n)
+    grad, jac = nlp.derivatives(x0)
+    np.testing.assert_array_equal(grad, nlp.gradient(x0))
+    np.testing.assert_array_equal(jac, nlp.jacobian(x0))
+
+
+def test_nlp_start_is_the_gaits(gait, nlp):
+    np.testing.assert_allclose(nlp.params(nlp.x0), gait.initial_guess(), atol=1e-12)
+    np.testing.assert_allclose(nlp.x_from_params(gait.initial_guess()), nlp.x0, atol=1e-12)
+    # The objective is scaled by the start's criterion.
+    assert nlp.objective(nlp.x0) == pytest.approx(1.0, rel=1e-12)
+
+
+def test_nlp_values_are_the_gaits(gait, nlp, result):
+    for x in (nlp.x0, nlp.x_from_params(result.params)):
+        e = gait.evaluate(nlp.params(x))
+        f, g = nlp.evaluate(x)
+        assert f * nlp.criterion_scale == pytest.approx(e["criterion"], rel=1e-6)
+        np.testing.assert_allclose(g, e["constraints"], rtol=1e-6, atol=1e-8)
+
+
+def test_nlp_gradient_and_jacobian_against_numpy_differences(nlp):
+    x0 = nlp.x0
+    grad, jac = nlp.derivatives(x0)
+    h = 1e-5
+    for j in (0, 3, 7, 15):
+        e = np.zeros(nlp.n)
+        e[j] = h
+        fp, gp = nlp.evaluate(x0 + e)
+        fm, gm = nlp.evaluate(x0 - e)
+        assert grad[j] == pytest.approx((fp - fm) / (2 * h), rel=1e-4, abs=1e-7)
+        np.testing.assert_allclose(jac[:, j], (gp - gm) / (2 * h), rtol=1e-4, atol=1e-6)
+
+
+def test_nlp_bad_points_raise_typed_errors(nlp):
+    x0 = nlp.x0
+    with pytest.raises(fbknee.DimensionError):
+        nlp.objective(x0[:3])
+    with pytest.raises(fbknee.DimensionError):
+        nlp.constraints(list(x0))
+    y = x0.copy()
+    y[1] = np.nan
+    with pytest.raises(fbknee.NotFiniteError):
+        nlp.jacobian(y)
+    # A negative swing-knee flexion at the end of the step cannot be reached.
+    y = x0.copy()
+    y[2] = -14.0
+    for call in (nlp.objective, nlp.constraints, nlp.evaluate, nlp.gradient, nlp.params):
+        with pytest.raises(fbknee.FbkneeError):
+            call(y)
+    with pytest.raises(fbknee.OutOfReachError):
+        nlp.objective(y)
+
+
+def test_scipy_slsqp_runs_on_the_nlp(nlp):
+    scipy_optimize = pytest.importorskip("scipy.optimize")
+    lo, hi = nlp.bounds()
+    res = scipy_optimize.minimize(
+        nlp.objective,
+        nlp.x0,
+        jac=nlp.gradient,
+        method="SLSQP",
+        bounds=scipy_optimize.Bounds(lo, hi),
+        constraints=[{
+            "type": "ineq",
+            "fun": lambda x: -nlp.constraints(x),
+            "jac": lambda x: -nlp.jacobian(x),
+        }],
+        options={"maxiter": 5},
+    )
+    assert res.x.shape == (nlp.n,) and np.isfinite(res.x).all()
+    assert res.nit <= 5
+    f, g = nlp.evaluate(res.x)
+    assert np.isfinite(f) and g.shape == (nlp.n_ineq,)
