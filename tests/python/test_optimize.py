@@ -69,7 +69,7 @@ def test_starts_log_and_worst_constraints(result):
 
 def test_to_json_parses(result):
     d = json.loads(result.to_json())
-    assert d["status"] == "Converged" and d["success"] is True
+    assert d["status"] == "converged" and d["success"] is True
     assert d["criterion"] == pytest.approx(result.criterion)
     np.testing.assert_allclose(d["params"], result.params)
     assert len(d["record"]["samples"]) == len(result.evaluation["t"])
@@ -83,7 +83,7 @@ def test_a_run_cut_short_still_returns_its_point(gait):
     e = r.evaluation
     assert e["criterion"] == r.criterion and e["feasible"] == r.feasible
     assert gait.evaluate(r.params)["criterion"] == pytest.approx(r.criterion, rel=1e-6)
-    assert json.loads(r.to_json())["status"] == "MaxIterations"
+    assert json.loads(r.to_json())["status"] == "max_iterations"
 
 
 def test_optimize_takes_a_start_and_checks_its_input(gait):

@@ -987,3 +987,67 @@ fn help_of_the_new_commands_succeeds() {
     assert!(stdout(&fbknee(&["evaluate", "--help"])).contains("0.61m/s"));
     assert!(stdout(&fbknee(&["dynamics", "--help"])).contains("rear_toe_fx"));
 }
+
+#[test]
+fn optimize_gait1_converges_and_writes_a_result_that_evaluate_reads_back() {
+    let dir = scratch("optimize_ok");
+    let out = dir.join("g1.json");
+    let o = fbknee(&["optimize", "--gait", "1", "--out", path_str(&out)]);
+    assert!(o.status.success(), "{}\n{}", stdout(&o), stderr(&o));
+    let s = stdout(&o);
+    assert!(s.contains("converged, feasible"), "{s}");
+    assert!(s.contains("tightest constraints"));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(v["result"]["status"], "converged");
+    assert_eq!(v["params"].as_array().unwrap().len(), 16);
+    assert!(v["model"]["knee"]["kind"] == "crossed");
+    let cw = v["result"]["criterion"].as_f64().unwrap();
+    // The saved parameters evaluate to the same C_W and are feasible.
+    let e = fbknee(&["evaluate", "--gait", "1", "--params", path_str(&out)]);
+    assert!(e.status.success(), "{}", stderr(&e));
+    let es = stdout(&e);
+    assert!(es.contains("feasible: max violation"), "{es}");
+    let want = format!("{cw:.3}");
+    assert!(es.contains(&want[..want.len() - 1]), "C_W {want} in {es}");
+}
+
+#[test]
+fn optimize_that_fails_still_saves_its_best_point() {
+    let dir = scratch("optimize_fail");
+    let out = dir.join("g1.json");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--max-iterations",
+        "2",
+        "--out",
+        path_str(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stdout(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("did not converge") && !err.contains("panicked"),
+        "{err}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(v["result"]["status"], "max_iterations");
+    assert!(
+        v["result"]["record"]["constraints"]
+            .as_array()
+            .unwrap()
+            .len()
+            > 100
+    );
+}
+
+#[test]
+fn optimize_bad_flags_are_usage_errors() {
+    assert_usage_error(&fbknee(&["optimize", "--gait", "3"]), &["gait"]);
+    let o = fbknee(&["optimize", "--gait", "1", "--starts", "0"]);
+    assert_clean_error(&o, 2, &["starts"]);
+    let o = fbknee(&["optimize", "--gait", "1", "--speed", "-1km/h"]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -186,7 +186,7 @@ impl PyOptimizeResult {
     }
 
     /// The whole result as JSON text (the core's `OptimizeResult` through serde; its
-    /// statuses are spelled as the core's variants, e.g. `"MaxIterations"`).
+    /// statuses are the same snake_case words as `status`, e.g. `"max_iterations"`).
     fn to_json(&self, py: Python<'_>) -> PyResult<String> {
         let r = &self.inner;
         detach(py, || {

@@ -76,7 +76,7 @@ pub struct EvaluateArgs {
 }
 
 /// Parser of `--gait`: `1` or `2`.
-fn gait_parser() -> impl TypedValueParser<Value = GaitKind> {
+pub(crate) fn gait_parser() -> impl TypedValueParser<Value = GaitKind> {
     PossibleValuesParser::new(["1", "2"])
         .try_map(|s| GaitKind::from_number(s.parse::<u8>().unwrap_or(0)))
 }
@@ -103,13 +103,13 @@ pub struct EvaluationFile<'a> {
 }
 
 /// Where the parameters came from, and what their file says about them.
-struct ParamsSource {
+pub(crate) struct ParamsSource {
     /// For the report: the file's name, or the built-in start.
-    label: String,
+    pub(crate) label: String,
     /// The knee the file records, if any.
-    knee: Option<String>,
+    pub(crate) knee: Option<String>,
     /// The speed (km/h) the file records, if any.
-    speed_kmh: Option<f64>,
+    pub(crate) speed_kmh: Option<f64>,
 }
 
 /// Samples per double-support phase for `ss` per single-support phase: `ss / 4` rounded
@@ -122,7 +122,7 @@ pub fn double_support_samples(ss: usize) -> usize {
 /// Reads a parameter file for `gait`: a JSON array of numbers, or an object with a
 /// `params` array. Every failure is an [`InputError`] starting with the file's name; a
 /// wrong length lists the expected names.
-fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>, ParamsSource)> {
+pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>, ParamsSource)> {
     let name = path.display().to_string();
     let bad = |msg: String| InputError::new(format!("{name}: {msg}"));
     let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;

@@ -9,6 +9,7 @@ pub mod dynamics;
 pub mod evaluate;
 pub mod fourbar;
 pub mod model;
+pub mod optimize;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -32,6 +33,9 @@ pub enum Command {
     /// durations, feasibility, the worst constraints and the impacts; optionally write
     /// the full record as JSON.
     Evaluate(evaluate::EvaluateArgs),
+    /// Optimise a gait (SPEC §10) with our SQP: C_W under friction, ZMP, impact, clearance,
+    /// joint and motor constraints; writes the result file.
+    Optimize(optimize::OptimizeArgs),
 }
 
 impl Command {
@@ -42,6 +46,7 @@ impl Command {
             Command::Fourbar(args) => args.run(out),
             Command::Dynamics(args) => args.run(out),
             Command::Evaluate(args) => args.run(out),
+            Command::Optimize(args) => args.run(out),
         }
     }
 }

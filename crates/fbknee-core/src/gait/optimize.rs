@@ -75,6 +75,10 @@ pub struct OptimizeResult {
     pub record: GaitRecord,
     /// The kept run's iteration log.
     pub log: Vec<IterationRecord>,
+    /// Index of the kept start.
+    pub kept_start: usize,
+    /// SQP iterations of the kept start.
+    pub iterations: usize,
     /// One line per start.
     pub starts: Vec<StartSummary>,
     /// Gait evaluations over all starts (line searches; finite differences not counted).
@@ -114,6 +118,7 @@ pub fn optimize(
     let y0 = prob.to_scaled(&z0);
     let (lo, hi) = crate::optim::Nlp::bounds(&prob);
     let mut best: Option<(f64, bool, crate::optim::SqpSolution)> = None;
+    let mut kept_start = 0;
     let mut starts = Vec::new();
     let mut evaluations = 0;
     for k in 0..settings.starts {
@@ -157,11 +162,20 @@ pub fn optimize(
             },
         };
         if better {
+            kept_start = k;
             best = Some((sol.f, feasible, sol));
         }
     }
     let (_, feasible, sol) = best.ok_or_else(|| Error::invalid("starts", 0.0, "no start ran"))?;
-    let chart = prob.from_scaled(&sol.x);
+    // A run that did not converge reports its best point (feasible first), not its last.
+    let x = if sol.status == Status::Converged {
+        sol.x.clone()
+    } else {
+        sol.best()
+            .map(|b| b.x.clone())
+            .unwrap_or_else(|| sol.x.clone())
+    };
+    let chart = prob.from_scaled(&x);
     let eval = prob.evaluate_chart(&chart, true)?;
     let record = eval
         .record
@@ -175,6 +189,8 @@ pub fn optimize(
         chart,
         chart_names: prob.chart_names().iter().map(|s| s.to_string()).collect(),
         record,
+        iterations: sol.iterations,
+        kept_start,
         log: sol.log,
         starts,
         evaluations,

@@ -8,6 +8,7 @@ use super::qp::QpStatus;
 
 /// Why the solver stopped. Non-convergence is reported here, never as an `Err`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Status {
     /// Scaled KKT residuals are below their tolerances.
     Converged,
@@ -23,6 +24,26 @@ pub enum Status {
     QpFailure,
     /// The problem cannot be evaluated (or differentiated) at the start point.
     EvaluationFailed,
+}
+
+impl Status {
+    /// The status as a snake_case word (`converged`, `max_iterations`, ...), as serialised.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Converged => "converged",
+            Status::Infeasible => "infeasible",
+            Status::MaxIterations => "max_iterations",
+            Status::StepTooSmall => "step_too_small",
+            Status::QpFailure => "qp_failure",
+            Status::EvaluationFailed => "evaluation_failed",
+        }
+    }
+}
+
+impl std::fmt::Display for Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 /// Scaled first-order optimality residuals at a point.

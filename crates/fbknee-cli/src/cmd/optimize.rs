@@ -1,0 +1,286 @@
+//! `fbknee optimize`: the gait optimisation of SPEC §10 with our SQP (QP subproblems on
+//! Clarabel): the iteration log with `--verbose`, then a summary (status, `C_W`, step,
+//! durations, the tightest constraints, time). The result file (parameters, record, chart,
+//! settings, model, version) is always written, atomically, also when the run fails; the
+//! exit code is 0 only for a converged, feasible gait.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::anyhow;
+use fbknee_core::gait::optimize::{optimize, OptimizeResult, OptimizeSettings};
+use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind};
+use fbknee_core::model::write_atomic;
+use fbknee_core::{KneeKind, Model};
+use serde::Serialize;
+
+use super::evaluate::{double_support_samples, gait_parser, read_params};
+use super::{knee_parser, override_knee, InputError, ModelFlag};
+use crate::output::{self, cell};
+use crate::speed::{speed_parser, Speed};
+
+/// Flags of `fbknee optimize`.
+#[derive(Debug, clap::Args)]
+#[command(
+    after_help = "Exit code 0 when the SQP converged to a feasible gait (every \
+    constraint within 1e-6); 1 otherwise (the best point is still written to --out); 2 for bad \
+    input.\n\nExamples:\n  fbknee optimize --gait 2\n  fbknee optimize --gait 1 --knee revolute \
+    --speed 3km/h --out g1.json --verbose\n  fbknee optimize --gait 2 --start g2.json --starts 8"
+)]
+pub struct OptimizeArgs {
+    /// Which gait: 1 (single support, flat-foot impact) or 2 (double support, toe impact,
+    /// single support, heel impact).
+    #[arg(long, value_parser = gait_parser())]
+    pub gait: GaitKind,
+
+    /// Knee kind, overriding the model's.
+    #[arg(long, value_parser = knee_parser(&KneeKind::ALL))]
+    pub knee: Option<KneeKind>,
+
+    /// `--model FILE`.
+    #[command(flatten)]
+    pub model: ModelFlag,
+
+    /// Walking speed with its unit, e.g. 2.2km/h or 0.61m/s [default: the model's
+    /// run.speed_kmh].
+    #[arg(long, value_parser = speed_parser(), allow_hyphen_values = true)]
+    pub speed: Option<Speed>,
+
+    /// Starting parameters (JSON, as `evaluate --params`); the built-in start if not given.
+    #[arg(long, value_name = "FILE")]
+    pub start: Option<PathBuf>,
+
+    /// Result file (JSON, written atomically) [default: optimize-gait<N>-<knee>.json].
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+
+    /// Number of starts (the start and its deterministic perturbations) [default: 1 for
+    /// gait 1, 4 for gait 2].
+    #[arg(long, value_name = "N")]
+    pub starts: Option<usize>,
+
+    /// SQP iteration limit per start.
+    #[arg(long, value_name = "N", default_value_t = 300)]
+    pub max_iterations: usize,
+
+    /// Sample intervals per single-support phase (a multiple of 4).
+    #[arg(long, value_name = "N")]
+    pub samples: Option<usize>,
+
+    /// Print the SQP's iteration log (to stderr).
+    #[arg(long)]
+    pub verbose: bool,
+
+    /// How many of the tightest constraints to list.
+    #[arg(long, value_name = "K", default_value_t = 8)]
+    pub worst: usize,
+}
+
+/// The result file.
+#[derive(Debug, Serialize)]
+pub struct ResultFile<'a> {
+    /// Version of the tool that wrote the file.
+    pub fbknee_version: &'static str,
+    /// 1 or 2.
+    pub gait: u8,
+    /// Knee kind.
+    pub knee: &'static str,
+    /// Walking speed (km/h).
+    pub speed_kmh: f64,
+    /// The public parameters of the kept point (read back by `--params` / `--start`).
+    pub params: &'a [f64],
+    /// Their names.
+    pub param_names: &'a [String],
+    /// The optimiser's settings.
+    pub settings: &'a OptimizeSettings,
+    /// The model.
+    pub model: &'a Model,
+    /// The outcome (status, C_W, chart, record, log, starts).
+    pub result: &'a OptimizeResult,
+}
+
+impl OptimizeArgs {
+    /// Runs the subcommand.
+    pub fn run(self, out: &mut dyn Write) -> anyhow::Result<()> {
+        let model = override_knee(self.model.load()?, self.knee)?;
+        let speed = match self.speed {
+            Some(v) => v,
+            None => Speed::from_kmh(model.run.speed_kmh)
+                .map_err(|e| InputError::new(format!("the model's run.speed_kmh: {e}")))?,
+        };
+        let n = self.gait.number();
+        let mut gait = Gait::new(&model, self.gait, speed.mps())?;
+        if let Some(ss) = self.samples {
+            if ss < 4 || !ss.is_multiple_of(4) || ss > 1024 {
+                return Err(InputError::new(format!(
+                    "--samples {ss}: must be a multiple of 4 between 4 and 1024"
+                ))
+                .into());
+            }
+            gait = gait.with_samples(ss, double_support_samples(ss))?;
+        }
+        let starts = self.starts.unwrap_or(match self.gait {
+            GaitKind::One => 1,
+            GaitKind::Two => 4,
+        });
+        if starts == 0 || starts > 1000 {
+            return Err(
+                InputError::new(format!("--starts {starts}: must be between 1 and 1000")).into(),
+            );
+        }
+        if self.max_iterations == 0 {
+            return Err(InputError::new("--max-iterations must be at least 1").into());
+        }
+        let start = match &self.start {
+            Some(path) => read_params(path, &gait)?.0,
+            None => initial_guess(&gait)
+                .map_err(|e| anyhow!("the built-in starting point of gait {n} fails: {e}"))?,
+        };
+        let mut settings = OptimizeSettings {
+            starts,
+            ..OptimizeSettings::default()
+        };
+        settings.sqp.max_iterations = self.max_iterations;
+        settings.sqp.verbose = self.verbose;
+        let knee = model.knee.kind.name();
+        let r = optimize(&gait, Some(&start), &settings)
+            .map_err(|e| anyhow!("the optimisation could not start: {e}"))?;
+        let path = self
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("optimize-gait{n}-{knee}.json")));
+        let file = ResultFile {
+            fbknee_version: env!("CARGO_PKG_VERSION"),
+            gait: n,
+            knee,
+            speed_kmh: speed.kmh(),
+            params: &r.params,
+            param_names: &r.record.param_names,
+            settings: &settings,
+            model: &model,
+            result: &r,
+        };
+        let mut text = serde_json::to_vec_pretty(&file)?;
+        text.push(b'\n');
+        write_atomic(&path, &text)?;
+        write_summary(out, &self, speed, &r, &path)?;
+        if r.success {
+            Ok(())
+        } else {
+            Err(anyhow!(
+                "gait {n} ({knee}) did not converge to a feasible gait: status {}, max violation {:.3e}; the best point is in {}",
+                r.status,
+                r.record.max_violation,
+                path.display()
+            ))
+        }
+    }
+}
+
+fn write_summary(
+    out: &mut dyn Write,
+    args: &OptimizeArgs,
+    speed: Speed,
+    r: &OptimizeResult,
+    path: &std::path::Path,
+) -> anyhow::Result<()> {
+    let rec = &r.record;
+    let lines = vec![
+        (
+            "gait".to_string(),
+            format!("{} ({} knee)", rec.gait, rec.knee),
+        ),
+        ("speed".to_string(), speed.to_string()),
+        (
+            "status".to_string(),
+            format!(
+                "{}{} after {} iterations (start {} of {})",
+                r.status,
+                if r.feasible {
+                    ", feasible"
+                } else {
+                    ", INFEASIBLE"
+                },
+                r.iterations,
+                r.kept_start + 1,
+                r.starts.len()
+            ),
+        ),
+        (
+            "C_W".to_string(),
+            format!(
+                "{} (N m)² s / m (DS {}, SS {})",
+                cell(Some(r.criterion), 4),
+                cell(Some(rec.criterion_ds), 3),
+                cell(Some(rec.criterion_ss), 3)
+            ),
+        ),
+        (
+            "step length".to_string(),
+            format!("{} m", cell(Some(rec.step_length), 4)),
+        ),
+        (
+            "duration".to_string(),
+            format!(
+                "{} s (DS {} s, SS {} s)",
+                cell(Some(rec.duration), 4),
+                cell(Some(rec.duration_ds), 4),
+                cell(Some(rec.duration_ss), 4)
+            ),
+        ),
+        (
+            "max violation".to_string(),
+            format!("{:.3e}", rec.max_violation),
+        ),
+        (
+            "time".to_string(),
+            format!("{:.2} s ({} gait evaluations)", r.elapsed_s, r.evaluations),
+        ),
+        (
+            "result".to_string(),
+            format!("written to {}", path.display()),
+        ),
+    ];
+    output::write_summary(out, &lines)?;
+    if r.starts.len() > 1 {
+        writeln!(out, "\nstarts:")?;
+        let rows: Vec<Vec<String>> = r
+            .starts
+            .iter()
+            .map(|s| {
+                vec![
+                    (s.start + 1).to_string(),
+                    s.status.to_string(),
+                    cell(Some(s.criterion), 3),
+                    format!("{:.2e}", s.max_violation),
+                    s.iterations.to_string(),
+                ]
+            })
+            .collect();
+        output::write_table(
+            out,
+            &["start", "status", "C_W", "max violation", "iterations"],
+            &rows,
+        )?;
+    }
+    let worst = rec.worst_constraints(args.worst);
+    if !worst.is_empty() {
+        writeln!(
+            out,
+            "\ntightest constraints (largest first; <= 0 is satisfied):"
+        )?;
+        let rows: Vec<Vec<String>> = worst
+            .iter()
+            .map(|(info, v)| {
+                vec![
+                    info.name.clone(),
+                    info.phase.to_string(),
+                    cell(Some(info.time), 4),
+                    format!("{v:.3e}"),
+                ]
+            })
+            .collect();
+        output::write_table(out, &["name", "phase", "t[s]", "value"], &rows)?;
+    }
+    Ok(())
+}
