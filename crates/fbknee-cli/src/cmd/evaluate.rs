@@ -338,6 +338,13 @@ fn write_report(
             ),
         ),
     ];
+    lines.push((
+        "between samples".to_string(),
+        format!(
+            "max violation {:.3e} on a grid 4x finer",
+            r.max_violation_fine
+        ),
+    ));
     if let Some(p) = &args.out {
         lines.push(("record".to_string(), format!("written to {}", p.display())));
     }

@@ -230,7 +230,10 @@ fn write_summary(
         ),
         (
             "max violation".to_string(),
-            format!("{:.3e}", rec.max_violation),
+            format!(
+                "{:.3e} at the samples, {:.3e} on a 4x finer grid",
+                rec.max_violation, rec.max_violation_fine
+            ),
         ),
         (
             "time".to_string(),

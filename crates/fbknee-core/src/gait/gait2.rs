@@ -437,6 +437,12 @@ pub fn evaluate_config(
             .iter()
             .copied()
             .fold(f64::NEG_INFINITY, f64::max);
+        let fine = evaluate_config(&gait.refined(4)?, cfg, Vec::new(), false)?;
+        let max_violation_fine = fine
+            .constraints
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
         Some(GaitRecord {
             gait: 2,
             knee: b.knee().kind().to_string(),
@@ -470,6 +476,7 @@ pub fn evaluate_config(
             constraints: constraints.clone(),
             constraint_info: ctx.sink.info.take().unwrap_or_default(),
             max_violation,
+            max_violation_fine,
         })
     } else {
         None

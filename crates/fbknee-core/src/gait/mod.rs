@@ -190,6 +190,9 @@ pub struct GaitRecord {
     pub constraint_info: Vec<ConstraintInfo>,
     /// Largest constraint value (> 0 means infeasible).
     pub max_violation: f64,
+    /// Largest constraint value on a grid four times finer (the constraints hold at the
+    /// samples; this shows what happens between them, SPEC §9).
+    pub max_violation_fine: f64,
 }
 
 impl GaitRecord {
@@ -302,6 +305,14 @@ impl Gait {
     /// The leg geometry.
     pub fn leg(&self) -> &LegGeometry {
         &self.leg
+    }
+
+    /// The same gait on a grid `factor` times finer.
+    pub fn refined(&self, factor: usize) -> Result<Gait> {
+        self.clone().with_samples(
+            self.settings.samples_ss * factor,
+            self.settings.samples_ds * factor,
+        )
     }
 
     /// The settings.

@@ -10,7 +10,11 @@ use super::gait2::{ds_end_from_chart, heel_from_chart, rear_branch, Gait2Config}
 use super::{initial::initial_guess, relabel, Gait, GaitEvaluation, GaitKind};
 use crate::error::{check_finite, check_len, Result};
 use crate::kinematics::leg::FlexionBranch;
-use crate::optim::{EvalError, Nlp, Values};
+use std::sync::Mutex;
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::optim::{fd, Derivatives, EvalError, FdOptions, Nlp, ResidualsResult, Values};
 
 /// Chart variable names of gait 1.
 pub const CHART1: [&str; 16] = [
@@ -67,7 +71,7 @@ pub const CHART2: [&str; 30] = [
 ];
 
 /// A gait as an NLP over scaled chart variables.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct GaitProblem {
     gait: Gait,
     scale: Vec<f64>,
@@ -75,6 +79,33 @@ pub struct GaitProblem {
     upper: Vec<f64>,
     c_ref: f64,
     n_ineq: usize,
+    n_res: usize,
+    gauss_newton: bool,
+    /// Residuals and their Jacobian at the last point differentiated (for Gauss-Newton).
+    cache: Mutex<Option<ResidualCache>>,
+}
+
+#[derive(Debug, Clone)]
+struct ResidualCache {
+    y: Vec<f64>,
+    r: Vec<f64>,
+    jr: DMatrix<f64>,
+}
+
+impl Clone for GaitProblem {
+    fn clone(&self) -> Self {
+        GaitProblem {
+            gait: self.gait.clone(),
+            scale: self.scale.clone(),
+            lower: self.lower.clone(),
+            upper: self.upper.clone(),
+            c_ref: self.c_ref,
+            n_ineq: self.n_ineq,
+            n_res: self.n_res,
+            gauss_newton: self.gauss_newton,
+            cache: Mutex::new(None),
+        }
+    }
 }
 
 fn kind_of(name: &str) -> (f64, f64, f64) {
@@ -124,13 +155,76 @@ impl GaitProblem {
             upper,
             c_ref: 1.0,
             n_ineq: 0,
+            n_res: 0,
+            gauss_newton: true,
+            cache: Mutex::new(None),
         };
         let start = initial_guess(&p.gait)?;
         let z = p.chart_from_params(&start)?;
         let e = p.evaluate_chart(&z, false)?;
         p.c_ref = e.criterion.max(1.0);
         p.n_ineq = e.constraints.len();
+        p.n_res = e.residuals.len();
         Ok(p)
+    }
+
+    /// Offers (or not) the least-squares structure of `C_W` to the SQP, which then uses a
+    /// Gauss–Newton Hessian for the objective (default: offered).
+    pub fn with_gauss_newton(mut self, on: bool) -> Self {
+        self.gauss_newton = on;
+        self
+    }
+
+    /// `[f, g, r]` at scaled `y` into `v` (f = C_W / c_ref, r scaled so that f = |r|²).
+    fn stacked(&self, y: &[f64], v: &mut DVector<f64>) -> std::result::Result<(), EvalError> {
+        let z = self.from_scaled(y);
+        let e = self
+            .evaluate_chart(&z, false)
+            .map_err(|e| EvalError::Undefined(e.to_string()))?;
+        if e.constraints.len() != self.n_ineq || e.residuals.len() != self.n_res {
+            return Err(EvalError::Undefined(
+                "constraint or residual count changed".into(),
+            ));
+        }
+        v[0] = e.criterion / self.c_ref;
+        let s = 1.0 / self.c_ref.sqrt();
+        for (i, g) in e.constraints.iter().enumerate() {
+            v[1 + i] = *g;
+        }
+        for (i, r) in e.residuals.iter().enumerate() {
+            v[1 + self.n_ineq + i] = r * s;
+        }
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(EvalError::NonFinite("gait evaluation"));
+        }
+        Ok(())
+    }
+
+    /// One finite-difference pass for the gradient, the constraint Jacobian and the residual
+    /// Jacobian; caches the residual part for [`Nlp::residuals`].
+    fn differentiate(
+        &self,
+        y: &[f64],
+        opts: &FdOptions,
+    ) -> std::result::Result<DMatrix<f64>, EvalError> {
+        let m = 1 + self.n_ineq + self.n_res;
+        let jac = fd::jacobian(|z, v| self.stacked(z, v), y, m, opts)?;
+        let mut v = DVector::zeros(m);
+        self.stacked(y, &mut v)?;
+        let r: Vec<f64> = v
+            .rows(1 + self.n_ineq, self.n_res)
+            .iter()
+            .copied()
+            .collect();
+        let jr = jac.rows(1 + self.n_ineq, self.n_res).into_owned();
+        if let Ok(mut c) = self.cache.lock() {
+            *c = Some(ResidualCache {
+                y: y.to_vec(),
+                r,
+                jr,
+            });
+        }
+        Ok(jac)
     }
 
     /// The gait.
@@ -314,6 +408,33 @@ impl Nlp for GaitProblem {
             return Err(EvalError::NonFinite("gait evaluation"));
         }
         Ok(())
+    }
+
+    fn derivatives(&self, y: &[f64], out: &mut Derivatives) -> std::result::Result<(), EvalError> {
+        let jac = self.differentiate(y, &out.fd)?;
+        for j in 0..self.n() {
+            out.grad[j] = jac[(0, j)];
+        }
+        out.jac_ineq.copy_from(&jac.rows(1, self.n_ineq));
+        Ok(())
+    }
+
+    fn residuals(&self, y: &[f64]) -> Option<ResidualsResult> {
+        if !self.gauss_newton {
+            return None;
+        }
+        if let Ok(c) = self.cache.lock() {
+            if let Some(c) = c.as_ref().filter(|c| c.y == y) {
+                return Some(Ok((c.r.clone(), c.jr.clone())));
+            }
+        }
+        Some(self.differentiate(y, &FdOptions::default()).and_then(|_| {
+            self.cache
+                .lock()
+                .ok()
+                .and_then(|c| c.as_ref().map(|c| (c.r.clone(), c.jr.clone())))
+                .ok_or(EvalError::Undefined("residual cache".into()))
+        }))
     }
 
     fn variable_name(&self, j: usize) -> String {
