@@ -14,6 +14,7 @@
 //! purpose after parsing, so the tests can check that a panic never reaches the user raw.
 
 mod cmd;
+mod figures;
 mod output;
 mod plot;
 mod speed;

@@ -1051,3 +1051,276 @@ fn optimize_bad_flags_are_usage_errors() {
     let o = fbknee(&["optimize", "--gait", "1", "--speed", "-1km/h"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+// ------------------------------------------------------------------ sweep
+
+/// The rows of a sweep folder's `results.jsonl`, each parsed.
+fn sweep_rows(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("results.jsonl"))
+        .expect("results.jsonl")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("every line is one JSON row"))
+        .collect()
+}
+
+/// `(gait, knee, speed in km/h × 1000)` of every row, sorted.
+fn sweep_cases(rows: &[serde_json::Value]) -> Vec<(u64, String, i64)> {
+    let mut c: Vec<_> = rows
+        .iter()
+        .map(|r| {
+            (
+                r["gait"].as_u64().unwrap(),
+                r["knee"].as_str().unwrap().to_string(),
+                (r["speed_kmh"].as_f64().unwrap() * 1000.0).round() as i64,
+            )
+        })
+        .collect();
+    c.sort();
+    c
+}
+
+const SWEEP: [&str; 9] = [
+    "sweep",
+    "--gait",
+    "1",
+    "--knee",
+    "crossed,revolute",
+    "--speeds",
+    "2.0:2.2:0.2km/h",
+    "--jobs",
+    "2",
+];
+
+#[test]
+fn sweep_killed_midway_resumes_with_every_case_exactly_once() {
+    let dir = scratch("sweep_resume");
+    let out = path_str(&dir);
+    let o = fbknee(&[&SWEEP[..], &["--out", out]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let expected: Vec<(u64, String, i64)> = ["crossed", "revolute"]
+        .iter()
+        .flat_map(|k| [2000, 2200].map(|v| (1, k.to_string(), v)))
+        .collect();
+    let full = sweep_rows(&dir);
+    assert_eq!(sweep_cases(&full), expected);
+    let text = stdout(&o);
+    assert!(text.contains("revolute") && text.contains("C_W"), "{text}");
+    let spec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(spec["cases"].as_array().unwrap().len(), 4);
+    assert!(spec["model"].is_object() && spec["settings"].is_object());
+
+    // A kill mid-way: the first row complete, the second cut in the middle of its line.
+    let jsonl = dir.join("results.jsonl");
+    let bytes = std::fs::read(&jsonl).unwrap();
+    let first = bytes.iter().position(|&b| b == b'\n').unwrap() + 1;
+    let second = bytes[first..].iter().position(|&b| b == b'\n').unwrap();
+    std::fs::write(&jsonl, &bytes[..first + second / 2]).unwrap();
+    let o = fbknee(&[&SWEEP[..], &["--out", out, "--resume"]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("truncated"), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("1 already done, 3 run now"),
+        "{}",
+        stdout(&o)
+    );
+    let rows = sweep_rows(&dir);
+    assert_eq!(sweep_cases(&rows), expected, "every case exactly once");
+    // The recomputed cases agree with the uninterrupted run.
+    for r in &rows {
+        let twin = full
+            .iter()
+            .find(|f| f["knee"] == r["knee"] && f["speed_kmh"] == r["speed_kmh"])
+            .unwrap();
+        let (a, b) = (
+            r["criterion"].as_f64().unwrap(),
+            twin["criterion"].as_f64().unwrap(),
+        );
+        assert!((a - b).abs() <= 1e-6 * b, "{a} vs {b}");
+        assert_eq!(r["success"], true);
+    }
+    let csv = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 5, "{csv}");
+
+    // Resuming a complete sweep runs nothing and changes nothing.
+    let before = std::fs::read(&jsonl).unwrap();
+    let o = fbknee(&[&SWEEP[..], &["--out", out, "--resume", "--quiet"]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("4 already done, 0 run now"));
+    assert_eq!(std::fs::read(&jsonl).unwrap(), before);
+    // Without --resume, an existing sweep is not overwritten.
+    let o = fbknee(&[&SWEEP[..], &["--out", out]].concat());
+    assert_clean_error(&o, 2, &["--resume"]);
+    assert_eq!(std::fs::read(&jsonl).unwrap(), before);
+    // Nor resumed with other settings.
+    let o = fbknee(
+        &[
+            &SWEEP[..],
+            &["--out", out, "--resume", "--max-iterations", "5"],
+        ]
+        .concat(),
+    );
+    assert_clean_error(&o, 2, &["settings"]);
+}
+
+/// A row as `results.jsonl` holds it.
+fn fake_row(knee: &str, speed_kmh: f64, success: bool) -> String {
+    serde_json::json!({
+        "gait": 1, "knee": knee, "speed_kmh": speed_kmh,
+        "status": if success { "converged" } else { "max_iterations" },
+        "success": success, "feasible": success,
+        "criterion": 70.0, "criterion_ds": 0.0, "criterion_ss": 70.0,
+        "step_length": 0.3, "duration": 0.55, "duration_ds": 0.0,
+        "max_violation": 0.0, "iterations": 30, "warm": false, "elapsed_s": 1.0,
+        "params": vec![0.0; 16]
+    })
+    .to_string()
+}
+
+#[test]
+fn sweep_resume_of_a_complete_folder_does_nothing() {
+    let dir = scratch("sweep_complete");
+    let jsonl = dir.join("results.jsonl");
+    // A complete sweep whose last line lost only its newline.
+    let text = format!(
+        "{}\n{}",
+        fake_row("crossed", 2.0, true),
+        fake_row("crossed", 2.2, true)
+    );
+    std::fs::write(&jsonl, &text).unwrap();
+    let args = [
+        "sweep",
+        "--gait",
+        "1",
+        "--knee",
+        "crossed",
+        "--speeds",
+        "2.0,2.2km/h",
+        "--out",
+        path_str(&dir),
+        "--resume",
+    ];
+    let o = fbknee(&args);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("2 already done, 0 run now"),
+        "{}",
+        stdout(&o)
+    );
+    assert_eq!(
+        std::fs::read_to_string(&jsonl).unwrap(),
+        format!("{text}\n")
+    );
+    assert_eq!(sweep_rows(&dir).len(), 2);
+    let o = fbknee(&args);
+    assert_eq!(o.status.code(), Some(0));
+    assert_eq!(
+        std::fs::read_to_string(&jsonl).unwrap(),
+        format!("{text}\n")
+    );
+    let csv = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    assert!(dir.join("sweep.json").exists());
+
+    // A complete sweep with a failed case: nothing is rerun, exit code 1.
+    let dir = scratch("sweep_complete_failed");
+    let text = format!(
+        "{}\n{}\n",
+        fake_row("crossed", 2.0, true),
+        fake_row("crossed", 2.2, false)
+    );
+    std::fs::write(dir.join("results.jsonl"), &text).unwrap();
+    let o = fbknee(&[
+        "sweep",
+        "--gait",
+        "1",
+        "--knee",
+        "crossed",
+        "--speeds",
+        "2.0,2.2km/h",
+        "--out",
+        path_str(&dir),
+        "--resume",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("1 of 2 cases did not converge"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("results.jsonl")).unwrap(),
+        text
+    );
+
+    // A corrupt complete line is refused, not silently dropped.
+    let dir = scratch("sweep_corrupt");
+    let text = format!("{{\"gait\": 1,\n{}\n", fake_row("crossed", 2.2, true));
+    std::fs::write(dir.join("results.jsonl"), &text).unwrap();
+    let o = fbknee(&[
+        "sweep",
+        "--gait",
+        "1",
+        "--knee",
+        "crossed",
+        "--speeds",
+        "2.2km/h",
+        "--out",
+        path_str(&dir),
+        "--resume",
+    ]);
+    assert_clean_error(&o, 2, &["results.jsonl:1"]);
+}
+
+#[test]
+fn sweep_bad_input_is_a_usage_error() {
+    let dir = scratch("sweep_bad");
+    let out = path_str(&dir);
+    let run = |gait: &str, knee: &str, speeds: &str, extra: &[&str]| {
+        let args = [
+            &[
+                "sweep", "--gait", gait, "--knee", knee, "--speeds", speeds, "--out", out,
+            ][..],
+            extra,
+        ]
+        .concat();
+        fbknee(&args)
+    };
+    for speeds in [
+        "1.0:4.0:0.2",
+        "2.2",
+        "4.0:1.0:0.2km/h",
+        "1.0:4.0:0km/h",
+        "1.0:4.0:-0.2km/h",
+        "1.0:4.0km/h",
+        "1:2:3:4km/h",
+        "0:4:0.2km/h",
+        "2.2mph",
+        "2.2,2.2km/h",
+        "",
+    ] {
+        assert_usage_error(&run("1", "crossed", speeds, &[]), &["speeds"]);
+    }
+    assert_usage_error(&run("3", "crossed", "2km/h", &[]), &["gait"]);
+    assert_usage_error(&run("", "crossed", "2km/h", &[]), &["gait"]);
+    assert_usage_error(&run("1", "hinge", "2km/h", &[]), &["knee"]);
+    assert_usage_error(&run("1", "", "2km/h", &[]), &["knee"]);
+    assert_usage_error(&run("1", "crossed,", "2km/h", &[]), &["knee"]);
+    assert_clean_error(
+        &run("1", "crossed", "2km/h", &["--jobs", "0"]),
+        2,
+        &["jobs"],
+    );
+    assert_clean_error(
+        &run("1", "crossed", "2km/h", &["--starts", "0"]),
+        2,
+        &["starts"],
+    );
+    assert_clean_error(&run("1", "crossed,crossed", "2km/h", &[]), 2, &["twice"]);
+    assert_clean_error(&run("1,1", "crossed", "2km/h", &[]), 2, &["twice"]);
+    let o = fbknee(&[
+        "sweep", "--gait", "1", "--knee", "crossed", "--speeds", "2km/h",
+    ]);
+    assert_usage_error(&o, &["--out"]);
+    assert!(!dir.join("results.jsonl").exists(), "nothing ran");
+}

@@ -22,6 +22,7 @@ pub mod kinematics;
 pub mod math;
 pub mod model;
 pub mod optim;
+pub mod sweep;
 
 pub use error::{Error, Result};
 pub use kinematics::fourbar::{

@@ -339,7 +339,7 @@ fn write_report(
         ),
     ];
     lines.push((
-        "between samples".to_string(),
+        "finer grid".to_string(),
         format!(
             "max violation {:.3e} on a grid 4x finer",
             r.max_violation_fine

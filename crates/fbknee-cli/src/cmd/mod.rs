@@ -5,11 +5,13 @@
 //! `run(self, out)` method, plus one variant of [`Command`] and its arm in
 //! [`Command::run`].
 
+pub mod animate;
 pub mod dynamics;
 pub mod evaluate;
 pub mod fourbar;
 pub mod model;
 pub mod optimize;
+pub mod sweep;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -36,6 +38,13 @@ pub enum Command {
     /// Optimise a gait (SPEC §10) with our SQP: C_W under friction, ZMP, impact, clearance,
     /// joint and motor constraints; writes the result file.
     Optimize(optimize::OptimizeArgs),
+    /// Animate a gait from a result file (optimize's or evaluate --out's): a walking stick
+    /// figure with the four-bar knees, ground reactions and ZMP, as an animated SVG or GIF,
+    /// or one frame as PNG.
+    Animate(animate::AnimateArgs),
+    /// Optimise gaits over gaits × knees × speeds (paper Figs. 13, 18), the series in
+    /// parallel, each row saved at once; `--resume` continues a killed sweep.
+    Sweep(sweep::SweepArgs),
 }
 
 impl Command {
@@ -47,6 +56,8 @@ impl Command {
             Command::Dynamics(args) => args.run(out),
             Command::Evaluate(args) => args.run(out),
             Command::Optimize(args) => args.run(out),
+            Command::Animate(args) => args.run(out),
+            Command::Sweep(args) => args.run(out),
         }
     }
 }

@@ -1,0 +1,574 @@
+//! Speed sweeps: gait optimisations over every (gait, knee, speed) of a [`SweepSpec`]
+//! (the data of paper Figs. 13 and 18).
+//!
+//! Every (gait, knee) pair is a *series*, optimised along its speeds in the order given.
+//! With warm starts each speed starts from the previous speed's optimum when that was
+//! feasible, else from the built-in start, so a series is sequential; the series run in
+//! parallel on a rayon pool of `jobs` threads, which the SQP's finite differences share.
+//! Nothing depends on the scheduling (the finite differences are deterministic, a series
+//! shares nothing with the others), so the rows are bitwise identical whatever `jobs` is;
+//! they are returned sorted by (gait, knee, speed).
+//!
+//! [`parse_speeds`] reads the speeds of a sweep from a range (`1.0:4.0:0.2km/h`) or a list
+//! (`2.0,2.2,2.4km/h`).
+
+use std::collections::HashMap;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Deserializer, Serialize};
+
+use crate::error::{Error, Result};
+use crate::gait::optimize::{optimize, OptimizeResult, OptimizeSettings};
+use crate::gait::{kmh_to_mps, Gait, GaitKind};
+use crate::model::{KneeKind, Model};
+use crate::optim::Status;
+
+/// What to sweep and how.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepSpec {
+    /// The gaits, each once.
+    pub gaits: Vec<GaitKind>,
+    /// The knee kinds, each once (each overrides `model.knee.kind`).
+    pub knees: Vec<KneeKind>,
+    /// The speeds (km/h), each once, in the order a series runs through them.
+    pub speeds_kmh: Vec<f64>,
+    /// The model (its knee kind is replaced by each of `knees`).
+    pub model: Model,
+    /// The optimiser's settings of every case (see also `starts_gait2`).
+    pub settings: OptimizeSettings,
+    /// Number of starts of gait-2 cases, when it differs from `settings.starts` (gait 2
+    /// needs a multistart, SPEC §9).
+    #[serde(default)]
+    pub starts_gait2: Option<usize>,
+    /// Start each speed from the previous speed's optimum when that was feasible.
+    pub warm_start: bool,
+}
+
+/// One case of a sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SweepCase {
+    /// The gait.
+    #[serde(with = "gait_number")]
+    pub gait: GaitKind,
+    /// The knee kind.
+    pub knee: KneeKind,
+    /// The speed (km/h).
+    pub speed_kmh: f64,
+}
+
+/// What identifies a case: gait, knee and the speed to a nanometre per hour, so that a
+/// speed read back from a file matches even if its last bit differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct CaseKey {
+    gait: u8,
+    knee: usize,
+    speed_nkmh: i64,
+}
+
+/// The key of a (gait, knee, speed) triple; rows sort by it.
+pub fn case_key(gait: GaitKind, knee: KneeKind, speed_kmh: f64) -> CaseKey {
+    CaseKey {
+        gait: gait.number(),
+        knee: KneeKind::ALL.iter().position(|&k| k == knee).unwrap_or(0),
+        speed_nkmh: (speed_kmh * 1e9).round() as i64,
+    }
+}
+
+impl SweepCase {
+    /// The case's key.
+    pub fn key(&self) -> CaseKey {
+        case_key(self.gait, self.knee, self.speed_kmh)
+    }
+}
+
+/// The outcome of one case: compact (no time series), one line of `results.jsonl`.
+///
+/// A case whose optimisation could not even start has status `evaluation_failed`, an
+/// `error`, NaN numbers (written as `null`) and no parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepRow {
+    /// The gait (1 or 2 in files).
+    #[serde(with = "gait_number")]
+    pub gait: GaitKind,
+    /// The knee kind.
+    pub knee: KneeKind,
+    /// Speed (km/h).
+    pub speed_kmh: f64,
+    /// SQP status of the kept run.
+    pub status: Status,
+    /// Converged and feasible.
+    pub success: bool,
+    /// Every constraint within the feasibility tolerance.
+    pub feasible: bool,
+    /// `C_W` ((N m)² s / m).
+    #[serde(deserialize_with = "number_or_nan")]
+    pub criterion: f64,
+    /// Double-support part of `C_W`.
+    #[serde(deserialize_with = "number_or_nan")]
+    pub criterion_ds: f64,
+    /// Single-support part of `C_W`.
+    #[serde(deserialize_with = "number_or_nan")]
+    pub criterion_ss: f64,
+    /// Step length (m), ankle to ankle.
+    #[serde(deserialize_with = "number_or_nan")]
+    pub step_length: f64,
+    /// Step duration (s).
+    #[serde(deserialize_with = "number_or_nan")]
+    pub duration: f64,
+    /// Double-support duration (s; 0 for gait 1).
+    #[serde(deserialize_with = "number_or_nan")]
+    pub duration_ds: f64,
+    /// Largest constraint value (> 0 is a violation).
+    #[serde(deserialize_with = "number_or_nan")]
+    pub max_violation: f64,
+    /// SQP iterations of the kept start.
+    pub iterations: usize,
+    /// Whether the case started from the previous speed's optimum.
+    pub warm: bool,
+    /// Wall time of the case (s); the only field that varies between identical runs.
+    pub elapsed_s: f64,
+    /// Public parameters of the kept point (SPEC §9).
+    pub params: Vec<f64>,
+    /// Joint-space chart of the kept point.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chart: Option<Vec<f64>>,
+    /// Why the case could not be optimised at all.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+impl SweepRow {
+    /// The row's case key.
+    pub fn key(&self) -> CaseKey {
+        case_key(self.gait, self.knee, self.speed_kmh)
+    }
+
+    /// The row of an optimisation's outcome.
+    pub fn from_result(case: &SweepCase, r: &OptimizeResult, warm: bool) -> SweepRow {
+        let rec = &r.record;
+        SweepRow {
+            gait: case.gait,
+            knee: case.knee,
+            speed_kmh: case.speed_kmh,
+            status: r.status,
+            success: r.success,
+            feasible: r.feasible,
+            criterion: r.criterion,
+            criterion_ds: rec.criterion_ds,
+            criterion_ss: rec.criterion_ss,
+            step_length: rec.step_length,
+            duration: rec.duration,
+            duration_ds: rec.duration_ds,
+            max_violation: rec.max_violation,
+            iterations: r.iterations,
+            warm,
+            elapsed_s: r.elapsed_s,
+            params: r.params.clone(),
+            chart: Some(r.chart.clone()),
+            error: None,
+        }
+    }
+
+    /// The row of a case that could not be optimised.
+    pub fn failed(case: &SweepCase, error: &Error, elapsed_s: f64) -> SweepRow {
+        SweepRow {
+            gait: case.gait,
+            knee: case.knee,
+            speed_kmh: case.speed_kmh,
+            status: Status::EvaluationFailed,
+            success: false,
+            feasible: false,
+            criterion: f64::NAN,
+            criterion_ds: f64::NAN,
+            criterion_ss: f64::NAN,
+            step_length: f64::NAN,
+            duration: f64::NAN,
+            duration_ds: f64::NAN,
+            max_violation: f64::NAN,
+            iterations: 0,
+            warm: false,
+            elapsed_s,
+            params: Vec::new(),
+            chart: None,
+            error: Some(error.to_string()),
+        }
+    }
+}
+
+mod gait_number {
+    use super::GaitKind;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(g: &GaitKind, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_u8(g.number())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<GaitKind, D::Error> {
+        let n = u8::deserialize(d)?;
+        GaitKind::from_number(n).map_err(serde::de::Error::custom)
+    }
+}
+
+/// A number, or `null` (how JSON writes NaN) read back as NaN.
+fn number_or_nan<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+impl SweepSpec {
+    /// Checks the lists (non-empty, no duplicates, positive finite speeds), the model with
+    /// every knee kind, and the settings.
+    pub fn validate(&self) -> Result<()> {
+        if self.gaits.is_empty() {
+            return Err(Error::invalid("gaits", 0.0, "at least one gait"));
+        }
+        if self.knees.is_empty() {
+            return Err(Error::invalid("knees", 0.0, "at least one knee kind"));
+        }
+        if self.speeds_kmh.is_empty() {
+            return Err(Error::invalid("speeds_kmh", 0.0, "at least one speed"));
+        }
+        for (i, g) in self.gaits.iter().enumerate() {
+            if self.gaits[..i].contains(g) {
+                return Err(Error::invalid(
+                    "gaits",
+                    g.number() as f64,
+                    "a gait is listed twice",
+                ));
+            }
+        }
+        for (i, k) in self.knees.iter().enumerate() {
+            if self.knees[..i].contains(k) {
+                return Err(Error::invalid(
+                    "knees",
+                    i as f64,
+                    format!("the knee kind {k} is listed twice"),
+                ));
+            }
+        }
+        for (i, &v) in self.speeds_kmh.iter().enumerate() {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::invalid(
+                    format!("speeds_kmh[{i}]"),
+                    v,
+                    "a speed must be positive and finite",
+                ));
+            }
+            let key = (v * 1e9).round();
+            if self.speeds_kmh[..i]
+                .iter()
+                .any(|&w| (w * 1e9).round() == key)
+            {
+                return Err(Error::invalid(
+                    format!("speeds_kmh[{i}]"),
+                    v,
+                    "a speed is listed twice",
+                ));
+            }
+        }
+        for &k in &self.knees {
+            self.model_for(k)?;
+        }
+        for &g in &self.gaits {
+            let s = self.settings_for(g);
+            if s.starts == 0 {
+                return Err(Error::invalid("starts", 0.0, "at least one start"));
+            }
+            s.sqp
+                .validate()
+                .map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))?;
+        }
+        Ok(())
+    }
+
+    /// The model with knee kind `knee`, validated.
+    pub fn model_for(&self, knee: KneeKind) -> Result<Model> {
+        let mut m = self.model.clone();
+        m.knee.kind = knee;
+        m.validate()?;
+        Ok(m)
+    }
+
+    /// The settings of a case of gait `gait`.
+    pub fn settings_for(&self, gait: GaitKind) -> OptimizeSettings {
+        let mut s = self.settings.clone();
+        if gait == GaitKind::Two {
+            if let Some(n) = self.starts_gait2 {
+                s.starts = n;
+            }
+        }
+        s
+    }
+
+    /// Every case, sorted by (gait, knee, speed).
+    pub fn cases(&self) -> Vec<SweepCase> {
+        let mut cases: Vec<SweepCase> = self
+            .series()
+            .into_iter()
+            .flat_map(|(gait, knee)| {
+                self.speeds_kmh.iter().map(move |&speed_kmh| SweepCase {
+                    gait,
+                    knee,
+                    speed_kmh,
+                })
+            })
+            .collect();
+        cases.sort_by_key(SweepCase::key);
+        cases
+    }
+
+    /// The (gait, knee) series in a fixed order.
+    pub fn series(&self) -> Vec<(GaitKind, KneeKind)> {
+        let mut s: Vec<(GaitKind, KneeKind)> = self
+            .gaits
+            .iter()
+            .flat_map(|&g| self.knees.iter().map(move |&k| (g, k)))
+            .collect();
+        s.sort_by_key(|&(g, k)| case_key(g, k, 0.0));
+        s
+    }
+}
+
+/// Runs a sweep on a pool of `jobs` threads.
+///
+/// Cases whose key is among `done` (rows of an earlier, interrupted run) are not run
+/// again: their row is taken as it is, and serves as the next speed's warm start. Every
+/// newly finished row is passed to `on_row` at once (from the thread that computed it, in
+/// no fixed order). Returns the rows of every case of `spec`, sorted by (gait, knee,
+/// speed). A case whose optimisation cannot start (its warm start and the built-in start
+/// both refused) is a row with an `error`, not an `Err`; an `Err` means a bad spec.
+pub fn run_sweep(
+    spec: &SweepSpec,
+    jobs: usize,
+    done: &[SweepRow],
+    on_row: impl Fn(&SweepRow) + Sync,
+) -> Result<Vec<SweepRow>> {
+    spec.validate()?;
+    if jobs == 0 {
+        return Err(Error::invalid("jobs", 0.0, "at least one thread"));
+    }
+    let mut known: HashMap<CaseKey, &SweepRow> = HashMap::new();
+    for r in done {
+        known.entry(r.key()).or_insert(r);
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .thread_name(|i| format!("fbknee-sweep-{i}"))
+        .build()
+        .map_err(|e| Error::invalid("jobs", jobs as f64, e.to_string()))?;
+    let series = spec.series();
+    let on_row = &on_row;
+    let known = &known;
+    let per_series: Vec<Result<Vec<SweepRow>>> = pool.install(|| {
+        series
+            .par_iter()
+            .map(|&(gait, knee)| run_series(spec, gait, knee, known, on_row))
+            .collect()
+    });
+    let mut rows = Vec::with_capacity(series.len() * spec.speeds_kmh.len());
+    for s in per_series {
+        rows.extend(s?);
+    }
+    rows.sort_by_key(SweepRow::key);
+    Ok(rows)
+}
+
+/// One series, its speeds in the spec's order.
+fn run_series(
+    spec: &SweepSpec,
+    gait_kind: GaitKind,
+    knee: KneeKind,
+    known: &HashMap<CaseKey, &SweepRow>,
+    on_row: &(impl Fn(&SweepRow) + Sync),
+) -> Result<Vec<SweepRow>> {
+    let model = spec.model_for(knee)?;
+    let settings = spec.settings_for(gait_kind);
+    let mut rows: Vec<SweepRow> = Vec::with_capacity(spec.speeds_kmh.len());
+    for &speed_kmh in &spec.speeds_kmh {
+        let case = SweepCase {
+            gait: gait_kind,
+            knee,
+            speed_kmh,
+        };
+        if let Some(r) = known.get(&case.key()) {
+            rows.push((*r).clone());
+            continue;
+        }
+        let warm_start = rows
+            .last()
+            .filter(|p| spec.warm_start && p.feasible && !p.params.is_empty())
+            .map(|p| p.params.clone());
+        let t0 = std::time::Instant::now();
+        let row = match Gait::new(&model, gait_kind, kmh_to_mps(speed_kmh)) {
+            Err(e) => SweepRow::failed(&case, &e, t0.elapsed().as_secs_f64()),
+            Ok(gait) => {
+                let warm = warm_start
+                    .as_deref()
+                    .and_then(|p| optimize(&gait, Some(p), &settings).ok());
+                match warm {
+                    Some(r) => SweepRow::from_result(&case, &r, true),
+                    None => match optimize(&gait, None, &settings) {
+                        Ok(r) => SweepRow::from_result(&case, &r, false),
+                        Err(e) => SweepRow::failed(&case, &e, t0.elapsed().as_secs_f64()),
+                    },
+                }
+            }
+        };
+        on_row(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// Why a speed list was refused.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SpeedsError(String);
+
+impl std::fmt::Display for SpeedsError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}: write a range START:STOP:STEP or a list, with a unit (km/h or m/s), e.g. \
+             1.0:4.0:0.2km/h or 2.0,2.2,2.4km/h",
+            self.0
+        )
+    }
+}
+
+impl std::error::Error for SpeedsError {}
+
+/// Most speeds a range may give.
+pub const MAX_SPEEDS: usize = 10_000;
+
+/// The units and their factor to km/h.
+const UNITS: [(&str, f64); 2] = [("km/h", 1.0), ("m/s", 3.6)];
+
+/// Rounds to 12 significant digits: `2.0 + 0.2` is 2.2, not 2.2000000000000002.
+fn snap(v: f64) -> f64 {
+    format!("{v:.11e}").parse().unwrap_or(v)
+}
+
+/// Splits a trailing unit off `s`: (number text, factor to km/h) or no unit.
+fn split_unit(s: &str) -> (&str, Option<f64>) {
+    let s = s.trim();
+    for (name, factor) in UNITS {
+        if let Some(n) = s.strip_suffix(name) {
+            return (n.trim(), Some(factor));
+        }
+    }
+    (s, None)
+}
+
+fn number(s: &str, what: &str) -> std::result::Result<f64, SpeedsError> {
+    if s.is_empty() {
+        return Err(SpeedsError(format!("the {what} is missing")));
+    }
+    let v: f64 = s
+        .parse()
+        .map_err(|_| SpeedsError(format!("the {what} `{s}` is not a number")))?;
+    if !v.is_finite() {
+        return Err(SpeedsError(format!("the {what} `{s}` is not finite")));
+    }
+    Ok(v)
+}
+
+/// Parses the speeds of a sweep, in km/h.
+///
+/// - A range `START:STOP:STEP UNIT` (`1.0:4.0:0.2km/h`): `START + i STEP` for
+///   `i = 0, 1, ...` (each computed from `i`, so no drift accumulates) up to the grid
+///   point nearest to `STOP` (a stop on the grid is included; one off the grid is taken
+///   to the nearest grid point, never more than half a step away, ties down). `STEP > 0`,
+///   `STOP >= START`, at most [`MAX_SPEEDS`] speeds.
+/// - A list `2.0,2.2,2.4km/h`: each element may carry its own unit; one without takes the
+///   last element's, which must have one.
+///
+/// The unit is `km/h` or `m/s`; every value is rounded to 12 significant digits (so
+/// `1.0:4.0:0.2km/h` gives 1.6, not 1.6000000000000001), must be positive and appear once.
+pub fn parse_speeds(s: &str) -> std::result::Result<Vec<f64>, SpeedsError> {
+    let s = s.trim();
+    if s.is_empty() {
+        return Err(SpeedsError("no speeds given".into()));
+    }
+    let out: Vec<f64> = if s.contains(':') {
+        let (body, unit) = split_unit(s);
+        let factor = unit.ok_or_else(|| SpeedsError(format!("`{s}` has no unit")))?;
+        let parts: Vec<&str> = body.split(':').map(str::trim).collect();
+        if parts.len() != 3 {
+            return Err(SpeedsError(format!(
+                "`{s}`: a range has three parts START:STOP:STEP, got {}",
+                parts.len()
+            )));
+        }
+        let start = number(parts[0], "range start")?;
+        let stop = number(parts[1], "range stop")?;
+        let step = number(parts[2], "range step")?;
+        if start <= 0.0 {
+            return Err(SpeedsError(format!(
+                "`{s}`: the start must be positive, got {start}"
+            )));
+        }
+        if step <= 0.0 {
+            return Err(SpeedsError(format!(
+                "`{s}`: the step must be positive, got {step}"
+            )));
+        }
+        if stop < start {
+            return Err(SpeedsError(format!(
+                "`{s}`: the stop {stop} is below the start {start}"
+            )));
+        }
+        let x = (stop - start) / step;
+        if x.is_nan() || x >= MAX_SPEEDS as f64 {
+            return Err(SpeedsError(format!("`{s}`: more than {MAX_SPEEDS} speeds")));
+        }
+        let n = (x - 0.5).ceil().max(0.0) as usize;
+        (0..=n)
+            .map(|i| snap(snap(start + i as f64 * step) * factor))
+            .collect()
+    } else {
+        let items: Vec<&str> = s.split(',').map(str::trim).collect();
+        let last = split_unit(items[items.len() - 1]).1.ok_or_else(|| {
+            SpeedsError(format!("`{s}` has no unit (put it after the last speed)"))
+        })?;
+        let mut v = Vec::with_capacity(items.len());
+        for item in items {
+            let (n, unit) = split_unit(item);
+            let x = number(n, "speed")?;
+            if x <= 0.0 {
+                return Err(SpeedsError(format!("the speed `{item}` is not positive")));
+            }
+            v.push(snap(x * unit.unwrap_or(last)));
+        }
+        v
+    };
+    for (i, &v) in out.iter().enumerate() {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(SpeedsError(format!("the speed {v} km/h is not positive")));
+        }
+        if out[..i].contains(&v) {
+            return Err(SpeedsError(format!("the speed {v} km/h is listed twice")));
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_snap_and_include_their_stop() {
+        let v = parse_speeds("1.0:4.0:0.2km/h").unwrap();
+        assert_eq!(v.len(), 16);
+        assert_eq!(v[3], 1.6);
+        assert_eq!(v[15], 4.0);
+        assert_eq!(
+            parse_speeds("0.5:0.7:0.1m/s").unwrap(),
+            vec![1.8, 2.16, 2.52]
+        );
+        assert_eq!(parse_speeds("2km/h").unwrap(), vec![2.0]);
+        assert_eq!(
+            parse_speeds("2, 0.5m/s,3 km/h").unwrap(),
+            vec![2.0, 1.8, 3.0]
+        );
+    }
+}

@@ -1,0 +1,261 @@
+//! Speed sweeps: the rows do not depend on the number of threads (bitwise), come sorted
+//! with every case once, warm starts chain along a series, done cases are skipped and
+//! reproduce the same continuation; the speed-range parser (inclusive stop, no drift,
+//! refusals) and the spec's validation.
+
+use std::sync::Mutex;
+
+use fbknee_core::gait::optimize::OptimizeSettings;
+use fbknee_core::gait::GaitKind;
+use fbknee_core::sweep::{parse_speeds, run_sweep, SweepRow, SweepSpec};
+use fbknee_core::{KneeKind, Model};
+
+fn spec() -> SweepSpec {
+    SweepSpec {
+        gaits: vec![GaitKind::One],
+        // Deliberately not in sorted order: rows must come sorted anyway.
+        knees: vec![KneeKind::Revolute, KneeKind::Crossed],
+        speeds_kmh: parse_speeds("2.0:2.4:0.2km/h").unwrap(),
+        model: Model::default(),
+        settings: OptimizeSettings::default(),
+        starts_gait2: None,
+        warm_start: true,
+    }
+}
+
+/// Everything of a row but its wall time, as bits.
+fn bits(r: &SweepRow) -> (String, Vec<u64>, Vec<u64>) {
+    let head = format!(
+        "{:?} {:?} {:?} {} {} {} {} {:?}",
+        r.gait, r.knee, r.status, r.success, r.feasible, r.iterations, r.warm, r.error
+    );
+    let nums = [
+        r.speed_kmh,
+        r.criterion,
+        r.criterion_ds,
+        r.criterion_ss,
+        r.step_length,
+        r.duration,
+        r.duration_ds,
+        r.max_violation,
+    ];
+    let mut p: Vec<u64> = r.params.iter().map(|v| v.to_bits()).collect();
+    p.extend(r.chart.iter().flatten().map(|v| v.to_bits()));
+    (head, nums.iter().map(|v| v.to_bits()).collect(), p)
+}
+
+fn run(spec: &SweepSpec, jobs: usize, done: &[SweepRow]) -> (Vec<SweepRow>, Vec<SweepRow>) {
+    let seen = Mutex::new(Vec::new());
+    let rows = run_sweep(spec, jobs, done, |r| seen.lock().unwrap().push(r.clone())).unwrap();
+    (rows, seen.into_inner().unwrap())
+}
+
+#[test]
+fn rows_are_bitwise_identical_whatever_the_number_of_threads() {
+    let s = spec();
+    let (one, seen1) = run(&s, 1, &[]);
+    let (two, seen2) = run(&s, 2, &[]);
+    for r in &one {
+        println!(
+            "gait {} {:>8} {:.1} km/h {:>10} C_W {:>9.4} d {:.4} it {:>3} warm {} {:.2} s",
+            r.gait.number(),
+            r.knee,
+            r.speed_kmh,
+            r.status,
+            r.criterion,
+            r.step_length,
+            r.iterations,
+            r.warm,
+            r.elapsed_s
+        );
+    }
+    assert_eq!(one.len(), 6);
+    assert_eq!(seen1.len(), 6);
+    assert_eq!(seen2.len(), 6);
+    for (a, b) in one.iter().zip(&two) {
+        assert_eq!(
+            bits(a),
+            bits(b),
+            "{} {} {}",
+            a.gait.number(),
+            a.knee,
+            a.speed_kmh
+        );
+    }
+    // Sorted by (gait, knee in KneeKind::ALL order, speed); every case once.
+    let order: Vec<(KneeKind, f64)> = one.iter().map(|r| (r.knee, r.speed_kmh)).collect();
+    let expected: Vec<(KneeKind, f64)> = [KneeKind::Crossed, KneeKind::Revolute]
+        .into_iter()
+        .flat_map(|k| [2.0, 2.2, 2.4].map(|v| (k, v)))
+        .collect();
+    assert_eq!(order, expected);
+    // Every row reaches the callback once, whatever the order.
+    let mut cb: Vec<_> = seen2.iter().map(bits).collect();
+    cb.sort();
+    let mut all: Vec<_> = two.iter().map(bits).collect();
+    all.sort();
+    assert_eq!(cb, all);
+    // Warm starts: the first speed of a series is cold, a later one warm exactly when
+    // the previous speed was feasible.
+    for w in one.windows(2) {
+        if w[0].knee == w[1].knee {
+            assert_eq!(w[1].warm, w[0].feasible, "{} {}", w[1].knee, w[1].speed_kmh);
+        } else {
+            assert!(!w[1].warm);
+        }
+    }
+    assert!(!one[0].warm);
+    assert!(one.iter().all(|r| r.success), "gait 1 converges here");
+
+    // Done rows are not run again (no callback), and a continuation from done rows
+    // reproduces the uninterrupted run bit for bit.
+    let (again, seen) = run(&s, 2, &one);
+    assert!(seen.is_empty());
+    assert_eq!(again, one);
+    let last_crossed = 2;
+    let done: Vec<SweepRow> = one
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| i != last_crossed)
+        .map(|(_, r)| r.clone())
+        .collect();
+    let (resumed, seen) = run(&s, 2, &done);
+    assert_eq!(seen.len(), 1);
+    assert_eq!(bits(&seen[0]), bits(&one[last_crossed]));
+    assert_eq!(resumed.len(), 6);
+    for (a, b) in resumed.iter().zip(&one) {
+        assert_eq!(bits(a), bits(b));
+    }
+}
+
+#[test]
+fn rows_round_trip_through_json_lines() {
+    // A failed case writes NaN as null and reads back as NaN.
+    let case = fbknee_core::sweep::SweepCase {
+        gait: GaitKind::Two,
+        knee: KneeKind::Open,
+        speed_kmh: 2.2,
+    };
+    let err = fbknee_core::Error::invalid("x", 1.0, "no");
+    let row = SweepRow::failed(&case, &err, 0.5);
+    let line = serde_json::to_string(&row).unwrap();
+    assert!(!line.contains('\n'));
+    assert!(
+        line.contains("\"gait\":2") && line.contains("\"criterion\":null"),
+        "{line}"
+    );
+    let back: SweepRow = serde_json::from_str(&line).unwrap();
+    assert!(back.criterion.is_nan());
+    assert_eq!(back.key(), row.key());
+    assert_eq!(back.error, row.error);
+}
+
+#[test]
+fn speed_ranges_include_their_stop_without_drift() {
+    let v = parse_speeds("1.0:4.0:0.2km/h").unwrap();
+    assert_eq!(v.len(), 16);
+    assert_eq!(v.first(), Some(&1.0));
+    assert_eq!(v.last(), Some(&4.0));
+    for (i, x) in v.iter().enumerate() {
+        // The decimal value itself, not an accumulated sum.
+        let want: f64 = format!("{:.1}", 1.0 + 0.2 * i as f64).parse().unwrap();
+        assert_eq!(*x, want, "{i}");
+    }
+    assert_eq!(
+        parse_speeds("2.0:2.4:0.2km/h").unwrap(),
+        vec![2.0, 2.2, 2.4]
+    );
+    // A long range: 0.1 added a thousand times drifts; START + i STEP does not.
+    let v = parse_speeds("0.1:100:0.1 km/h").unwrap();
+    assert_eq!(v.len(), 1000);
+    assert_eq!(v[999], 100.0);
+    assert_eq!(v[699], 70.0);
+    let mut acc = 0.1f64;
+    for _ in 0..699 {
+        acc += 0.1;
+    }
+    assert_ne!(acc, 70.0, "the naive sum drifts");
+    // A stop off the grid goes to the nearest grid point (ties down).
+    assert_eq!(
+        parse_speeds("1.0:1.5:0.2km/h").unwrap(),
+        vec![1.0, 1.2, 1.4]
+    );
+    assert_eq!(
+        parse_speeds("1.0:1.55:0.2km/h").unwrap(),
+        vec![1.0, 1.2, 1.4, 1.6]
+    );
+    assert_eq!(parse_speeds("2:2:0.5km/h").unwrap(), vec![2.0]);
+    // m/s becomes km/h.
+    assert_eq!(
+        parse_speeds("0.5:0.7:0.1m/s").unwrap(),
+        vec![1.8, 2.16, 2.52]
+    );
+    // Lists, with one trailing unit or one per element.
+    assert_eq!(parse_speeds("2.2,1.8,3km/h").unwrap(), vec![2.2, 1.8, 3.0]);
+    assert_eq!(parse_speeds("2km/h, 0.5m/s").unwrap(), vec![2.0, 1.8]);
+    assert_eq!(parse_speeds(" 2.2 km/h ").unwrap(), vec![2.2]);
+}
+
+#[test]
+fn bad_speed_lists_are_refused() {
+    for bad in [
+        "",
+        "1.0:4.0:0.2",
+        "2.2",
+        "2.2,2.4",
+        "1.0:4.0km/h",
+        "1:2:3:4km/h",
+        "4.0:1.0:0.2km/h",
+        "1.0:4.0:0km/h",
+        "1.0:4.0:-0.2km/h",
+        "0:4.0:0.2km/h",
+        "-1:4.0:0.2km/h",
+        "1.0:4.0:1e-9km/h",
+        "1.0:inf:0.2km/h",
+        "nan:4:0.2km/h",
+        "1.0::0.2km/h",
+        "a:b:ckm/h",
+        "2.2mph",
+        "2.2kmh",
+        "2.2,,2.4km/h",
+        "2.2,2.2km/h",
+        "0km/h",
+        "-2km/h",
+        "2.2,fastkm/h",
+    ] {
+        let e = parse_speeds(bad);
+        assert!(e.is_err(), "{bad:?} was accepted: {e:?}");
+        let msg = e.unwrap_err().to_string();
+        assert!(msg.contains("1.0:4.0:0.2km/h"), "{bad:?}: {msg}");
+    }
+}
+
+#[test]
+fn bad_specs_are_refused_before_any_work() {
+    let noop = |_: &SweepRow| {};
+    let mut s = spec();
+    s.gaits.clear();
+    assert!(run_sweep(&s, 1, &[], noop).is_err());
+    let mut s = spec();
+    s.knees.clear();
+    assert!(run_sweep(&s, 1, &[], noop).is_err());
+    let mut s = spec();
+    s.speeds_kmh.clear();
+    assert!(run_sweep(&s, 1, &[], noop).is_err());
+    let mut s = spec();
+    s.knees.push(KneeKind::Crossed);
+    assert!(run_sweep(&s, 1, &[], noop).is_err());
+    let mut s = spec();
+    s.speeds_kmh.push(2.2);
+    assert!(run_sweep(&s, 1, &[], noop).is_err());
+    let mut s = spec();
+    s.speeds_kmh[0] = -1.0;
+    assert!(run_sweep(&s, 1, &[], noop).is_err());
+    let mut s = spec();
+    s.settings.starts = 0;
+    assert!(run_sweep(&s, 1, &[], noop).is_err());
+    let s = spec();
+    assert!(s.validate().is_ok());
+    assert!(run_sweep(&s, 0, &[], noop).is_err());
+    assert_eq!(s.cases().len(), 6);
+}
