@@ -72,36 +72,72 @@ fn nlp_finite_differences_agree_with_a_five_point_stencil() {
         let z = prob
             .chart_from_params(&initial_guess(prob.gait()).unwrap())
             .unwrap();
-        let y = prob.to_scaled(&z);
-        let mut d = Derivatives::new(prob.n(), 0, prob.n_ineq());
-        prob.derivatives(&y, &mut d).unwrap();
-        let h = 1e-4;
-        let mut v = Values::new(0, prob.n_ineq());
-        for j in [0, 2, 5, prob.n() - 1] {
-            let mut f = [0.0; 4];
-            let mut c = vec![vec![0.0; prob.n_ineq()]; 4];
-            for (s, k) in [(-2.0, 0), (-1.0, 1), (1.0, 2), (2.0, 3)] {
-                let mut yy = y.clone();
-                yy[j] += s * h;
-                prob.evaluate(&yy, &mut v).unwrap();
-                f[k] = v.f;
-                c[k] = v.ineq.iter().copied().collect();
-            }
-            let stencil = |a: [f64; 4]| (a[0] - 8.0 * a[1] + 8.0 * a[2] - a[3]) / (12.0 * h);
-            let gf = stencil(f);
-            assert!(
-                (gf - d.grad[j]).abs() <= 1e-4 * (1.0 + gf.abs()),
-                "{kind:?} grad[{j}] {gf} vs {}",
-                d.grad[j]
-            );
-            for i in (0..prob.n_ineq()).step_by(37) {
-                let gc = stencil([c[0][i], c[1][i], c[2][i], c[3][i]]);
-                assert!(
-                    (gc - d.jac_ineq[(i, j)]).abs() <= 1e-4 * (1.0 + gc.abs()),
-                    "{kind:?} J[{i},{j}] {gc} vs {}",
-                    d.jac_ineq[(i, j)]
-                );
+        let y0 = prob.to_scaled(&z);
+        // The start and deterministic random points around it.
+        let mut seed = 0x1234_5678_9abc_def0u64;
+        let mut checked = 0;
+        for trial in 0..4 {
+            let y: Vec<f64> = y0
+                .iter()
+                .map(|v| {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 7;
+                    seed ^= seed << 17;
+                    let r = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                    if trial == 0 {
+                        *v
+                    } else {
+                        v + 0.1 * r
+                    }
+                })
+                .collect();
+            if check_point(&prob, &y) {
+                checked += 1;
             }
         }
+        assert!(
+            checked >= 3,
+            "{kind:?}: only {checked} points could be evaluated"
+        );
     }
+}
+
+/// Compares the NLP's derivatives with a 5-point stencil at `y`; false if `y` cannot be
+/// evaluated (a random point may not assemble).
+fn check_point(prob: &GaitProblem, y: &[f64]) -> bool {
+    let mut v = Values::new(0, prob.n_ineq());
+    let h = 1e-4;
+    let mut d = Derivatives::new(prob.n(), 0, prob.n_ineq());
+    if prob.derivatives(y, &mut d).is_err() {
+        return false;
+    }
+    for j in [0, 2, 5, prob.n() - 1] {
+        let mut f = [0.0; 4];
+        let mut c = vec![vec![0.0; prob.n_ineq()]; 4];
+        for (s, k) in [(-2.0, 0), (-1.0, 1), (1.0, 2), (2.0, 3)] {
+            let mut yy = y.to_vec();
+            yy[j] += s * h;
+            if prob.evaluate(&yy, &mut v).is_err() {
+                return false;
+            }
+            f[k] = v.f;
+            c[k] = v.ineq.iter().copied().collect();
+        }
+        let stencil = |a: [f64; 4]| (a[0] - 8.0 * a[1] + 8.0 * a[2] - a[3]) / (12.0 * h);
+        let gf = stencil(f);
+        assert!(
+            (gf - d.grad[j]).abs() <= 1e-4 * (1.0 + gf.abs()),
+            "grad[{j}] {gf} vs {}",
+            d.grad[j]
+        );
+        for i in (0..prob.n_ineq()).step_by(37) {
+            let gc = stencil([c[0][i], c[1][i], c[2][i], c[3][i]]);
+            assert!(
+                (gc - d.jac_ineq[(i, j)]).abs() <= 1e-4 * (1.0 + gc.abs()),
+                "J[{i},{j}] {gc} vs {}",
+                d.jac_ineq[(i, j)]
+            );
+        }
+    }
+    true
 }
