@@ -1324,3 +1324,81 @@ fn sweep_bad_input_is_a_usage_error() {
     assert_usage_error(&o, &["--out"]);
     assert!(!dir.join("results.jsonl").exists(), "nothing ran");
 }
+
+#[test]
+fn reproduce_quick_writes_the_report_and_every_figure() {
+    let dir = scratch("reproduce_quick");
+    // One speed keeps the debug run short; the knee variants still run at 2.2 km/h.
+    let o = fbknee(&[
+        "reproduce",
+        "--quick",
+        "--speeds",
+        "2.2km/h",
+        "--out",
+        path_str(&dir),
+    ]);
+    let code = o.status.code();
+    assert!(
+        code == Some(0) || code == Some(1),
+        "exit {code:?}: {}",
+        stderr(&o)
+    );
+    let report = std::fs::read_to_string(dir.join("REPORT.md")).expect("REPORT.md written");
+    for claim in [
+        "**(a)**", "**(b)**", "**(c)**", "**(d)**", "**(e)**", "**(f)**",
+    ] {
+        assert!(report.contains(claim), "REPORT.md lacks claim {claim}");
+    }
+    assert!(report.contains("HOLD"), "{report}");
+    assert!(report.contains("Three-way comparison"), "{report}");
+    for row in [
+        "crossed / shin_b",
+        "open / flexion",
+        "revolute / plain",
+        "mass-matched",
+    ] {
+        assert!(report.contains(row), "REPORT.md lacks {row}");
+    }
+    if code == Some(1) {
+        assert!(stderr(&o).contains("did not converge"), "{}", stderr(&o));
+        assert!(!report.contains("None: every optimisation converged"));
+    }
+    for fig in [
+        "fig04_06_08",
+        "fig07",
+        "fig13",
+        "fig14",
+        "fig15",
+        "fig16",
+        "fig17",
+        "fig18",
+        "fig19",
+        "fig20",
+        "fig21",
+    ] {
+        for ext in ["svg", "png"] {
+            let p = dir.join(format!("{fig}.{ext}"));
+            let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+            assert!(len > 0, "{} missing or empty", p.display());
+            assert!(
+                report.contains(&format!("{fig}.{ext}")),
+                "REPORT.md lacks {fig}.{ext}"
+            );
+        }
+    }
+}
+
+#[test]
+fn reproduce_refuses_zero_jobs() {
+    let dir = scratch("reproduce_jobs");
+    let o = fbknee(&[
+        "reproduce",
+        "--quick",
+        "--jobs",
+        "0",
+        "--out",
+        path_str(&dir),
+    ]);
+    assert_clean_error(&o, 2, &["jobs"]);
+    assert!(!dir.join("REPORT.md").exists());
+}

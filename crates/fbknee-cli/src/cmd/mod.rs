@@ -11,6 +11,7 @@ pub mod evaluate;
 pub mod fourbar;
 pub mod model;
 pub mod optimize;
+pub mod reproduce;
 pub mod sweep;
 
 use std::io::Write;
@@ -45,6 +46,10 @@ pub enum Command {
     /// Optimise gaits over gaits × knees × speeds (paper Figs. 13, 18), the series in
     /// parallel, each row saved at once; `--resume` continues a killed sweep.
     Sweep(sweep::SweepArgs),
+    /// Reproduce the paper's results (SPEC §11): the sweeps, Figs. 4, 6–8 and 13–21, and
+    /// REPORT.md checking each claim (HOLDS / DOES NOT HOLD) with the three-way knee
+    /// comparison at 2.2 km/h.
+    Reproduce(reproduce::ReproduceArgs),
 }
 
 impl Command {
@@ -58,6 +63,7 @@ impl Command {
             Command::Optimize(args) => args.run(out),
             Command::Animate(args) => args.run(out),
             Command::Sweep(args) => args.run(out),
+            Command::Reproduce(args) => args.run(out),
         }
     }
 }

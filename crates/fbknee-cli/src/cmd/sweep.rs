@@ -102,7 +102,7 @@ pub struct SweepArgs {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpeedList(pub Vec<f64>);
 
-fn speeds_parser() -> impl TypedValueParser<Value = SpeedList> {
+pub(crate) fn speeds_parser() -> impl TypedValueParser<Value = SpeedList> {
     clap::builder::StringValueParser::new().try_map(|s| parse_speeds(&s).map(SpeedList))
 }
 
