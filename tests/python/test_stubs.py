@@ -13,6 +13,10 @@ from fbknee import _fbknee
 
 STUB = Path(fbknee.__file__).with_name("_fbknee.pyi")
 
+# Names of the package defined in pure Python (not in the native module), stubbed in
+# their own module's .pyi.
+PURE_PYTHON = {"sweep": "sweep", "sweep_to_array": "sweep"}
+
 
 def stub_tree():
     return ast.parse(STUB.read_text())
@@ -60,9 +64,21 @@ def test_every_stub_name_is_in_the_module_and_vice_versa():
 
 
 def test_package_reexports_the_module():
-    assert set(fbknee.__all__) == module_names()
+    assert set(fbknee.__all__) - set(PURE_PYTHON) == module_names()
     for name in fbknee.__all__:
-        assert getattr(fbknee, name) is getattr(_fbknee, name)
+        if name not in PURE_PYTHON:
+            assert getattr(fbknee, name) is getattr(_fbknee, name)
+
+
+def test_pure_python_names_are_stubbed():
+    for name, module in PURE_PYTHON.items():
+        assert name in fbknee.__all__
+        stub = STUB.with_name(f"{module}.pyi")
+        assert stub.is_file(), stub
+        defined = {
+            n.name for n in ast.parse(stub.read_text()).body if isinstance(n, ast.FunctionDef)
+        }
+        assert getattr(fbknee, name).__name__ in defined, name
 
 
 @pytest.mark.parametrize("name", sorted(stub_classes()))

@@ -14,7 +14,9 @@
 //! - [`biped`]: `Biped` (`fbknee_core::dynamics`, `fbknee_core::impact`);
 //! - [`gait`]: `Gait` (`fbknee_core::gait`, `fbknee_core::gait::initial`);
 //! - [`optimize`]: `optimize`, `OptimizeResult` and `GaitNlp`
-//!   (`fbknee_core::gait::optimize`, `fbknee_core::gait::problem`).
+//!   (`fbknee_core::gait::optimize`, `fbknee_core::gait::problem`);
+//! - [`sweep`]: `run_sweep_cases` (`fbknee_core::sweep`), under the pure-Python
+//!   `fbknee.sweep`.
 //!
 //! pyo3's `extension-module` feature is off by default (maturin turns it on), so
 //! `cargo test --workspace` and clippy link this crate.
@@ -25,6 +27,7 @@ pub mod fourbar;
 pub mod gait;
 pub mod model;
 pub mod optimize;
+pub mod sweep;
 pub mod util;
 
 use pyo3::prelude::*;
@@ -39,5 +42,6 @@ fn _fbknee(m: &Bound<'_, PyModule>) -> PyResult<()> {
     biped::register(m)?;
     gait::register(m)?;
     optimize::register(m)?;
+    sweep::register(m)?;
     Ok(())
 }

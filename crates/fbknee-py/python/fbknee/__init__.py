@@ -15,6 +15,9 @@ the shin's top point K_s. Arrays come back as new 1-D C-contiguous float64 numpy
 - ``optimize``: the SQP of SPEC §10 on a gait, returning an ``OptimizeResult``.
 - ``GaitNlp``: the same NLP as the SQP sees it (scaled chart variables, bounds, objective,
   constraints, finite-difference derivatives), for other solvers such as scipy's SLSQP.
+- ``sweep``: gait optimisations over every (gait, knee, speed) (Figs. 13 and 18), locally
+  (``run_sweep_cases``, the core's threaded sweep) or per series on a ``dask.distributed``
+  cluster (pure Python, ``fbknee.sweep``).
 - Errors: every exception is a ``FbkneeError``, itself a ``ValueError``; one subclass per
   kind of bad input (``InvalidParameterError``, ``ParseError``, ...), carrying the offending
   field and value as attributes.
@@ -40,7 +43,9 @@ from fbknee._fbknee import (
     UnknownOptionError,
     __version__,
     optimize,
+    run_sweep_cases,
 )
+from fbknee.sweep import sweep, to_array as sweep_to_array
 
 __all__ = [
     "Model",
@@ -50,6 +55,9 @@ __all__ = [
     "optimize",
     "OptimizeResult",
     "GaitNlp",
+    "run_sweep_cases",
+    "sweep",
+    "sweep_to_array",
     "FbkneeError",
     "InvalidParameterError",
     "ParseError",

@@ -428,6 +428,37 @@ def optimize(
     verbose: bool = False,
 ) -> OptimizeResult: ...
 
+class _SweepRow(TypedDict):
+    gait: _GaitNumber
+    knee: _KneeKind
+    speed_kmh: float
+    status: str
+    success: bool
+    feasible: bool
+    criterion: float
+    criterion_ds: float
+    criterion_ss: float
+    step_length: float
+    duration: float
+    duration_ds: float
+    max_violation: float
+    iterations: int
+    warm: bool
+    error: Optional[str]
+    params: NDArray[np.float64]
+
+def run_sweep_cases(
+    gaits: Sequence[int],
+    knees: Sequence[str],
+    speeds_kmh: Sequence[float],
+    model: Optional[Model] = None,
+    starts: int = 1,
+    starts_gait2: Optional[int] = None,
+    max_iterations: int = 300,
+    warm_start: bool = True,
+    jobs: Optional[int] = None,
+) -> list[_SweepRow]: ...
+
 @final
 class GaitNlp:
     def __new__(cls, gait: Gait) -> GaitNlp: ...

@@ -1,0 +1,155 @@
+"""Speed sweeps (paper Figs. 13 and 18): gait optimisations over every (gait, knee, speed).
+
+``sweep(...)`` runs locally in one call into the core's ``run_sweep`` (threads, GIL
+released), or, given a ``dask.distributed`` ``Client``, one task per (gait, knee) series
+on the cluster's workers. Either way each series is optimised sequentially along its speeds
+with warm starts, exactly as the core does, so both give the same rows (bitwise identical
+parameters); only the scheduling differs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fbknee import _fbknee
+
+KNEE_ORDER = ("crossed", "open", "revolute")
+
+#: The speeds of Fig. 13: 1.0 to 4.0 km/h every 0.2 km/h.
+FIG13_SPEEDS_KMH = tuple(round(1.0 + 0.2 * i, 12) for i in range(16))
+
+_ROW_DTYPE = np.dtype(
+    [
+        ("gait", np.int64),
+        ("knee", "U8"),
+        ("speed_kmh", np.float64),
+        ("status", "U20"),
+        ("success", np.bool_),
+        ("feasible", np.bool_),
+        ("criterion", np.float64),
+        ("criterion_ds", np.float64),
+        ("criterion_ss", np.float64),
+        ("step_length", np.float64),
+        ("duration", np.float64),
+        ("duration_ds", np.float64),
+        ("max_violation", np.float64),
+        ("iterations", np.int64),
+        ("warm", np.bool_),
+    ]
+)
+
+
+def _row_key(row):
+    return (row["gait"], KNEE_ORDER.index(row["knee"]), round(row["speed_kmh"] * 1e9))
+
+
+def _invalid(field, value, reason):
+    err = _fbknee.InvalidParameterError(f"invalid {field} = {value}: {reason}")
+    err.field, err.value, err.reason = field, float(value), reason
+    return err
+
+
+def _unknown(what, value, expected):
+    err = _fbknee.UnknownOptionError(
+        f"unknown {what} `{value}`, expected one of: {expected}"
+    )
+    err.what, err.value, err.expected = what, str(value), expected
+    return err
+
+
+def _check(gaits, knees, speeds):
+    """The checks of the core's SweepSpec.validate that need no model, done before any
+    task is submitted to a cluster (the workers check the rest)."""
+    for field, values in (("gaits", gaits), ("knees", knees), ("speeds_kmh", speeds)):
+        if not values:
+            raise _invalid(field, 0.0, f"at least one element in {field}")
+    for g in gaits:
+        if g not in (1, 2):
+            raise _unknown("gait", g, "1, 2")
+    for k in knees:
+        if k not in KNEE_ORDER:
+            raise _unknown("knee kind", k, ", ".join(KNEE_ORDER))
+    for field, values in (("gaits", gaits), ("knees", knees)):
+        if len(set(values)) != len(values):
+            raise _invalid(field, 0.0, f"an element of {field} is listed twice")
+    for i, v in enumerate(speeds):
+        if not (math.isfinite(v) and v > 0.0):
+            raise _invalid(f"speeds_kmh[{i}]", v, "a speed must be positive and finite")
+    if len({round(v * 1e9) for v in speeds}) != len(speeds):
+        raise _invalid("speeds_kmh", 0.0, "a speed is listed twice")
+
+
+def _run_series(gait, knee, speeds_kmh, model_json, options):
+    """One (gait, knee) series on a worker: the model comes as JSON text."""
+    model = None if model_json is None else _fbknee.Model.from_json(model_json)
+    return _fbknee.run_sweep_cases(
+        [gait], [knee], list(speeds_kmh), model=model, jobs=1, **options
+    )
+
+
+def to_array(rows):
+    """Rows (dicts of ``sweep``) as a numpy structured array, without the parameters."""
+    out = np.empty(len(rows), dtype=_ROW_DTYPE)
+    for i, r in enumerate(rows):
+        out[i] = tuple(r[name] for name in _ROW_DTYPE.names)
+    return out
+
+
+def sweep(
+    gaits=(1,),
+    knees=("crossed", "revolute"),
+    speeds_kmh=FIG13_SPEEDS_KMH,
+    model=None,
+    starts=1,
+    jobs=None,
+    client=None,
+    as_array=False,
+    *,
+    starts_gait2=None,
+    max_iterations=300,
+    warm_start=True,
+):
+    """Optimises a gait at every (gait, knee, speed) (the data of Figs. 13 and 18).
+
+    - ``gaits``: gait numbers (1, 2); ``knees``: knee kinds (``"crossed"``, ``"open"``,
+      ``"revolute"``); ``speeds_kmh``: positive speeds in km/h, each once, in the order
+      each series runs through them (default: 1.0 to 4.0 every 0.2);
+    - ``model``: a ``Model`` (default built-in), its knee kind replaced by each of
+      ``knees``; ``starts``: starts per case (``starts_gait2`` for gait 2 when given);
+      ``max_iterations``: SQP iterations per start; ``warm_start``: start each speed from
+      the previous speed's optimum when feasible;
+    - ``jobs``: local threads (default every core; ignored with a client);
+    - ``client``: a ``dask.distributed.Client``: one task per (gait, knee) series, each run
+      on a worker by ``fbknee._fbknee.run_sweep_cases`` (the model is sent as JSON);
+    - ``as_array``: return a numpy structured array (no ``params``) instead of dicts.
+
+    Returns the rows sorted by (gait, knee in the order crossed/open/revolute, speed); the
+    same rows, with bitwise identical ``params``, whatever ``jobs`` or ``client``.
+    Raises UnknownOptionError / InvalidParameterError for bad input.
+    """
+    gaits = [int(g) for g in gaits]
+    knees = [str(k) for k in knees]
+    speeds = [float(v) for v in np.asarray(speeds_kmh, dtype=np.float64).ravel()]
+    options = dict(
+        starts=starts,
+        starts_gait2=starts_gait2,
+        max_iterations=max_iterations,
+        warm_start=warm_start,
+    )
+    if client is None:
+        rows = _fbknee.run_sweep_cases(
+            gaits, knees, speeds, model=model, jobs=jobs, **options
+        )
+    else:
+        _check(gaits, knees, speeds)
+        model_json = None if model is None else model.to_json()
+        futures = [
+            client.submit(_run_series, g, k, speeds, model_json, options, pure=False)
+            for g in gaits
+            for k in knees
+        ]
+        rows = [row for series in client.gather(futures) for row in series]
+    rows.sort(key=_row_key)
+    return to_array(rows) if as_array else rows

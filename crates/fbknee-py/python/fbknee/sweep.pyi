@@ -1,0 +1,49 @@
+from typing import Any, Literal, Optional, Sequence, TypedDict
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fbknee._fbknee import Model
+
+_KneeKind = Literal["crossed", "open", "revolute"]
+
+KNEE_ORDER: tuple[str, str, str]
+FIG13_SPEEDS_KMH: tuple[float, ...]
+
+class SweepRowDict(TypedDict):
+    gait: int
+    knee: str
+    speed_kmh: float
+    status: str
+    success: bool
+    feasible: bool
+    criterion: float
+    criterion_ds: float
+    criterion_ss: float
+    step_length: float
+    duration: float
+    duration_ds: float
+    max_violation: float
+    iterations: int
+    warm: bool
+    error: Optional[str]
+    params: NDArray[np.float64]
+
+def to_array(rows: Sequence[SweepRowDict]) -> NDArray[np.void]:
+    """Rows as a numpy structured array, without the parameters."""
+
+def sweep(
+    gaits: Sequence[int] = (1,),
+    knees: Sequence[_KneeKind] = ("crossed", "revolute"),
+    speeds_kmh: Sequence[float] | NDArray[np.float64] = ...,
+    model: Optional[Model] = None,
+    starts: int = 1,
+    jobs: Optional[int] = None,
+    client: Any = None,
+    as_array: bool = False,
+    *,
+    starts_gait2: Optional[int] = None,
+    max_iterations: int = 300,
+    warm_start: bool = True,
+) -> Any:
+    """Optimises a gait at every (gait, knee, speed); see ``fbknee.sweep.sweep``."""

@@ -1,0 +1,165 @@
+//! Speed sweeps, mirroring `fbknee_core::sweep`: `fbknee._fbknee.run_sweep_cases(...)` runs
+//! the core's `run_sweep` (every (gait, knee) series sequential along its speeds, the series
+//! in parallel on `jobs` threads) with the GIL released and returns one dict per row.
+//! The pure-Python `fbknee.sweep` builds on it (and splits the series over a Dask cluster).
+
+use fbknee_core::gait::optimize::OptimizeSettings;
+use fbknee_core::gait::GaitKind;
+use fbknee_core::model::KneeKind;
+use fbknee_core::sweep::{run_sweep, SweepRow, SweepSpec};
+use fbknee_core::Error;
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::to_pyerr;
+use crate::gait::resolve_model;
+use crate::model::PyModel;
+use crate::optimize::status_name;
+use crate::util::detach;
+
+/// A count argument that must be at least 1 (InvalidParameterError otherwise).
+fn count(what: &str, n: i64) -> fbknee_core::Result<usize> {
+    usize::try_from(n)
+        .ok()
+        .filter(|&n| n >= 1)
+        .ok_or_else(|| Error::invalid(what, n as f64, "must be at least 1"))
+}
+
+/// A gait number as a gait kind (UnknownOptionError for anything but 1 and 2).
+fn gait_kind(n: i64) -> fbknee_core::Result<GaitKind> {
+    u8::try_from(n)
+        .ok()
+        .and_then(|n| GaitKind::from_number(n).ok())
+        .ok_or_else(|| Error::UnknownOption {
+            what: "gait".into(),
+            value: n.to_string(),
+            expected: "1, 2".into(),
+        })
+}
+
+fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("gait", r.gait.number())?;
+    d.set_item("knee", r.knee.name())?;
+    d.set_item("speed_kmh", r.speed_kmh)?;
+    d.set_item("status", status_name(r.status))?;
+    d.set_item("success", r.success)?;
+    d.set_item("feasible", r.feasible)?;
+    d.set_item("criterion", r.criterion)?;
+    d.set_item("criterion_ds", r.criterion_ds)?;
+    d.set_item("criterion_ss", r.criterion_ss)?;
+    d.set_item("step_length", r.step_length)?;
+    d.set_item("duration", r.duration)?;
+    d.set_item("duration_ds", r.duration_ds)?;
+    d.set_item("max_violation", r.max_violation)?;
+    d.set_item("iterations", r.iterations)?;
+    d.set_item("warm", r.warm)?;
+    d.set_item("error", r.error.as_deref())?;
+    d.set_item("params", PyArray1::from_slice(py, &r.params))?;
+    Ok(d)
+}
+
+/// Runs the gait optimisations of every (gait, knee, speed) of `gaits` x `knees` x
+/// `speeds_kmh` (the core's `run_sweep`, SPEC §10), with the GIL released.
+///
+/// - `gaits`: gait numbers (1, 2); `knees`: knee kinds (`"crossed"`, `"open"`,
+///   `"revolute"`), each overriding the model's; `speeds_kmh`: positive speeds, in the
+///   order each (gait, knee) series runs through them;
+/// - `model`: a `Model` (default built-in); `starts`: starts per case (`starts_gait2`
+///   for gait-2 cases when given); `max_iterations`: SQP iterations per start;
+/// - `warm_start`: start each speed from the previous speed's optimum when feasible;
+/// - `jobs`: threads (default: every core). The rows do not depend on it.
+///
+/// Returns one dict per case, sorted by (gait, knee in the order crossed/open/revolute,
+/// speed), with gait, knee, speed_kmh, status, success, feasible, criterion,
+/// criterion_ds, criterion_ss, step_length, duration, duration_ds, max_violation,
+/// iterations, warm, error (None, or why the case could not start) and params (a new
+/// float64 array). Raises UnknownOptionError / InvalidParameterError for bad input
+/// (unknown gait or knee, empty or repeated lists, speeds <= 0).
+#[pyfunction]
+#[pyo3(
+    signature = (
+        gaits,
+        knees,
+        speeds_kmh,
+        model = None,
+        starts = 1,
+        starts_gait2 = None,
+        max_iterations = 300,
+        warm_start = true,
+        jobs = None
+    ),
+    text_signature = "(gaits, knees, speeds_kmh, model=None, starts=1, starts_gait2=None, \
+                      max_iterations=300, warm_start=True, jobs=None)"
+)]
+#[allow(clippy::too_many_arguments)]
+fn run_sweep_cases<'py>(
+    py: Python<'py>,
+    gaits: Vec<i64>,
+    knees: Vec<String>,
+    speeds_kmh: Vec<f64>,
+    model: Option<PyRef<'_, PyModel>>,
+    starts: i64,
+    starts_gait2: Option<i64>,
+    max_iterations: i64,
+    warm_start: bool,
+    jobs: Option<i64>,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let spec = (|| -> fbknee_core::Result<(SweepSpec, usize)> {
+        let model = resolve_model(model.as_deref(), None)?;
+        let gaits = gaits
+            .into_iter()
+            .map(gait_kind)
+            .collect::<fbknee_core::Result<Vec<_>>>()?;
+        let knees = knees
+            .iter()
+            .map(|k| k.parse::<KneeKind>())
+            .collect::<fbknee_core::Result<Vec<_>>>()?;
+        let mut settings = OptimizeSettings {
+            starts: count("starts", starts)?,
+            ..OptimizeSettings::default()
+        };
+        settings.sqp.max_iterations = count("max_iterations", max_iterations)?;
+        let starts_gait2 = starts_gait2.map(|n| count("starts_gait2", n)).transpose()?;
+        let jobs = match jobs {
+            Some(n) => count("jobs", n)?,
+            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        };
+        let spec = SweepSpec {
+            gaits,
+            knees,
+            speeds_kmh,
+            model,
+            settings,
+            starts_gait2,
+            warm_start,
+        };
+        spec.validate()?;
+        Ok((spec, jobs))
+    })();
+    let (spec, jobs) = spec.map_err(to_pyerr)?;
+    let rows = detach(py, move || run_sweep(&spec, jobs, &[], |_| {}))?;
+    rows.iter().map(|r| row_dict(py, r)).collect()
+}
+
+/// Adds the functions of this file to the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(run_sweep_cases, m)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gait_numbers_and_counts_are_checked() {
+        assert_eq!(gait_kind(1).unwrap(), GaitKind::One);
+        assert!(matches!(gait_kind(3), Err(Error::UnknownOption { .. })));
+        assert!(matches!(
+            count("jobs", 0),
+            Err(Error::InvalidParameter { .. })
+        ));
+        assert_eq!(count("jobs", 2).unwrap(), 2);
+    }
+}
