@@ -433,16 +433,9 @@ pub fn evaluate_config(
     let constraints = std::mem::take(&mut ctx.sink.values);
     let residuals = ctx.residuals(d);
     let record = if record {
-        let max_violation = constraints
-            .iter()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max);
+        let max_violation = super::max_value(&constraints);
         let fine = evaluate_config(&gait.refined(4)?, cfg, Vec::new(), false)?;
-        let max_violation_fine = fine
-            .constraints
-            .iter()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max);
+        let max_violation_fine = super::max_value(&fine.constraints);
         Some(GaitRecord {
             gait: 2,
             knee: b.knee().kind().to_string(),

@@ -496,6 +496,11 @@ impl<'a> Ctx<'a> {
     }
 }
 
+/// The largest entry (`-inf` for none): the worst constraint value.
+pub(crate) fn max_value(v: &[f64]) -> f64 {
+    v.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+}
+
 /// The independent single-support coordinates `[q_foot2, q_shin1, q_thigh1, q_thigh2,
 /// q_shin2, q_trunk]` of a full vector.
 pub(crate) fn ss_coords(b: &Biped, x: &[f64]) -> [f64; 6] {
