@@ -4,6 +4,7 @@
 mod common;
 
 use common::Rng;
+use fbknee_core::gait::paper::{paper_gait2_literal, paper_gait2_params, PAPER_GAIT1, PAPER_GAIT2};
 use fbknee_core::gait::{initial::initial_guess, kmh_to_mps, relabel, Gait, GaitKind};
 use fbknee_core::{Error, KneeKind, Model};
 
@@ -151,14 +152,11 @@ fn criterion_converges_with_samples() {
 
 #[test]
 fn paper_vectors_evaluate() {
-    // Paper §6, gait 1 at 2.2 km/h (our public order is the paper's Eq. (37)).
-    let p1 = [
-        0.1221, 0.7938, 0.2485, -0.0338, 0.0124, 0.0165, -0.0194, -0.0419, -0.0894, -0.0063,
-        0.7358, -2.6541, 0.2075, -1.6897, 3.3207, 0.8978,
-    ];
+    // Paper §6, gait 1 at 2.2 km/h, as published (Eq. (37) order is ours).
     let g = gait(GaitKind::One, KneeKind::Crossed);
-    let e = g.evaluate(&p1, true).unwrap();
+    let e = g.evaluate(&PAPER_GAIT1, true).unwrap();
     let r = e.record.unwrap();
+    assert!(e.criterion.is_finite() && e.criterion > 0.0);
     println!(
         "paper gait 1 (crossed): C_W = {:.1}, max violation {:.3}",
         e.criterion, r.max_violation
@@ -166,6 +164,95 @@ fn paper_vectors_evaluate() {
     for (c, v) in r.worst_constraints(5) {
         println!("  {} = {v:.4}", c.name);
     }
+    // Gait 1 on the revolute knee: the published hip is beyond the shorter revolute leg.
+    let gr = gait(GaitKind::One, KneeKind::Revolute);
+    assert!(matches!(
+        gr.evaluate(&PAPER_GAIT1, false),
+        Err(Error::OutOfReach { .. })
+    ));
+
+    // Gait 2: the literal Eq. (38) reading has a negative step length.
+    let g2 = gait(GaitKind::Two, KneeKind::Crossed);
+    let literal = paper_gait2_literal(&PAPER_GAIT2);
+    assert!(matches!(
+        g2.evaluate(&literal, false),
+        Err(Error::InvalidParameter { .. })
+    ));
+    // No reading of entries 16-20 assembles: every permutation onto
+    // (x_h, y_h, q_trunk, d, q_foot2), y_h from the ankle or from the ground.
+    let hp = Model::default().foot.ankle_height;
+    let ends: Vec<f64> = PAPER_GAIT2[15..20].to_vec();
+    let mut readings = 0;
+    for perm in permutations(5) {
+        for from_ground in [false, true] {
+            let mut p = literal;
+            for (k, &i) in perm.iter().enumerate() {
+                p[19 + k] = ends[i];
+            }
+            if from_ground {
+                p[20] -= hp;
+            }
+            readings += 1;
+            let err = g2.evaluate(&p, false).err();
+            assert!(
+                matches!(
+                    err,
+                    Some(Error::OutOfReach { .. } | Error::InvalidParameter { .. })
+                ),
+                "reading {:?} (y_h from the ground: {from_ground}) gave {err:?}",
+                &p[19..24]
+            );
+        }
+    }
+    assert_eq!(readings, 240);
+    // The documented repair (fbknee_core::gait::paper): hip, step and landing-foot angle
+    // from the built-in start, every other entry the paper's.
+    let p2 = paper_gait2_params(&g2, &PAPER_GAIT2).unwrap();
+    let changed: Vec<usize> = (0..30).filter(|&i| p2[i] != literal[i]).collect();
+    assert!(changed.iter().all(|i| (19..24).contains(i)), "{changed:?}");
+    assert_eq!((p2[9], p2[12], p2[21]), (0.1306, 410.1424, -0.1824));
+    let e2 = g2.evaluate(&p2, true).unwrap();
+    let r2 = e2.record.unwrap();
+    assert!(e2.criterion.is_finite() && e2.criterion > 0.0);
+    println!(
+        "paper gait 2 (crossed, hip and step repaired, d = {:.3} m): C_W = {:.1} (DS {:.1}, SS {:.1}), max violation {:.3}",
+        p2[22],
+        e2.criterion, r2.criterion_ds, r2.criterion_ss, r2.max_violation
+    );
+    for (c, v) in r2.worst_constraints(5) {
+        println!("  {} = {v:.4}", c.name);
+    }
+    assert!(paper_gait2_params(&g, &PAPER_GAIT2).is_err());
+    // Revolute knees: the repaired vector assembles on its samples, but the rear leg leaves
+    // its reach between two double-support samples; the record says so instead of failing.
+    let g2r = gait(GaitKind::Two, KneeKind::Revolute);
+    let p2r = paper_gait2_params(&g2r, &PAPER_GAIT2).unwrap();
+    let r2r = g2r.evaluate(&p2r, true).unwrap().record.unwrap();
+    assert!(r2r.max_violation.is_finite());
+    assert_eq!(r2r.max_violation_fine, f64::INFINITY);
+    let why = r2r.fine_grid_error.as_deref().unwrap();
+    assert!(why.contains("out of reach"), "{why}");
+    let json = serde_json::to_value(&r2r).unwrap();
+    assert!(json["max_violation_fine"].is_null());
+}
+
+/// Every permutation of `0..n` (Heap's algorithm).
+fn permutations(n: usize) -> Vec<Vec<usize>> {
+    fn heap(k: usize, a: &mut Vec<usize>, out: &mut Vec<Vec<usize>>) {
+        if k == 1 {
+            out.push(a.clone());
+            return;
+        }
+        for i in 0..k {
+            heap(k - 1, a, out);
+            let j = if k.is_multiple_of(2) { i } else { 0 };
+            a.swap(j, k - 1);
+        }
+    }
+    let mut a: Vec<usize> = (0..n).collect();
+    let mut out = Vec::new();
+    heap(n, &mut a, &mut out);
+    out
 }
 
 #[test]

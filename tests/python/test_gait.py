@@ -83,6 +83,24 @@ def test_bad_options_raise_typed_errors(kwargs, error, attr):
 # --- the built-in start of every gait and knee -----------------------------------------
 
 
+def test_paper_params():
+    g1 = fbknee.Gait(1)
+    p1 = g1.paper_params()
+    assert p1.shape == (16,) and p1.dtype == np.float64
+    assert p1[:3].tolist() == [0.1221, 0.7938, 0.2485]
+    assert g1.evaluate(p1)["criterion"] == pytest.approx(3618.2, abs=0.1)
+    g2 = fbknee.Gait(2)
+    p2 = g2.paper_params()
+    assert p2.shape == (30,)
+    names = g2.parameter_names
+    assert p2[names.index("T_DS")] == 0.1306
+    assert p2[names.index("q_trunk(T)")] == -0.1824
+    assert np.isfinite(g2.evaluate(p2)["criterion"])
+    # The published gait-1 hip is beyond the revolute leg's reach.
+    with pytest.raises(fbknee.OutOfReachError):
+        fbknee.Gait(1, knee="revolute").evaluate(fbknee.Gait(1, knee="revolute").paper_params())
+
+
 @pytest.mark.parametrize("gait", GAITS)
 @pytest.mark.parametrize("knee", KNEES)
 def test_initial_guess_evaluates(evaluations, gait, knee):

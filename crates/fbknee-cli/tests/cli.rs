@@ -788,6 +788,38 @@ fn evaluate_runs_both_gaits_with_every_knee_from_the_built_in_start() {
 }
 
 #[test]
+fn evaluate_paper_vectors() {
+    // Gait 1 as published: C_W and the step length of the paper's Eq. (44).
+    let o = fbknee(&["evaluate", "--gait", "1", "--paper"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("the paper's gait-1 vector"), "{text}");
+    assert!(text.contains("step length:  0.2485 m"), "{text}");
+    assert!((printed_cw(&text) - 3618.2).abs() < 0.1, "{text}");
+    // Gait 2 repaired (docs/MODEL.md); on the revolute knee the finer grid cannot be
+    // assembled, which the report says instead of failing.
+    for knee in ["crossed", "revolute"] {
+        let o = fbknee(&["evaluate", "--gait", "2", "--paper", "--knee", knee]);
+        assert!(o.status.success(), "{knee}: {}", stderr(&o));
+        let text = stdout(&o);
+        assert!(text.contains("repaired"), "{text}");
+        assert!(text.contains("DS 0.1306 s"), "{text}");
+        assert!(printed_cw(&text).is_finite());
+    }
+    // At another speed: a warning, still evaluated.
+    let o = fbknee(&["evaluate", "--gait", "1", "--paper", "--speed", "3km/h"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("recorded at 2.2 km/h"),
+        "{}",
+        stderr(&o)
+    );
+    // With --params: a usage error.
+    let o = fbknee(&["evaluate", "--gait", "1", "--paper", "--params", "x.json"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
 fn evaluate_out_feeds_back_through_params_with_the_same_criterion() {
     let dir = scratch("evaluate_out");
     for gait in ["1", "2"] {

@@ -9,6 +9,7 @@
 use std::sync::OnceLock;
 
 use fbknee_core::gait::initial::initial_guess;
+use fbknee_core::gait::paper::{paper_gait2_params, PAPER_GAIT1, PAPER_GAIT2};
 use fbknee_core::gait::{kmh_to_mps, Gait, GaitImpact, GaitKind, GaitRecord, Sample};
 use fbknee_core::{Error, KneeKind, Model};
 use numpy::ndarray::Array2;
@@ -332,6 +333,19 @@ impl PyGait {
     fn initial_guess<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let g = &self.inner;
         let p = detach(py, || initial_guess(g))?;
+        Ok(PyArray1::from_vec(py, p))
+    }
+
+    /// The paper's published vector for this gait (its §6, at 2.2 km/h; a new
+    /// (n_params,) array): gait 1 as published; gait 2 read in the paper's Eq. (38) order
+    /// with its unreadable hip, step length and landing-foot angle replaced (docs/MODEL.md,
+    /// "The paper's vectors"). Raises `OutOfReachError` when no step length assembles.
+    fn paper_params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let g = &self.inner;
+        let p = detach(py, || match g.kind() {
+            GaitKind::One => Ok(PAPER_GAIT1.to_vec()),
+            GaitKind::Two => paper_gait2_params(g, &PAPER_GAIT2),
+        })?;
         Ok(PyArray1::from_vec(py, p))
     }
 

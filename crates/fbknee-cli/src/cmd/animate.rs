@@ -233,8 +233,11 @@ struct RecordIn {
     samples: Vec<SampleIn>,
     #[serde(default)]
     max_violation: f64,
+    /// `null` when the finer grid could not be assembled.
     #[serde(default)]
-    max_violation_fine: f64,
+    max_violation_fine: Option<f64>,
+    #[serde(default)]
+    fine_grid_error: Option<String>,
 }
 
 /// A sample as a result file holds it.
@@ -390,7 +393,8 @@ pub fn read_result(path: &Path) -> anyhow::Result<GaitResult> {
         constraints: Vec::new(),
         constraint_info: Vec::new(),
         max_violation: rec.max_violation,
-        max_violation_fine: rec.max_violation_fine,
+        max_violation_fine: rec.max_violation_fine.unwrap_or(f64::INFINITY),
+        fine_grid_error: rec.fine_grid_error,
     };
     Ok(GaitResult {
         gait,

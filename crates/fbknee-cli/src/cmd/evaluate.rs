@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::anyhow;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
+use fbknee_core::gait::paper::{paper_gait2_params, PAPER_GAIT1, PAPER_GAIT2, PAPER_SPEED_KMH};
 use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind, GaitRecord};
 use fbknee_core::model::write_atomic;
 use fbknee_core::{KneeKind, Model};
@@ -36,7 +37,8 @@ const MAX_SAMPLES: usize = 4096;
     Examples:\n  \
     fbknee evaluate --gait 1\n  \
     fbknee evaluate --gait 2 --knee open --speed 3km/h --out start.json\n  \
-    fbknee evaluate --gait 2 --params start.json --samples 64 --worst 20"
+    fbknee evaluate --gait 2 --params start.json --samples 64 --worst 20\n  \
+    fbknee evaluate --gait 1 --paper --speed 2.2km/h"
 )]
 pub struct EvaluateArgs {
     /// Which gait: 1 (single support, flat-foot impact) or 2 (double support, toe impact,
@@ -58,8 +60,14 @@ pub struct EvaluateArgs {
     pub speed: Option<Speed>,
 
     /// Parameter file (JSON); the built-in starting point if not given.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "paper")]
     pub params: Option<PathBuf>,
+
+    /// Evaluate the paper's published vector (§6, 2.2 km/h): gait 1 as published; gait 2
+    /// with its unreadable hip, step length and landing-foot angle replaced (docs/MODEL.md,
+    /// "The paper's vectors").
+    #[arg(long)]
+    pub paper: bool,
 
     /// Write the parameters, the model and the full record to FILE (JSON, atomically).
     #[arg(long, value_name = "FILE")]
@@ -100,6 +108,14 @@ pub struct EvaluationFile<'a> {
     pub model: &'a Model,
     /// The record of the evaluation.
     pub record: &'a GaitRecord,
+}
+
+/// The paper's vector for `gait` (module [`fbknee_core::gait::paper`]).
+fn paper_params(gait: &Gait) -> fbknee_core::Result<Vec<f64>> {
+    match gait.kind() {
+        GaitKind::One => Ok(PAPER_GAIT1.to_vec()),
+        GaitKind::Two => paper_gait2_params(gait, &PAPER_GAIT2),
+    }
 }
 
 /// Where the parameters came from, and what their file says about them.
@@ -214,9 +230,27 @@ impl EvaluateArgs {
             }
             gait = gait.with_samples(ss, double_support_samples(ss))?;
         }
-        let (params, source) = match &self.params {
-            Some(path) => read_params(path, &gait)?,
-            None => (
+        let (params, source) = match (&self.params, self.paper) {
+            (Some(path), _) => read_params(path, &gait)?,
+            (None, true) => (
+                paper_params(&gait).map_err(|e| {
+                    failure(
+                        &format!("the paper's gait-{n} vector cannot be evaluated"),
+                        &e,
+                    )
+                })?,
+                ParamsSource {
+                    label: match self.gait {
+                        GaitKind::One => "the paper's gait-1 vector (Eq. (44))".into(),
+                        GaitKind::Two => {
+                            "the paper's gait-2 vector (x_h, y_h, d, q_foot2(T) repaired)".into()
+                        }
+                    },
+                    knee: None,
+                    speed_kmh: Some(PAPER_SPEED_KMH),
+                },
+            ),
+            (None, false) => (
                 initial_guess(&gait).map_err(|e| {
                     failure(
                         &format!("the built-in starting point of gait {n} fails"),
@@ -340,10 +374,13 @@ fn write_report(
     ];
     lines.push((
         "finer grid".to_string(),
-        format!(
-            "max violation {:.3e} on a grid 4x finer",
-            r.max_violation_fine
-        ),
+        match &r.fine_grid_error {
+            None => format!(
+                "max violation {:.3e} on a grid 4x finer",
+                r.max_violation_fine
+            ),
+            Some(e) => format!("the step cannot be assembled on a grid 4x finer: {e}"),
+        },
     ));
     if let Some(p) = &args.out {
         lines.push(("record".to_string(), format!("written to {}", p.display())));

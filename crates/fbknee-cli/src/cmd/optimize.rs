@@ -230,10 +230,16 @@ fn write_summary(
         ),
         (
             "max violation".to_string(),
-            format!(
-                "{:.3e} at the samples, {:.3e} on a 4x finer grid",
-                rec.max_violation, rec.max_violation_fine
-            ),
+            match &rec.fine_grid_error {
+                None => format!(
+                    "{:.3e} at the samples, {:.3e} on a 4x finer grid",
+                    rec.max_violation, rec.max_violation_fine
+                ),
+                Some(e) => format!(
+                    "{:.3e} at the samples; the step cannot be assembled on a 4x finer grid ({e})",
+                    rec.max_violation
+                ),
+            },
         ),
         (
             "time".to_string(),

@@ -319,8 +319,8 @@ pub fn evaluate_config(
     let residuals = ctx.residuals(d);
     let record = if record {
         let max_violation = super::max_value(&constraints);
-        let fine = evaluate_config(&gait.refined(4)?, cfg, Vec::new(), false)?;
-        let max_violation_fine = super::max_value(&fine.constraints);
+        let (max_violation_fine, fine_grid_error) =
+            super::fine_grid(evaluate_config(&gait.refined(4)?, cfg, Vec::new(), false));
         Some(GaitRecord {
             gait: 1,
             knee: b.knee().kind().to_string(),
@@ -346,6 +346,7 @@ pub fn evaluate_config(
             constraint_info: ctx.sink.info.take().unwrap_or_default(),
             max_violation,
             max_violation_fine,
+            fine_grid_error,
         })
     } else {
         None

@@ -11,6 +11,7 @@ pub mod gait1;
 pub mod gait2;
 pub mod initial;
 pub mod optimize;
+pub mod paper;
 pub mod problem;
 pub mod spline;
 
@@ -192,7 +193,13 @@ pub struct GaitRecord {
     pub max_violation: f64,
     /// Largest constraint value on a grid four times finer (the constraints hold at the
     /// samples; this shows what happens between them, SPEC §9).
+    /// `+inf` (JSON `null`) when the step cannot be assembled on the finer grid (a double
+    /// support whose rear leg leaves its reach between two samples), with the reason in
+    /// `fine_grid_error`.
     pub max_violation_fine: f64,
+    /// Why the finer grid could not be evaluated, if it could not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fine_grid_error: Option<String>,
 }
 
 impl GaitRecord {
@@ -499,6 +506,16 @@ impl<'a> Ctx<'a> {
 /// The largest entry (`-inf` for none): the worst constraint value.
 pub(crate) fn max_value(v: &[f64]) -> f64 {
     v.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The record's check between the samples: the largest constraint value of `gait`'s
+/// configuration on a grid four times finer, or `+inf` and the reason when it cannot be
+/// assembled there.
+pub(crate) fn fine_grid(fine: Result<GaitEvaluation>) -> (f64, Option<String>) {
+    match fine {
+        Ok(f) => (max_value(&f.constraints), None),
+        Err(e) => (f64::INFINITY, Some(e.to_string())),
+    }
 }
 
 /// The independent single-support coordinates `[q_foot2, q_shin1, q_thigh1, q_thigh2,
