@@ -22,6 +22,16 @@ pub struct OptimizeSettings {
     pub feasibility_tolerance: f64,
     /// The SQP's settings (default: 300 iterations, constraint screening at 0.5).
     pub sqp: SqpSettings,
+    /// Constraint screening for gait 1, replacing `sqp.screening` there (`None`: use
+    /// `sqp.screening`). Default 0.05: on gait 1 a QP with the nearly active rows only
+    /// reaches the same optimum 1.5-2.5x faster (benches/peers/RESULTS.md); gait 2 keeps
+    /// the wider 0.5, with which its multistart finds better optima.
+    #[serde(default = "default_screening_gait1")]
+    pub screening_gait1: Option<f64>,
+}
+
+fn default_screening_gait1() -> Option<f64> {
+    Some(0.05)
 }
 
 impl Default for OptimizeSettings {
@@ -35,6 +45,7 @@ impl Default for OptimizeSettings {
                 screening: Some(0.5),
                 ..SqpSettings::default()
             },
+            screening_gait1: default_screening_gait1(),
         }
     }
 }
@@ -104,9 +115,13 @@ pub fn optimize(
     if settings.starts == 0 {
         return Err(Error::invalid("starts", 0.0, "at least one start"));
     }
-    settings
-        .sqp
-        .validate()
+    let mut sqp = settings.sqp.clone();
+    if gait.kind() == GaitKind::One {
+        if let Some(t) = settings.screening_gait1 {
+            sqp.screening = Some(t);
+        }
+    }
+    sqp.validate()
         .map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))?;
     let t0 = std::time::Instant::now();
     let prob = GaitProblem::new(gait.clone())?;
@@ -135,7 +150,7 @@ pub fn optimize(
                 y[9] = t_ds / 0.05;
             }
         }
-        let sol = Solver::solve(&prob, &y, &settings.sqp)
+        let sol = Solver::solve(&prob, &y, &sqp)
             .map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))?;
         evaluations += sol.evaluations;
         let feasible = sol.max_violation <= settings.feasibility_tolerance && sol.f.is_finite();

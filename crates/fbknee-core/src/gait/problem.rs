@@ -10,11 +10,13 @@ use super::gait2::{ds_end_from_chart, heel_from_chart, rear_branch, Gait2Config}
 use super::{initial::initial_guess, relabel, Gait, GaitEvaluation, GaitKind};
 use crate::error::{check_finite, check_len, Result};
 use crate::kinematics::leg::FlexionBranch;
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::optim::{fd, Derivatives, EvalError, FdOptions, Nlp, ResidualsResult, Values};
+use crate::optim::{
+    fd, ConstraintKind, Derivatives, EvalError, FdOptions, Nlp, ResidualsResult, Values,
+};
 
 /// Chart variable names of gait 1.
 pub const CHART1: [&str; 16] = [
@@ -83,6 +85,8 @@ pub struct GaitProblem {
     gauss_newton: bool,
     /// Residuals and their Jacobian at the last point differentiated (for Gauss-Newton).
     cache: Mutex<Option<ResidualCache>>,
+    /// Constraint names (structural: the same at every point), made on first request.
+    names: OnceLock<Vec<String>>,
 }
 
 #[derive(Debug, Clone)]
@@ -104,6 +108,7 @@ impl Clone for GaitProblem {
             n_res: self.n_res,
             gauss_newton: self.gauss_newton,
             cache: Mutex::new(None),
+            names: self.names.clone(),
         }
     }
 }
@@ -158,6 +163,7 @@ impl GaitProblem {
             n_res: 0,
             gauss_newton: true,
             cache: Mutex::new(None),
+            names: OnceLock::new(),
         };
         let start = initial_guess(&p.gait)?;
         let z = p.chart_from_params(&start)?;
@@ -435,6 +441,20 @@ impl Nlp for GaitProblem {
                 .and_then(|c| c.as_ref().map(|c| (c.r.clone(), c.jr.clone())))
                 .ok_or(EvalError::Undefined("residual cache".into()))
         }))
+    }
+
+    fn constraint_name(&self, kind: ConstraintKind, i: usize) -> String {
+        let names = self.names.get_or_init(|| {
+            initial_guess(&self.gait)
+                .and_then(|p| self.gait.constraint_names(&p))
+                .map(|v| v.into_iter().map(|c| c.name).collect())
+                .unwrap_or_default()
+        });
+        match (kind, names.get(i)) {
+            (ConstraintKind::Inequality, Some(n)) => n.clone(),
+            (ConstraintKind::Inequality, None) => format!("c_I[{i}]"),
+            (ConstraintKind::Equality, _) => format!("c_E[{i}]"),
+        }
     }
 
     fn variable_name(&self, j: usize) -> String {

@@ -413,8 +413,19 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         self.track_best();
         if self.s.verbose {
             eprintln!(
-                "{:>5} {:>15} {:>9} {:>9} {:>9} {:>15} {:>9} {:>9} {:>10} {:>5}",
-                "iter", "objective", "viol", "step", "kkt", "merit", "penalty", "alpha", "qp", "nI"
+                "{:>5} {:>15} {:>9} {:>9} {:>9} {:>15} {:>9} {:>9} {:>10} {:>5} {:>5}  {}",
+                "iter",
+                "objective",
+                "viol",
+                "step",
+                "kkt",
+                "merit",
+                "penalty",
+                "alpha",
+                "qp",
+                "nI",
+                "flags",
+                "most violated"
             );
         }
 
@@ -512,7 +523,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                 }
             };
             if self.s.verbose {
-                print_record(&rec);
+                print_record(&rec, self.most_violated().as_ref());
             }
             self.log.push(rec);
             if let Some(st) = done {
@@ -971,7 +982,9 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
     }
 }
 
-fn print_record(r: &IterationRecord) {
+/// One line of the verbose log: the record and the most violated constraint at the
+/// iteration's point.
+fn print_record(r: &IterationRecord, worst: Option<&ConstraintViolation>) {
     let qp = match r.qp_status {
         QpStatus::Solved => "ok",
         QpStatus::Inaccurate => "inacc",
@@ -985,7 +998,7 @@ fn print_record(r: &IterationRecord) {
         if r.hessian_reset { "r" } else { "" }
     );
     eprintln!(
-        "{:>5} {:>15.8e} {:>9.2e} {:>9.2e} {:>9.2e} {:>15.8e} {:>9.2e} {:>9.2e} {:>10} {:>5} {}",
+        "{:>5} {:>15.8e} {:>9.2e} {:>9.2e} {:>9.2e} {:>15.8e} {:>9.2e} {:>9.2e} {:>10} {:>5} {:>5}  {}",
         r.iteration,
         r.objective,
         r.max_violation,
@@ -996,6 +1009,7 @@ fn print_record(r: &IterationRecord) {
         r.alpha,
         qp,
         r.qp_inequalities,
-        flags
+        flags,
+        worst.map_or(String::new(), |w| w.name.clone())
     );
 }
