@@ -413,7 +413,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         self.track_best();
         if self.s.verbose {
             eprintln!(
-                "{:>5} {:>15} {:>9} {:>9} {:>9} {:>15} {:>9} {:>9} {:>10} {:>5} {:>5}  {}",
+                "{:>5} {:>15} {:>9} {:>9} {:>9} {:>15} {:>9} {:>9} {:>10} {:>5} {:>5}  most violated",
                 "iter",
                 "objective",
                 "viol",
@@ -425,7 +425,6 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                 "qp",
                 "nI",
                 "flags",
-                "most violated"
             );
         }
 
