@@ -560,3 +560,10 @@ fn bad_states_are_typed_errors() {
         .unwrap_err();
     assert!(matches!(e, fbknee_core::Error::OutOfReach { .. }), "{e}");
 }
+
+#[test]
+#[should_panic(expected = "Biped: `x` has 12 entries, expected 13")]
+fn accessors_refuse_a_state_of_the_wrong_length() {
+    let b = Biped::new(&Model::default()).unwrap();
+    let _ = b.com(&[0.0; 12]);
+}

@@ -414,6 +414,18 @@ impl Biped {
         check_finite(what, x)
     }
 
+    /// The accessors' precondition: `v` has [`Biped::n`] entries (a clear panic instead of
+    /// an index out of bounds deep inside, or a silently ignored tail).
+    #[track_caller]
+    fn assert_len(&self, what: &str, v: &[f64]) {
+        assert!(
+            v.len() == self.n(),
+            "Biped: `{what}` has {} entries, expected {}",
+            v.len(),
+            self.n()
+        );
+    }
+
     /// Fills `data` with `A(x)`, `h(x, ẋ)`, gravity, `D_Gamma`, `J_loop`, `J̇_loop ẋ`.
     pub fn compute(&self, x: &[f64], xd: &[f64], data: &mut BipedData) -> Result<()> {
         self.check_state("x", x)?;
@@ -539,7 +551,10 @@ impl Biped {
     }
 
     /// A contact's constraint value: the constrained point's world position (and foot angle).
+    ///
+    /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn contact_position(&self, c: Contact, x: &[f64]) -> Vec<f64> {
+        self.assert_len("x", x);
         let (chain, flat) = self.contact_chain(c);
         let p = chain.position(x);
         let mut out = vec![p.x, p.y];
@@ -550,7 +565,10 @@ impl Biped {
     }
 
     /// Loop residuals (4 or 0): `A + d v(q_ad) - X_d` per knee.
+    ///
+    /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn loop_residual(&self, x: &[f64]) -> Vec<f64> {
+        self.assert_len("x", x);
         self.loops
             .iter()
             .flat_map(|l| {
@@ -561,7 +579,10 @@ impl Biped {
     }
 
     /// The robot's centre of mass.
+    ///
+    /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn com(&self, x: &[f64]) -> Vec2 {
+        self.assert_len("x", x);
         let mut s = Vec2::zeros();
         for b in &self.bodies {
             s += b.com.position(x) * b.mass;
@@ -570,7 +591,11 @@ impl Biped {
     }
 
     /// Velocity of the robot's centre of mass.
+    ///
+    /// Panics unless `x`, `xd` have [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn com_velocity(&self, x: &[f64], xd: &[f64]) -> Vec2 {
+        self.assert_len("x", x);
+        self.assert_len("xd", xd);
         let mut s = Vec2::zeros();
         for b in &self.bodies {
             s += b.com.velocity(x, xd) * b.mass;
@@ -579,7 +604,12 @@ impl Biped {
     }
 
     /// Acceleration of the robot's centre of mass.
+    ///
+    /// Panics unless `x`, `xd`, `xdd` have [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn com_acceleration(&self, x: &[f64], xd: &[f64], xdd: &[f64]) -> Vec2 {
+        self.assert_len("x", x);
+        self.assert_len("xd", xd);
+        self.assert_len("xdd", xdd);
         let mut s = Vec2::zeros();
         for b in &self.bodies {
             s += b.com.acceleration(x, xd, xdd) * b.mass;
@@ -588,7 +618,11 @@ impl Biped {
     }
 
     /// Kinetic energy `1/2 sum (m |v|² + I ω²)`.
+    ///
+    /// Panics unless `x`, `xd` have [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn kinetic_energy(&self, x: &[f64], xd: &[f64]) -> f64 {
+        self.assert_len("x", x);
+        self.assert_len("xd", xd);
         let mut t = 0.0;
         for b in &self.bodies {
             let vc = b.com.velocity(x, xd);
@@ -601,17 +635,28 @@ impl Biped {
     }
 
     /// Potential energy `sum m g y` (ground at y = 0).
+    ///
+    /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn potential_energy(&self, x: &[f64]) -> f64 {
+        self.assert_len("x", x);
         self.total_mass * self.model.gravity * self.com(x).y
     }
 
     /// Linear momentum.
+    ///
+    /// Panics unless `x`, `xd` have [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn linear_momentum(&self, x: &[f64], xd: &[f64]) -> Vec2 {
+        self.assert_len("x", x);
+        self.assert_len("xd", xd);
         self.com_velocity(x, xd) * self.total_mass
     }
 
     /// Angular momentum (z) about the fixed world point `p`.
+    ///
+    /// Panics unless `x`, `xd` have [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn angular_momentum(&self, x: &[f64], xd: &[f64], p: Vec2) -> f64 {
+        self.assert_len("x", x);
+        self.assert_len("xd", xd);
         let mut l = 0.0;
         for b in &self.bodies {
             let r = b.com.position(x) - p;
@@ -626,7 +671,10 @@ impl Biped {
 
     /// Every named point at `x`: hip, trunk top, CoM, and per leg (suffix 1 or 2) K_t, K_s,
     /// A, B, C, D, ankle, heel, toe, sole.
+    ///
+    /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn points(&self, x: &[f64]) -> Vec<(String, Vec2)> {
+        self.assert_len("x", x);
         let mut out = vec![
             (
                 "hip".to_string(),
@@ -656,13 +704,19 @@ impl Biped {
     }
 
     /// The legs' knee flexions `theta_i = q_thigh_i - q_shin_i`.
+    ///
+    /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn flexions(&self, x: &[f64]) -> [f64; 2] {
+        self.assert_len("x", x);
         let l = &self.layout.legs;
         [x[l[0].thigh] - x[l[0].shin], x[l[1].thigh] - x[l[1].shin]]
     }
 
     /// The six joint variables (SPEC §5 order) at `x`.
+    ///
+    /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn joint_variables(&self, x: &[f64]) -> [f64; 6] {
+        self.assert_len("x", x);
         let mut d = DMatrix::zeros(self.n(), 6);
         self.actuation_into(&mut d);
         let mut out = [0.0; 6];
