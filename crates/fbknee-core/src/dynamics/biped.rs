@@ -12,7 +12,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::chain::Chain;
+use super::chain::{Chain, Trig};
 use crate::error::{check_finite, check_len, Result};
 use crate::kinematics::knee::Knee;
 use crate::math::Vec2;
@@ -442,11 +442,12 @@ impl Biped {
         data.mass_matrix.fill(0.0);
         data.bias.fill(0.0);
         data.gravity.fill(0.0);
+        let t = Trig::new(x);
         for b in &self.bodies {
             b.com.add_point_mass(
                 b.mass,
                 g,
-                x,
+                &t,
                 xd,
                 &mut data.mass_matrix,
                 &mut data.bias,
@@ -456,7 +457,7 @@ impl Biped {
                 data.mass_matrix[(k, k)] += b.inertia;
             }
         }
-        self.loops_into(x, xd, &mut data.loop_jacobian, &mut data.loop_bias);
+        self.loops_into_trig(&t, xd, &mut data.loop_jacobian, &mut data.loop_bias);
         self.actuation_into(&mut data.actuation);
     }
 
@@ -468,9 +469,19 @@ impl Biped {
         jac: &mut DMatrix<f64>,
         jdxd: &mut DVector<f64>,
     ) {
+        self.loops_into_trig(&Trig::new(x), xd, jac, jdxd);
+    }
+
+    fn loops_into_trig(
+        &self,
+        t: &Trig,
+        xd: &[f64],
+        jac: &mut DMatrix<f64>,
+        jdxd: &mut DVector<f64>,
+    ) {
         for (i, l) in self.loops.iter().enumerate() {
-            l.jacobian_into(x, jac, 2 * i);
-            let jd = l.jdot_xd(x, xd);
+            l.jacobian_into_trig(t, jac, 2 * i);
+            let jd = l.jdot_xd_trig(t, xd);
             jdxd[2 * i] = jd.x;
             jdxd[2 * i + 1] = jd.y;
         }

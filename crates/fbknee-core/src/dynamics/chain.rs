@@ -18,6 +18,42 @@ pub fn rot(q: f64, r: &Vec2) -> Vec2 {
 /// Maximum number of angle terms in a chain.
 const MAX_TERMS: usize = 6;
 
+/// Most coordinates a [`Trig`] table holds (the four-bar biped has 13).
+pub const MAX_COORDS: usize = 16;
+
+/// `cos` and `sin` of every coordinate of a state, computed once: the chains of one state
+/// (a dozen bodies, the knee loops and the contacts, each a sum of rotated offsets) then
+/// share them instead of calling `sin`/`cos` per term. Results are bitwise identical to
+/// the per-term evaluation ([`rot`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Trig {
+    cos: [f64; MAX_COORDS],
+    sin: [f64; MAX_COORDS],
+}
+
+impl Trig {
+    /// The table of `x` (at most [`MAX_COORDS`] entries).
+    pub fn new(x: &[f64]) -> Trig {
+        assert!(x.len() <= MAX_COORDS, "Trig: {} coordinates", x.len());
+        let mut t = Trig {
+            cos: [1.0; MAX_COORDS],
+            sin: [0.0; MAX_COORDS],
+        };
+        for (k, q) in x.iter().enumerate() {
+            t.cos[k] = q.cos();
+            t.sin[k] = q.sin();
+        }
+        t
+    }
+
+    /// `R(x_k) r`, as [`rot`] computes it.
+    #[inline]
+    pub fn rot(&self, k: usize, r: &Vec2) -> Vec2 {
+        let (c, s) = (self.cos[k], self.sin[k]);
+        Vec2::new(c, s) * r.x + Vec2::new(-s, c) * r.y
+    }
+}
+
 /// A point (or a relative vector) as a chain of body-fixed offsets.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Chain {
@@ -115,11 +151,7 @@ impl Chain {
 
     /// `J̇ ẋ = -sum_k q̇_k² R(q_k) r_k`.
     pub fn jdot_xd(&self, x: &[f64], xd: &[f64]) -> Vec2 {
-        let mut p = Vec2::zeros();
-        for &(k, r) in self.terms() {
-            p -= rot(x[k], &r) * (xd[k] * xd[k]);
-        }
-        p
+        self.jdot_xd_with(|k, r| rot(x[k], r), xd)
     }
 
     /// Acceleration `J ẍ + J̇ ẋ`.
@@ -127,8 +159,35 @@ impl Chain {
         self.velocity(x, xdd) + self.jdot_xd(x, xd)
     }
 
+    /// [`Chain::jdot_xd`] from a [`Trig`] table of `x`.
+    pub fn jdot_xd_trig(&self, t: &Trig, xd: &[f64]) -> Vec2 {
+        self.jdot_xd_with(|k, r| t.rot(k, r), xd)
+    }
+
+    /// [`Chain::jacobian_into`] from a [`Trig`] table of `x`.
+    pub fn jacobian_into_trig(&self, t: &Trig, jac: &mut DMatrix<f64>, row: usize) {
+        self.jacobian_with(|k, r| t.rot(k, r), jac, row);
+    }
+
     /// Writes the 2×n Jacobian into rows `row`, `row + 1` of `jac` (other columns zeroed).
     pub fn jacobian_into(&self, x: &[f64], jac: &mut DMatrix<f64>, row: usize) {
+        self.jacobian_with(|k, r| rot(x[k], r), jac, row);
+    }
+
+    fn jdot_xd_with(&self, rot: impl Fn(usize, &Vec2) -> Vec2, xd: &[f64]) -> Vec2 {
+        let mut p = Vec2::zeros();
+        for &(k, r) in self.terms() {
+            p -= rot(k, &r) * (xd[k] * xd[k]);
+        }
+        p
+    }
+
+    fn jacobian_with(
+        &self,
+        rot: impl Fn(usize, &Vec2) -> Vec2,
+        jac: &mut DMatrix<f64>,
+        row: usize,
+    ) {
         for j in 0..jac.ncols() {
             jac[(row, j)] = 0.0;
             jac[(row + 1, j)] = 0.0;
@@ -138,7 +197,7 @@ impl Chain {
             jac[(row + 1, iy)] = 1.0;
         }
         for &(k, r) in self.terms() {
-            let c = rot(x[k], &perp(&r));
+            let c = rot(k, &perp(&r));
             jac[(row, k)] += c.x;
             jac[(row + 1, k)] += c.y;
         }
@@ -146,13 +205,14 @@ impl Chain {
 
     /// Adds `m J^T J` (2×n Jacobian of this chain) to the n×n matrix `a`, and
     /// `m J^T (J̇ ẋ + g)` to `h`, where `g = (0, gravity)`; the gravity part alone also goes
-    /// into `grav`. Only the structurally non-zero columns are visited.
+    /// into `grav`. Only the structurally non-zero columns are visited. `t` is the
+    /// [`Trig`] table of the state's positions.
     #[allow(clippy::too_many_arguments)]
     pub fn add_point_mass(
         &self,
         m: f64,
         gravity: f64,
-        x: &[f64],
+        t: &Trig,
         xd: &[f64],
         a: &mut DMatrix<f64>,
         h: &mut DVector<f64>,
@@ -167,10 +227,10 @@ impl Chain {
             nc = 2;
         }
         for &(k, r) in self.terms() {
-            cols[nc] = (k, rot(x[k], &perp(&r)));
+            cols[nc] = (k, t.rot(k, &perp(&r)));
             nc += 1;
         }
-        let jdxd = self.jdot_xd(x, xd);
+        let jdxd = self.jdot_xd_trig(t, xd);
         let g = Vec2::new(0.0, gravity);
         for i in 0..nc {
             let (ki, ci) = cols[i];
