@@ -102,6 +102,18 @@ def test_optimize_takes_a_start_and_checks_its_input(gait):
         fbknee.optimize(gait=3)
     with pytest.raises(fbknee.UnknownOptionError):
         fbknee.optimize(gait=1, knee="bent")
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(fbknee.InvalidParameterError) as info:
+            fbknee.optimize(gait=1, screening=bad, max_iterations=1)
+        assert info.value.field == "screening"
+
+
+def test_screening_does_not_change_the_gait1_optimum():
+    # Screening only saves work on gait 1: every row in every QP reaches the same optimum.
+    a = fbknee.optimize(gait=1, knee="revolute")
+    b = fbknee.optimize(gait=1, knee="revolute", screening=float("inf"))
+    assert a.success and b.success
+    assert a.criterion == pytest.approx(b.criterion, rel=1e-6)
 
 
 def test_optimize_signature_matches_the_stub():

@@ -1082,6 +1082,12 @@ fn optimize_bad_flags_are_usage_errors() {
     assert_clean_error(&o, 2, &["starts"]);
     let o = fbknee(&["optimize", "--gait", "1", "--speed", "-1km/h"]);
     assert_eq!(o.status.code(), Some(2));
+    for bad in ["0", "-0.5", "NaN"] {
+        let o = fbknee(&["optimize", "--gait", "1", "--screening", bad]);
+        assert_clean_error(&o, 2, &["screening"]);
+    }
+    let o = fbknee(&["optimize", "--gait", "1", "--screening", "lots"]);
+    assert_eq!(o.status.code(), Some(2));
 }
 
 // ------------------------------------------------------------------ sweep

@@ -214,7 +214,9 @@ impl PyOptimizeResult {
 /// - `gait`: 1 or 2; `knee`: the knee kind (None: the model's); `speed_kmh`: walking
 ///   speed (None: the model's `run.speed_kmh`); `model`: a `Model` (default built-in);
 /// - `max_iterations`: SQP iterations per start; `verbose`: print the SQP's iteration log
-///   to the process's stderr.
+///   to the process's stderr;
+/// - `screening`: constraint screening threshold of the QPs for both gaits (`inf`: every
+///   constraint in every QP; None: the defaults, 0.05 for gait 1 and 0.5 for gait 2).
 ///
 /// Returns an `OptimizeResult` whatever the outcome (see its `status`). Raises the typed
 /// errors for bad input (UnknownOptionError, InvalidParameterError, DimensionError, ...)
@@ -229,10 +231,11 @@ impl PyOptimizeResult {
         start = None,
         starts = 1,
         max_iterations = 300,
-        verbose = false
+        verbose = false,
+        screening = None
     ),
     text_signature = "(gait=2, knee='crossed', speed_kmh=2.2, model=None, start=None, \
-                      starts=1, max_iterations=300, verbose=False)"
+                      starts=1, max_iterations=300, verbose=False, screening=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 fn optimize(
@@ -245,6 +248,7 @@ fn optimize(
     starts: i64,
     max_iterations: i64,
     verbose: bool,
+    screening: Option<f64>,
 ) -> PyResult<PyOptimizeResult> {
     let m = resolve_model(model.as_deref(), knee).map_err(to_pyerr)?;
     let start = start.map(|s| array1_f64(s, "start")).transpose()?;
@@ -255,6 +259,9 @@ fn optimize(
     settings.sqp.max_iterations =
         at_least_one("max_iterations", max_iterations).map_err(to_pyerr)?;
     settings.sqp.verbose = verbose;
+    if let Some(t) = screening {
+        settings = settings.with_screening(t).map_err(to_pyerr)?;
+    }
     let inner = detach(py, move || {
         let g = build_gait(gait, m, speed_kmh, None)?;
         core_optimize(&g, start.as_deref(), &settings)

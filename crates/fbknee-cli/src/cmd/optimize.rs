@@ -67,6 +67,12 @@ pub struct OptimizeArgs {
     #[arg(long, value_name = "N")]
     pub samples: Option<usize>,
 
+    /// Constraint screening of the QPs: constraints whose scaled value is within T of
+    /// active enter (others when a trial point violates them); `inf` for every constraint
+    /// in every QP [default: 0.05 for gait 1, 0.5 for gait 2].
+    #[arg(long, value_name = "T", allow_hyphen_values = true)]
+    pub screening: Option<f64>,
+
     /// Print the SQP's iteration log (to stderr).
     #[arg(long)]
     pub verbose: bool,
@@ -140,6 +146,11 @@ impl OptimizeArgs {
             starts,
             ..OptimizeSettings::default()
         };
+        if let Some(t) = self.screening {
+            settings = settings
+                .with_screening(t)
+                .map_err(|e| InputError::new(format!("--screening {t}: {e}")))?;
+        }
         settings.sqp.max_iterations = self.max_iterations;
         settings.sqp.verbose = self.verbose;
         let knee = model.knee.kind.name();

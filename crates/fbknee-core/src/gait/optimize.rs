@@ -34,6 +34,23 @@ fn default_screening_gait1() -> Option<f64> {
     Some(0.05)
 }
 
+impl OptimizeSettings {
+    /// The same constraint screening for both gaits: threshold `t` (`+inf`: every row
+    /// enters every QP). Refuses a threshold that is NaN or not positive.
+    pub fn with_screening(mut self, t: f64) -> Result<Self> {
+        if t.is_nan() || t <= 0.0 {
+            return Err(Error::invalid(
+                "screening",
+                t,
+                "must be > 0 (inf: every constraint in every QP)",
+            ));
+        }
+        self.sqp.screening = if t.is_finite() { Some(t) } else { None };
+        self.screening_gait1 = None;
+        Ok(self)
+    }
+}
+
 impl Default for OptimizeSettings {
     fn default() -> Self {
         OptimizeSettings {

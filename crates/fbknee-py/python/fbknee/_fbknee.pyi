@@ -427,6 +427,7 @@ def optimize(
     starts: int = 1,
     max_iterations: int = 300,
     verbose: bool = False,
+    screening: Optional[float] = None,
 ) -> OptimizeResult: ...
 
 class _SweepRow(TypedDict):
