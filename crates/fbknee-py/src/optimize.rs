@@ -14,7 +14,7 @@ use fbknee_core::error::{check_finite, check_len};
 use fbknee_core::gait::initial::initial_guess;
 use fbknee_core::gait::optimize::{optimize as core_optimize, OptimizeResult, OptimizeSettings};
 use fbknee_core::gait::problem::GaitProblem;
-use fbknee_core::optim::{Derivatives, EvalError, IterationRecord, Nlp, Status, Values};
+use fbknee_core::optim::{Derivatives, EvalError, IterationRecord, Nlp, Values};
 use fbknee_core::Error;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
@@ -25,18 +25,6 @@ use crate::errors::to_pyerr;
 use crate::gait::{build_gait, json_error, record_dict, resolve_model, PyGait};
 use crate::model::PyModel;
 use crate::util::{array1_f64, detach};
-
-/// The Python name of an SQP status (snake case).
-pub fn status_name(s: Status) -> &'static str {
-    match s {
-        Status::Converged => "converged",
-        Status::Infeasible => "infeasible",
-        Status::MaxIterations => "max_iterations",
-        Status::StepTooSmall => "step_too_small",
-        Status::QpFailure => "qp_failure",
-        Status::EvaluationFailed => "evaluation_failed",
-    }
-}
 
 /// A count argument that must be at least 1 (InvalidParameterError otherwise).
 fn at_least_one(what: &str, n: i64) -> fbknee_core::Result<usize> {
@@ -77,7 +65,7 @@ impl PyOptimizeResult {
     /// `"step_too_small"`, `"qp_failure"` or `"evaluation_failed"`.
     #[getter]
     fn status(&self) -> &'static str {
-        status_name(self.inner.status)
+        self.inner.status.name()
     }
 
     /// Converged and feasible.
@@ -144,7 +132,7 @@ impl PyOptimizeResult {
         for s in &self.inner.starts {
             let d = PyDict::new(py);
             d.set_item("start", s.start)?;
-            d.set_item("status", status_name(s.status))?;
+            d.set_item("status", s.status.name())?;
             d.set_item("criterion", s.criterion)?;
             d.set_item("max_violation", s.max_violation)?;
             d.set_item("iterations", s.iterations)?;

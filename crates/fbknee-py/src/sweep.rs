@@ -15,7 +15,6 @@ use pyo3::types::PyDict;
 use crate::errors::to_pyerr;
 use crate::gait::resolve_model;
 use crate::model::PyModel;
-use crate::optimize::status_name;
 use crate::util::detach;
 
 /// A count argument that must be at least 1 (InvalidParameterError otherwise).
@@ -43,7 +42,7 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
     d.set_item("gait", r.gait.number())?;
     d.set_item("knee", r.knee.name())?;
     d.set_item("speed_kmh", r.speed_kmh)?;
-    d.set_item("status", status_name(r.status))?;
+    d.set_item("status", r.status.name())?;
     d.set_item("success", r.success)?;
     d.set_item("feasible", r.feasible)?;
     d.set_item("criterion", r.criterion)?;

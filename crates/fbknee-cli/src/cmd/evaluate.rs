@@ -110,6 +110,27 @@ pub struct EvaluationFile<'a> {
     pub record: &'a GaitRecord,
 }
 
+/// The summary's duration line: the step's and both phases' durations.
+pub(crate) fn duration_text(r: &GaitRecord) -> String {
+    format!(
+        "{} s (DS {} s, SS {} s)",
+        cell(Some(r.duration), 4),
+        cell(Some(r.duration_ds), 4),
+        cell(Some(r.duration_ss), 4)
+    )
+}
+
+/// The summary's `C_W` line: `criterion` with `digits` decimals, then the record's double-
+/// and single-support parts.
+pub(crate) fn criterion_text(r: &GaitRecord, criterion: f64, digits: usize) -> String {
+    format!(
+        "{} (N m)² s / m (DS {}, SS {})",
+        cell(Some(criterion), digits),
+        cell(Some(r.criterion_ds), 3),
+        cell(Some(r.criterion_ss), 3)
+    )
+}
+
 /// The paper's vector for `gait` (module [`fbknee_core::gait::paper`]).
 fn paper_params(gait: &Gait) -> fbknee_core::Result<Vec<f64>> {
     match gait.kind() {
@@ -343,24 +364,8 @@ fn write_report(
             "step length".to_string(),
             format!("{} m (ankle to ankle)", cell(Some(r.step_length), 4)),
         ),
-        (
-            "duration".to_string(),
-            format!(
-                "{} s (DS {} s, SS {} s)",
-                cell(Some(r.duration), 4),
-                cell(Some(r.duration_ds), 4),
-                cell(Some(r.duration_ss), 4)
-            ),
-        ),
-        (
-            "C_W".to_string(),
-            format!(
-                "{} (N m)² s / m (DS {}, SS {})",
-                cell(Some(r.criterion), 3),
-                cell(Some(r.criterion_ds), 3),
-                cell(Some(r.criterion_ss), 3)
-            ),
-        ),
+        ("duration".to_string(), duration_text(r)),
+        ("C_W".to_string(), criterion_text(r, r.criterion, 3)),
         (
             "feasibility".to_string(),
             format!(

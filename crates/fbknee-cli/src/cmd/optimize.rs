@@ -14,7 +14,9 @@ use fbknee_core::model::write_atomic;
 use fbknee_core::{KneeKind, Model};
 use serde::Serialize;
 
-use super::evaluate::{double_support_samples, gait_parser, read_params};
+use super::evaluate::{
+    criterion_text, double_support_samples, duration_text, gait_parser, read_params,
+};
 use super::{knee_parser, override_knee, InputError, ModelFlag};
 use crate::output::{self, cell};
 use crate::speed::{speed_parser, Speed};
@@ -217,28 +219,12 @@ fn write_summary(
                 r.starts.len()
             ),
         ),
-        (
-            "C_W".to_string(),
-            format!(
-                "{} (N m)² s / m (DS {}, SS {})",
-                cell(Some(r.criterion), 4),
-                cell(Some(rec.criterion_ds), 3),
-                cell(Some(rec.criterion_ss), 3)
-            ),
-        ),
+        ("C_W".to_string(), criterion_text(rec, r.criterion, 4)),
         (
             "step length".to_string(),
             format!("{} m", cell(Some(rec.step_length), 4)),
         ),
-        (
-            "duration".to_string(),
-            format!(
-                "{} s (DS {} s, SS {} s)",
-                cell(Some(rec.duration), 4),
-                cell(Some(rec.duration_ds), 4),
-                cell(Some(rec.duration_ss), 4)
-            ),
-        ),
+        ("duration".to_string(), duration_text(rec)),
         (
             "max violation".to_string(),
             match &rec.fine_grid_error {

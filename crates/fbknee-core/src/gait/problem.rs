@@ -303,6 +303,17 @@ impl GaitProblem {
         }
     }
 
+    /// The gait-1 configuration of chart values `z` (length checked by the caller).
+    fn config1(&self, z: &[f64]) -> Result<Gait1Config> {
+        let (end, d) = end_from_chart(&self.gait, z[0], z[1], z[2], z[3])?;
+        Ok(Gait1Config {
+            end,
+            d,
+            mid: z[4..10].try_into().unwrap_or([0.0; 6]),
+            vn: z[10..16].try_into().unwrap_or([0.0; 6]),
+        })
+    }
+
     fn config2(&self, z: &[f64]) -> Result<Gait2Config> {
         let g = &self.gait;
         let (ss_end, d) = heel_from_chart(g, z[19], z[20], z[21], z[22], z[23])?;
@@ -332,16 +343,7 @@ impl GaitProblem {
         let g = &self.gait;
         check_len("chart", z, g.n_params())?;
         match g.kind() {
-            GaitKind::One => {
-                let (end, d) = end_from_chart(g, z[0], z[1], z[2], z[3])?;
-                let c = Gait1Config {
-                    end,
-                    d,
-                    mid: z[4..10].try_into().unwrap_or([0.0; 6]),
-                    vn: z[10..16].try_into().unwrap_or([0.0; 6]),
-                };
-                c.to_params(g)
-            }
+            GaitKind::One => self.config1(z)?.to_params(g),
             GaitKind::Two => self.config2(z)?.to_params(g),
         }
     }
@@ -353,13 +355,7 @@ impl GaitProblem {
         check_finite("chart", z)?;
         match g.kind() {
             GaitKind::One => {
-                let (end, d) = end_from_chart(g, z[0], z[1], z[2], z[3])?;
-                let c = Gait1Config {
-                    end,
-                    d,
-                    mid: z[4..10].try_into().unwrap_or([0.0; 6]),
-                    vn: z[10..16].try_into().unwrap_or([0.0; 6]),
-                };
+                let c = self.config1(z)?;
                 let p = if record { c.to_params(g)? } else { Vec::new() };
                 super::gait1::evaluate_config(g, &c, p, record)
             }
