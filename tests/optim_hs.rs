@@ -10,8 +10,8 @@ mod hs;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use fbknee_core::optim::{
-    check_derivatives, fd, Derivatives, EvalError, FdOptions, HessianMode, Nlp, Solver, SqpError,
-    SqpSettings, SqpSolution, Status, Values,
+    check_derivatives, fd, Derivatives, EvalError, FdOptions, HessianMode, LineSearchMode, Nlp,
+    Solver, SqpError, SqpSettings, SqpSolution, Status, Values,
 };
 use hs::*;
 use nalgebra::DVector;
@@ -75,10 +75,17 @@ fn assert_solves(p: &Fixture, settings: &SqpSettings) -> SqpSolution {
     sol
 }
 
+/// Analytic and finite-difference derivatives, each with the filter (default)
+/// and the ℓ1-merit line search.
 fn both(p: Fixture) {
-    let s = SqpSettings::default();
-    assert_solves(&p, &s);
-    assert_solves(&p.with_fd(), &s);
+    for line_search in [LineSearchMode::Filter, LineSearchMode::Merit] {
+        let s = SqpSettings {
+            line_search,
+            ..SqpSettings::default()
+        };
+        assert_solves(&p, &s);
+        assert_solves(&p.clone().with_fd(), &s);
+    }
 }
 
 #[test]
@@ -150,12 +157,18 @@ fn hs118_with_screening() {
 }
 
 #[test]
-fn hs6_gauss_newton() {
-    let s = SqpSettings {
-        hessian: HessianMode::GaussNewton,
-        ..SqpSettings::default()
-    };
-    assert_solves(&hs6_residuals(), &s);
+fn hs6_gauss_newton_and_structured() {
+    for hessian in [
+        HessianMode::GaussNewton,
+        HessianMode::Structured,
+        HessianMode::Auto,
+    ] {
+        let s = SqpSettings {
+            hessian,
+            ..SqpSettings::default()
+        };
+        assert_solves(&hs6_residuals(), &s);
+    }
 }
 
 #[test]
@@ -173,7 +186,7 @@ fn rosenbrock_disc_bfgs() {
 
 #[test]
 fn rosenbrock_disc_gauss_newton() {
-    // Auto picks Gauss-Newton since residuals are provided
+    // Auto picks the structured Gauss-Newton model since residuals are provided
     let sol = assert_solves(&rosenbrock_disc_residuals(), &SqpSettings::default());
     assert!((sol.x[0] - 0.7864).abs() < 1e-4);
 }
@@ -713,26 +726,40 @@ fn perturbed_starts_converge() {
             .wrapping_add(1442695040888963407);
         ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     };
-    let (mut total, mut optimal) = (0, 0);
-    for p in hs_suite()
-        .into_iter()
-        .chain([rosenbrock_disc(), circle_from_origin()])
-    {
-        for _ in 0..10 {
-            let x0: Vec<f64> =
-                p.x0.iter()
-                    .map(|v| v + 2.0 * rnd() * v.abs().max(1.0))
-                    .collect();
-            let sol = Solver::solve(&p, &x0, &SqpSettings::default()).unwrap();
-            assert_eq!(sol.status, Status::Converged, "{} from {:?}", p.name, x0);
-            total += 1;
-            if close(sol.f, p.f_star, 1e-6) {
-                optimal += 1;
+    for line_search in [LineSearchMode::Filter, LineSearchMode::Merit] {
+        let s = SqpSettings {
+            line_search,
+            ..SqpSettings::default()
+        };
+        let (mut total, mut optimal) = (0, 0);
+        for p in hs_suite()
+            .into_iter()
+            .chain([rosenbrock_disc(), circle_from_origin()])
+        {
+            for _ in 0..10 {
+                let x0: Vec<f64> =
+                    p.x0.iter()
+                        .map(|v| v + 2.0 * rnd() * v.abs().max(1.0))
+                        .collect();
+                let sol = Solver::solve(&p, &x0, &s).unwrap();
+                assert_eq!(
+                    sol.status,
+                    Status::Converged,
+                    "{} from {:?} ({line_search:?})",
+                    p.name,
+                    x0
+                );
+                total += 1;
+                if close(sol.f, p.f_star, 1e-6) {
+                    optimal += 1;
+                }
             }
         }
+        println!(
+            "perturbed starts ({line_search:?}): {optimal}/{total} reach the published optimum"
+        );
+        assert!(optimal * 10 >= total * 9, "{line_search:?}");
     }
-    println!("perturbed starts: {optimal}/{total} reach the published optimum");
-    assert!(optimal * 10 >= total * 9);
 }
 
 /// Degenerate sizes and misbehaving problems never panic.

@@ -1,7 +1,9 @@
 //! Quasi-Newton Hessian approximations: Powell-damped BFGS (N&W Procedure
-//! 18.2) with initial scaling and reset on breakdown, and the Gauss–Newton
-//! model `2 J_r^T J_r + B_c` (damped BFGS on the constraint curvature).
-//! Both are kept positive definite.
+//! 18.2) with initial scaling and reset on breakdown; the Gauss–Newton
+//! model `2 J_r^T J_r + B_c` (damped BFGS on the constraint curvature); and
+//! the structured secant model `2 J_r^T J_r + A`, whose correction `A` is
+//! updated so that the whole model satisfies the Lagrangian's secant
+//! condition (Dennis, Martínez & Tapia 1989). All are kept positive definite.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -184,6 +186,74 @@ pub(crate) enum HessianApprox {
         /// Constraint-curvature part.
         bc: DampedBfgs,
     },
+    /// `2 J_r^T J_r + A` with the structured secant update of `A`.
+    Structured(StructuredSecant),
+}
+
+/// The structured secant model `H = 2 J_r^T J_r + A`.
+///
+/// `2 J_r^T J_r` is exact first-order information; `A` stands for what it
+/// misses, the residuals' second-order term `2 sum_k r_k grad^2 r_k` and the
+/// constraint curvature `sum_i lambda_i grad^2 c_i`. That term need not be
+/// positive definite, so `A` is not kept definite on its own: each update
+/// applies a Powell-damped BFGS step to the whole matrix `2 J_+^T J_+ + A`
+/// (Gauss–Newton part at the new point) with the full Lagrangian gradient
+/// change, and stores `A = H_+ - 2 J_+^T J_+`. `H` stays positive definite;
+/// when the sum of the new Gauss–Newton part and the old `A` is not, `A`
+/// restarts from a small multiple of the identity.
+#[derive(Debug, Clone)]
+pub(crate) struct StructuredSecant {
+    /// Current `2 J_r^T J_r`.
+    jtj: DMatrix<f64>,
+    /// The correction `A` (symmetric, possibly indefinite).
+    a: DMatrix<f64>,
+    /// Scratch BFGS on the whole matrix.
+    work: DampedBfgs,
+}
+
+impl StructuredSecant {
+    fn new(jtj: DMatrix<f64>, damping: f64) -> Self {
+        let n = jtj.nrows();
+        let mut s = StructuredSecant {
+            a: DMatrix::zeros(n, n),
+            work: DampedBfgs::new(n, 1.0, damping),
+            jtj,
+        };
+        s.restart_correction();
+        s
+    }
+
+    /// `A = 1e-4 * mean(diag(2 J'J)) * I` (at least `1e-4 I`).
+    fn restart_correction(&mut self) {
+        let n = self.jtj.nrows();
+        let scale = 1e-4 * (self.jtj.trace() / n.max(1) as f64).max(1.0);
+        self.a.fill(0.0);
+        self.a.fill_diagonal(scale);
+    }
+
+    fn update(&mut self, s: &DVector<f64>, y: &DVector<f64>, jr_new: &DMatrix<f64>) -> BfgsUpdate {
+        if jr_new.ncols() == self.jtj.ncols() {
+            self.jtj.gemm_tr(2.0, jr_new, jr_new, 0.0);
+        }
+        self.work.b.copy_from(&self.jtj);
+        self.work.b += &self.a;
+        self.work.rescale_next = false;
+        if !self.work.is_positive_definite() {
+            self.restart_correction();
+            self.work.b.copy_from(&self.jtj);
+            self.work.b += &self.a;
+        }
+        let r = self.work.update(s, y);
+        match r {
+            BfgsUpdate::Updated { .. } => {
+                self.a.copy_from(&self.work.b);
+                self.a -= &self.jtj;
+            }
+            BfgsUpdate::Reset => self.restart_correction(),
+            BfgsUpdate::Skipped => {}
+        }
+        r
+    }
 }
 
 impl HessianApprox {
@@ -199,29 +269,51 @@ impl HessianApprox {
                     out[(i, i)] += reg;
                 }
             }
-        }
-    }
-
-    /// Stores `2 J_r^T J_r` (Gauss–Newton mode only).
-    pub(crate) fn set_residual_jacobian(&mut self, jr: &DMatrix<f64>) {
-        if let HessianApprox::GaussNewton { jtj, .. } = self {
-            if jr.ncols() == jtj.ncols() {
-                jtj.gemm_tr(2.0, jr, jr, 0.0);
+            HessianApprox::Structured(st) => {
+                out.copy_from(&st.jtj);
+                *out += &st.a;
+                let reg = 1e-10 * out.diagonal().amax().max(1.0);
+                for i in 0..out.nrows() {
+                    out[(i, i)] += reg;
+                }
             }
         }
     }
 
+    /// The structured secant model from the start point's `2 J_r^T J_r`.
+    pub(crate) fn structured(jtj: DMatrix<f64>, damping: f64) -> Self {
+        HessianApprox::Structured(StructuredSecant::new(jtj, damping))
+    }
+
+    /// Stores `2 J_r^T J_r` (Gauss–Newton and structured modes).
+    pub(crate) fn set_residual_jacobian(&mut self, jr: &DMatrix<f64>) {
+        let jtj = match self {
+            HessianApprox::GaussNewton { jtj, .. } => jtj,
+            HessianApprox::Structured(st) => &mut st.jtj,
+            HessianApprox::Bfgs(_) => return,
+        };
+        if jr.ncols() == jtj.ncols() {
+            jtj.gemm_tr(2.0, jr, jr, 0.0);
+        }
+    }
+
     /// Quasi-Newton update: `y_full` is the change of the Lagrangian
-    /// gradient, `y_constraints` the change of its constraint part.
+    /// gradient, `y_constraints` the change of its constraint part, `jr_new`
+    /// the residual Jacobian at the new point (used by the structured model).
     pub(crate) fn update(
         &mut self,
         s: &DVector<f64>,
         y_full: &DVector<f64>,
         y_constraints: &DVector<f64>,
+        jr_new: Option<&DMatrix<f64>>,
     ) -> BfgsUpdate {
         match self {
             HessianApprox::Bfgs(b) => b.update(s, y_full),
             HessianApprox::GaussNewton { bc, .. } => bc.update(s, y_constraints),
+            HessianApprox::Structured(st) => match jr_new {
+                Some(jr) => st.update(s, y_full, jr),
+                None => BfgsUpdate::Skipped,
+            },
         }
     }
 
@@ -230,12 +322,19 @@ impl HessianApprox {
         match self {
             HessianApprox::Bfgs(b) => b.reset(),
             HessianApprox::GaussNewton { bc, .. } => bc.reset(),
+            HessianApprox::Structured(st) => {
+                st.restart_correction();
+                st.work.resets += 1;
+            }
         }
     }
 
-    /// True in Gauss–Newton mode.
+    /// True when the model uses the residual Jacobian (Gauss–Newton or structured).
     pub(crate) fn is_gauss_newton(&self) -> bool {
-        matches!(self, HessianApprox::GaussNewton { .. })
+        matches!(
+            self,
+            HessianApprox::GaussNewton { .. } | HessianApprox::Structured(_)
+        )
     }
 }
 

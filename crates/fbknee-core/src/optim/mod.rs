@@ -23,17 +23,23 @@
 //! * each iteration solves the QP
 //!   $\min_p \tfrac12 p^\top H p + \nabla f^\top p$ s.t.
 //!   $c_E + J_E p = 0$, $c_I + J_I p \le 0$, $l - x \le p \le u - x$
-//!   with [Clarabel](https://docs.rs/clarabel) (module `qp`);
+//!   with [Clarabel](https://docs.rs/clarabel) (module `qp`), on a working set
+//!   of the inequality rows that grows until the step satisfies all of them
+//!   (the same step, fewer rows per solve: [`SqpSettings::qp_working_set`]);
 //! * if the linearisation is inconsistent, an elastic QP (SNOPT style) with
 //!   slacks penalised by $\rho \sum (v + w)$ gives the step; a point of
 //!   nonzero violation that is stationary for the violation is reported as
 //!   [`Status::Infeasible`];
-//! * $H$ is a Powell-damped BFGS approximation of $\nabla^2_{xx} L$, or the
-//!   Gauss–Newton matrix $2 J_r^\top J_r$ plus damped BFGS on the constraint
-//!   part when [`Nlp::residuals`] is provided ([`HessianMode`]);
-//! * the step is globalised by backtracking on the ℓ1 merit
-//!   $\phi(x;\mu) = f + \mu(\|c_E\|_1 + \|c_I^+\|_1)$ with a second-order
-//!   correction against the Maratos effect;
+//! * $H$ is a Powell-damped BFGS approximation of $\nabla^2_{xx} L$, or, when
+//!   [`Nlp::residuals`] is provided, the structured secant model
+//!   $2 J_r^\top J_r + A$ whose correction $A$ makes the whole model satisfy
+//!   the Lagrangian's secant condition (or the plain Gauss–Newton variant with
+//!   BFGS on the constraint part only; [`HessianMode`]);
+//! * the step is globalised by a backtracking filter line search on
+//!   (violation, $f$) (Wächter & Biegler 2005), falling back to backtracking
+//!   on the ℓ1 merit $\phi(x;\mu) = f + \mu(\|c_E\|_1 + \|c_I^+\|_1)$
+//!   ([`LineSearchMode`]), both with a second-order correction against the
+//!   Maratos effect;
 //! * iterates always satisfy the bounds; the run stops on scaled KKT residuals.
 //!
 //! Usage: implement [`Nlp`] (derivatives default to finite differences, see
@@ -57,7 +63,7 @@ pub use error::{EvalError, SqpError};
 pub use fd::{check_derivatives, finite_difference_derivatives, DerivativeCheck};
 pub use problem::{ConstraintKind, Derivatives, FdOptions, Nlp, ResidualsResult, Values};
 pub use qp::QpStatus;
-pub use settings::{HessianMode, SqpSettings};
+pub use settings::{HessianMode, LineSearchMode, SqpSettings};
 pub use solution::{
     BestPoint, ConstraintViolation, IterationRecord, KktResiduals, SqpSolution, Status,
 };

@@ -33,8 +33,9 @@ pub enum QpStatus {
     None,
 }
 
-/// Data of one subproblem. Constraint rows: `c_eq + J_eq p = 0`,
+/// Data of one subproblem (references only: copying it is cheap). Constraint rows: `c_eq + J_eq p = 0`,
 /// `c_ineq[r] + J_ineq[r,:] p <= 0` for `r` in `rows`, `lower <= p <= upper`.
+#[derive(Clone, Copy)]
 pub(crate) struct QpProblem<'a> {
     /// Curvature `H` (None: zero, i.e. an LP).
     pub h: Option<&'a DMatrix<f64>>,
@@ -415,6 +416,69 @@ impl QpWorkspace {
     }
 }
 
+impl QpWorkspace {
+    /// Solves the non-elastic `qp` on a working set of its rows: first on
+    /// `work` (a subset of `qp.rows`), then again with the rows of `qp.rows`
+    /// that the step violates added, until the step satisfies all of them
+    /// (to `10 * tolerance * max(1, |c_r|)`). That step solves `qp` itself:
+    /// its KKT conditions hold with zero multipliers on the rows left out.
+    /// An infeasible working set proves `qp` infeasible. Falls back to
+    /// solving `qp` whole after `max_rounds` subproblems, or when one fails.
+    ///
+    /// `mark` (length `qp.c_ineq.len()`) must be all false on entry and is
+    /// left so; `work` holds the final working set on return. Returns the
+    /// result and the number of Clarabel solves.
+    pub(crate) fn solve_working_set(
+        &mut self,
+        qp: &QpProblem,
+        work: &mut Vec<usize>,
+        mark: &mut [bool],
+        max_rounds: usize,
+    ) -> (QpResult, usize) {
+        debug_assert!(qp.elastic.is_none());
+        for &r in work.iter() {
+            mark[r] = true;
+        }
+        let mut solves = 0;
+        let mut out = None;
+        while solves < max_rounds {
+            let res = self.solve(&QpProblem { rows: work, ..*qp });
+            solves += 1;
+            match res.outcome {
+                QpOutcome::Solved | QpOutcome::Inaccurate => {}
+                QpOutcome::Infeasible => {
+                    out = Some(res);
+                    break;
+                }
+                QpOutcome::Failed => break,
+            }
+            let before = work.len();
+            for &r in qp.rows {
+                if !mark[r] {
+                    let v = qp.c_ineq[r] + row_dot(qp.jac_ineq, r, &res.p);
+                    if v > 10.0 * self.tolerance * qp.c_ineq[r].abs().max(1.0) {
+                        work.push(r);
+                        mark[r] = true;
+                    }
+                }
+            }
+            if work.len() == before {
+                out = Some(res);
+                break;
+            }
+            // keep the rows in order: Clarabel then sees them as `qp.rows` would
+            work.sort_unstable();
+        }
+        for &r in work.iter() {
+            mark[r] = false;
+        }
+        match out {
+            Some(res) => (res, solves),
+            None => (self.solve(qp), solves + 1),
+        }
+    }
+}
+
 /// Row layout of an assembled (non-elastic) subproblem.
 struct Layout {
     m_eq: usize,
@@ -644,6 +708,81 @@ mod tests {
             r.p
         );
         assert!((r.mu_bounds[0] - 2.0).abs() < 1e-12, "{:?}", r.mu_bounds);
+    }
+
+    /// A QP with many rows, few of them active: the working-set solve, started
+    /// from a few rows, reaches the whole QP's step and multipliers, in fewer
+    /// rows per solve; a working set that is infeasible reports infeasibility.
+    #[test]
+    fn working_set_matches_the_whole_qp() {
+        let (n, m) = (6, 300);
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let l = DMatrix::from_fn(n, n, |_, _| rnd());
+        let h = &l * l.transpose() + DMatrix::identity(n, n);
+        let g = DVector::from_fn(n, |_, _| 5.0 * rnd());
+        let j = DMatrix::from_fn(m, n, |_, _| rnd());
+        // c_r + J_r p <= 0: mostly slack at p = 0, so the unconstrained minimiser
+        // -H^{-1} g violates a handful of rows
+        let c = DVector::from_fn(m, |_, _| -1.0 - rnd().abs());
+        let e = DVector::zeros(0);
+        let je = DMatrix::zeros(0, n);
+        let rows: Vec<usize> = (0..m).collect();
+        let (lo, hi) = (vec![-10.0; n], vec![10.0; n]);
+        let qp = QpProblem {
+            h: Some(&h),
+            g: Some(&g),
+            c_eq: &e,
+            jac_eq: &je,
+            c_ineq: &c,
+            jac_ineq: &j,
+            rows: &rows,
+            lower: &lo,
+            upper: &hi,
+            elastic: None,
+        };
+        let mut w = QpWorkspace::new(n, 1e-9, 200);
+        let whole = w.solve(&qp);
+        assert_eq!(whole.outcome, QpOutcome::Solved);
+        let active = whole.lam_ineq.iter().filter(|v| **v > 1e-8).count();
+        assert!((1..=n).contains(&active), "{active} active rows");
+        let mut work = vec![0, 1, 2];
+        let mut mark = vec![false; m];
+        let (ws, solves) = w.solve_working_set(&qp, &mut work, &mut mark, 20);
+        assert_eq!(ws.outcome, QpOutcome::Solved);
+        assert!(
+            solves >= 2 && work.len() < m / 4,
+            "{solves} solves, {} rows",
+            work.len()
+        );
+        assert!(mark.iter().all(|b| !b));
+        assert!((&ws.p - &whole.p).amax() < 1e-7, "{} vs {}", ws.p, whole.p);
+        assert!((&ws.lam_ineq - &whole.lam_ineq).amax() < 1e-6);
+        for r in 0..m {
+            assert!(c[r] + row_dot(&j, r, &ws.p) <= 1e-8, "row {r} violated");
+        }
+        // a working set with two contradicting rows is infeasible, as is the whole QP
+        let mut c2 = c.clone();
+        let mut j2 = j.clone();
+        c2[7] = 1.0;
+        c2[8] = 1.0;
+        for k in 0..n {
+            j2[(8, k)] = -j2[(7, k)];
+        }
+        let qp2 = QpProblem {
+            c_ineq: &c2,
+            jac_ineq: &j2,
+            ..qp
+        };
+        let mut work = vec![7, 8];
+        let (r, solves) = w.solve_working_set(&qp2, &mut work, &mut mark, 20);
+        assert_eq!((r.outcome, solves), (QpOutcome::Infeasible, 1));
+        assert_eq!(w.solve(&qp2).outcome, QpOutcome::Infeasible);
     }
 
     /// Pins two Clarabel 0.11 behaviours the assembly relies on: `P` is read

@@ -12,10 +12,32 @@ pub enum HessianMode {
     Bfgs,
     /// `2 J_r^T J_r` from [`Nlp::residuals`](super::Nlp::residuals), plus damped
     /// BFGS on the constraint curvature; requires `residuals` to return `Some`.
+    /// Ignores the residuals' own curvature `2 sum r_k grad^2 r_k`.
     GaussNewton,
-    /// Gauss–Newton if `residuals` returns `Some` at the start point, else BFGS.
+    /// `2 J_r^T J_r + A`, the structured secant model (Dennis, Martínez & Tapia
+    /// 1989): `A` is updated so that the whole model satisfies the secant
+    /// condition of the Lagrangian, so it learns the residuals' curvature as well
+    /// as the constraints'; requires `residuals` to return `Some`. On the gait
+    /// problems it needs 1-6x fewer iterations than `GaussNewton` (docs/MODEL.md).
+    Structured,
+    /// `Structured` if `residuals` returns `Some` at the start point, else BFGS.
     #[default]
     Auto,
+}
+
+/// How a step is accepted along the QP direction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum LineSearchMode {
+    /// Backtracking on the ℓ1 merit `f + mu (|c_E|_1 + |c_I^+|_1)` (N&W Algorithm 18.3).
+    Merit,
+    /// Backtracking filter on `(violation, f)` (Wächter & Biegler 2005), with the
+    /// ℓ1 merit search as fallback when the filter rejects every step length down
+    /// to 1e-4, and for elastic steps. Needs no penalty parameter, so a point
+    /// that is almost feasible is not held back by a huge `mu` (the Maratos
+    /// crawl of the merit search); on the gait problems it finds far better
+    /// optima (docs/MODEL.md).
+    #[default]
+    Filter,
 }
 
 /// Settings of the SQP solver. Every field has a default (see [`Default`]);
@@ -55,6 +77,15 @@ pub struct SqpSettings {
     pub elastic_penalty_growth: f64,
     /// Largest elastic penalty `rho`. Default: 1e8.
     pub elastic_penalty_max: f64,
+    /// Step acceptance. Default: `LineSearchMode::Filter`.
+    pub line_search: LineSearchMode,
+    /// Solve each QP on a working set of its inequality rows: those with
+    /// `c_i / max(1, |grad c_i|) > -t` or a positive multiplier first, then the
+    /// rows its step violates, until the step satisfies every row of the QP.
+    /// The step is the same as with every row at once; each Clarabel solve sees
+    /// fewer rows (3-5x faster on gait 2). `None`: every row in one solve.
+    /// Default: Some(0.02).
+    pub qp_working_set: Option<f64>,
     /// Constraint screening: only inequalities with `c_i / max(1, |grad c_i|) > -threshold` enter the QP (others are re-added if a trial point violates them). Default: None (all enter).
     pub screening: Option<f64>,
     /// Relative finite-difference step of the default derivatives. Default: 6.055e-6 (`eps^(1/3)`).
@@ -87,6 +118,8 @@ impl Default for SqpSettings {
             backtrack_factor: 0.5,
             min_step: 1e-10,
             second_order_correction: true,
+            line_search: LineSearchMode::Filter,
+            qp_working_set: Some(0.02),
             elastic_penalty_initial: 100.0,
             elastic_penalty_growth: 10.0,
             elastic_penalty_max: 1e8,
@@ -164,6 +197,9 @@ impl SqpSettings {
         }
         if let Some(t) = self.screening {
             positive("screening", t)?;
+        }
+        if let Some(t) = self.qp_working_set {
+            positive("qp_working_set", t)?;
         }
         open_interval("fd_step", self.fd_step, 0.0, 0.1)?;
         open_interval("qp_tolerance", self.qp_tolerance, 0.0, 1e-2)?;

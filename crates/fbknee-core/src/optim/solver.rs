@@ -10,7 +10,7 @@ use super::error::{EvalError, SqpError};
 use super::merit::{armijo_ok, directional_derivative, merit, update_penalty};
 use super::problem::{ConstraintKind, Derivatives, FdOptions, Nlp, Values};
 use super::qp::{row_dot, QpOutcome, QpProblem, QpResult, QpStatus, QpWorkspace, INF_BOUND};
-use super::settings::{HessianMode, SqpSettings};
+use super::settings::{HessianMode, LineSearchMode, SqpSettings};
 use super::solution::{
     BestPoint, ConstraintViolation, IterationRecord, KktResiduals, SqpSolution, Status,
 };
@@ -69,6 +69,9 @@ pub fn solve<P: Nlp + ?Sized>(
 ) -> Result<SqpSolution, SqpError> {
     Solver::solve(nlp, x0, settings)
 }
+
+/// Clarabel solves of one working-set QP before it is solved with all its rows.
+const WORKING_SET_ROUNDS: usize = 8;
 
 /// Iterate data: point, values, derivatives (and residual Jacobian in Gauss–Newton mode).
 struct Point {
@@ -140,6 +143,9 @@ struct Run<'a, P: ?Sized> {
     step_hi: Vec<f64>,
     rows: Vec<usize>,
     in_qp: Vec<bool>,
+    /// Working set of the current QP (a subset of `rows`) and its membership marks.
+    work: Vec<usize>,
+    in_work: Vec<bool>,
     forced: Vec<bool>,
     soc_eq: DVector<f64>,
     soc_ineq: DVector<f64>,
@@ -155,6 +161,13 @@ struct Run<'a, P: ?Sized> {
     iterations: usize,
     /// The previous iterate was a stationary point of the violation.
     prev_critical: bool,
+    /// Filter entries `(theta, f)` of the filter line search.
+    filter: Vec<(f64, f64)>,
+    /// Upper bound on the violation of a trial point, and the violation below
+    /// which the switching condition may make a step an f-type one (W&B's
+    /// `theta_max = 1e4 max(1, theta_0)`, `theta_min = 1e-4 max(1, theta_0)`).
+    theta_max: f64,
+    theta_min: f64,
 }
 
 fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), SqpError> {
@@ -229,6 +242,8 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             step_hi: vec![0.0; n],
             rows: Vec::with_capacity(mi),
             in_qp: vec![false; mi],
+            work: Vec::with_capacity(mi),
+            in_work: vec![false; mi],
             forced: vec![false; mi],
             soc_eq: DVector::zeros(me),
             soc_ineq: DVector::zeros(mi),
@@ -243,6 +258,9 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             least_violation: None,
             iterations: 0,
             prev_critical: false,
+            filter: Vec::new(),
+            theta_max: f64::NAN,
+            theta_min: f64::NAN,
         })
     }
 
@@ -360,19 +378,25 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             }
             Err(Fail::Eval) => return Ok(self.finish(Status::EvaluationFailed, false)),
         }
-        let gauss_newton = match self.s.hessian {
-            HessianMode::Bfgs => false,
-            HessianMode::GaussNewton => {
+        // None: plain BFGS; Some(structured): a model built on the residuals.
+        let residual_model = match self.s.hessian {
+            HessianMode::Bfgs => None,
+            mode @ (HessianMode::GaussNewton | HessianMode::Structured) => {
                 if self.nlp.residuals(self.cur.x.as_slice()).is_none() {
                     return Err(SqpError::InvalidSetting {
                         name: "hessian",
-                        reason: "GaussNewton requires Nlp::residuals to return Some".into(),
+                        reason: format!("{mode:?} requires Nlp::residuals to return Some"),
                     });
                 }
-                true
+                Some(mode == HessianMode::Structured)
             }
-            HessianMode::Auto => self.nlp.residuals(self.cur.x.as_slice()).is_some(),
+            HessianMode::Auto => self
+                .nlp
+                .residuals(self.cur.x.as_slice())
+                .is_some()
+                .then_some(true),
         };
+        let gauss_newton = residual_model.is_some();
         self.n_deriv += 1;
         match Self::eval_derivs(
             self.nlp,
@@ -393,15 +417,19 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             }
             Err(Fail::Eval) => return Ok(self.finish(Status::EvaluationFailed, true)),
         }
-        let mut hess = if gauss_newton {
+        let mut hess = if let Some(structured) = residual_model {
             let mut jtj = DMatrix::zeros(self.n, self.n);
             if let Some(jr) = &self.cur.jr {
                 jtj.gemm_tr(2.0, jr, jr, 0.0);
             }
-            let scale = 1e-4 * (jtj.trace() / self.n.max(1) as f64).max(1.0);
-            HessianApprox::GaussNewton {
-                jtj,
-                bc: DampedBfgs::new(self.n, scale, self.s.bfgs_damping),
+            if structured {
+                HessianApprox::structured(jtj, self.s.bfgs_damping)
+            } else {
+                let scale = 1e-4 * (jtj.trace() / self.n.max(1) as f64).max(1.0);
+                HessianApprox::GaussNewton {
+                    jtj,
+                    bc: DampedBfgs::new(self.n, scale, self.s.bfgs_damping),
+                }
             }
         } else {
             HessianApprox::Bfgs(DampedBfgs::new(self.n, 1.0, self.s.bfgs_damping))
@@ -593,7 +621,16 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             };
             let lam_inf = inf_norm(&step.qp.lam_eq).max(inf_norm(&step.qp.lam_ineq));
             self.mu = update_penalty(self.mu, lam_inf, gp, php, viol, vlin, self.s.penalty_margin);
-            match self.line_search(&step, gp, viol, vlin) {
+            let filter = self.s.line_search == LineSearchMode::Filter;
+            let ls = if filter && !step.elastic {
+                match self.filter_search(&step, gp, viol) {
+                    LineSearch::Failed => self.line_search(&step, gp, viol, vlin),
+                    other => other,
+                }
+            } else {
+                self.line_search(&step, gp, viol, vlin)
+            };
+            match ls {
                 LineSearch::Accepted { alpha, soc } => {
                     return (Outcome::Accepted { alpha, soc }, step.status, kkt)
                 }
@@ -641,6 +678,16 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         c_ineq: &'b DVector<f64>,
         elastic: Option<f64>,
     ) -> QpProblem<'b> {
+        self.problem_on(c_eq, c_ineq, elastic, &self.rows)
+    }
+
+    fn problem_on<'b>(
+        &'b self,
+        c_eq: &'b DVector<f64>,
+        c_ineq: &'b DVector<f64>,
+        elastic: Option<f64>,
+        rows: &'b [usize],
+    ) -> QpProblem<'b> {
         QpProblem {
             h: Some(&self.h),
             g: Some(&self.cur.d.grad),
@@ -648,7 +695,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             jac_eq: &self.cur.d.jac_eq,
             c_ineq,
             jac_ineq: &self.cur.d.jac_ineq,
-            rows: &self.rows,
+            rows,
             lower: &self.step_lo,
             upper: &self.step_hi,
             elastic,
@@ -657,9 +704,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
 
     /// QP step; elastic QP if the linearisation is inconsistent (or the QP fails).
     fn compute_step(&mut self) -> Option<Step> {
-        let mut ws = std::mem::replace(&mut self.qp, QpWorkspace::new(0, 1e-8, 1));
-        let normal = ws.solve(&self.problem(&self.cur.v.eq, &self.cur.v.ineq, None));
-        self.qp = ws;
+        let normal = self.working_set_solve(None);
         match normal.outcome {
             QpOutcome::Solved => {
                 return Some(Step {
@@ -707,6 +752,41 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             elastic: true,
             status: QpStatus::Elastic,
         })
+    }
+
+    /// The (non-elastic) QP over `self.rows`, with constants `c` (the current
+    /// values if `None`), solved on a working set: the rows near activity first,
+    /// then the rows its step violates, until the step satisfies every row of
+    /// `self.rows`. That step solves the QP over all of them (its KKT conditions
+    /// hold with zero multipliers on the rows left out), for a fraction of the
+    /// cost of handing Clarabel every row. Falls back to all rows when the loop
+    /// does not settle or a subproblem fails.
+    fn working_set_solve(&mut self, c: Option<(&DVector<f64>, &DVector<f64>)>) -> QpResult {
+        let mut ws = std::mem::replace(&mut self.qp, QpWorkspace::new(0, 1e-8, 1));
+        let mut work = std::mem::take(&mut self.work);
+        let mut in_work = std::mem::take(&mut self.in_work);
+        let (c_eq, c_ineq) = c.unwrap_or((&self.cur.v.eq, &self.cur.v.ineq));
+        let full = self.problem(c_eq, c_ineq, None);
+        let result = match self.s.qp_working_set {
+            Some(thr) if self.rows.len() > 2 * self.n => {
+                let lam_tol = 1e-8 * inf_norm(&self.lam_ineq).max(1.0);
+                work.clear();
+                work.extend(self.rows.iter().copied().filter(|&r| {
+                    let v = c_ineq[r];
+                    self.forced[r] || self.lam_ineq[r] > lam_tol || v > -thr || {
+                        let gnorm = self.cur.d.jac_ineq.row(r).norm();
+                        v / gnorm.max(1.0) > -thr
+                    }
+                }));
+                ws.solve_working_set(&full, &mut work, &mut in_work, WORKING_SET_ROUNDS)
+                    .0
+            }
+            _ => ws.solve(&full),
+        };
+        self.qp = ws;
+        self.work = work;
+        self.in_work = in_work;
+        result
     }
 
     /// Is the current (infeasible) point stationary for the ℓ1 violation?
@@ -820,6 +900,102 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         }
     }
 
+    /// Filter line search (Wächter & Biegler 2005, with their switching
+    /// condition and second-order correction) on `(theta, f)`, `theta` the ℓ1
+    /// violation: a trial point is acceptable if the filter does not dominate
+    /// it and it reduces `theta` or `f` enough; near feasibility, when the step
+    /// promises enough decrease of `f`, the Armijo condition on `f` alone.
+    fn filter_search(&mut self, step: &Step, gp: f64, theta: f64) -> LineSearch {
+        const GAMMA_T: f64 = 1e-5;
+        const GAMMA_F: f64 = 1e-5;
+        const S_T: f64 = 1.1;
+        const S_F: f64 = 2.3;
+        let f0 = self.cur.v.f;
+        if self.theta_max.is_nan() {
+            self.theta_max = 1e4 * theta.max(1.0);
+            self.theta_min = 1e-4 * theta.max(1.0);
+        }
+        let mut alpha = 1.0_f64;
+        let mut soc_tried = !self.s.second_order_correction;
+        loop {
+            self.set_trial(&step.qp.p, alpha);
+            if self.eval_trial_values() {
+                if let Some(idx) = self.screened_violations() {
+                    return LineSearch::Screened(idx);
+                }
+                let (ok, f_type) = self.filter_ok(f0, theta, gp, alpha, S_T, S_F, GAMMA_T, GAMMA_F);
+                if ok {
+                    if self.eval_trial_derivs() {
+                        if !f_type {
+                            self.filter
+                                .push(((1.0 - GAMMA_T) * theta, f0 - GAMMA_F * theta));
+                        }
+                        return LineSearch::Accepted { alpha, soc: false };
+                    }
+                } else if alpha == 1.0 && !soc_tried {
+                    soc_tried = true;
+                    if self.trial.v.l1_violation() >= theta {
+                        if let Some(q) = self.soc_step(&step.qp.p) {
+                            self.set_trial(&q, 1.0);
+                            if self.eval_trial_values() && self.screened_violations().is_none() {
+                                let (ok, f_type) =
+                                    self.filter_ok(f0, theta, gp, 1.0, S_T, S_F, GAMMA_T, GAMMA_F);
+                                if ok && self.eval_trial_derivs() {
+                                    if !f_type {
+                                        self.filter
+                                            .push(((1.0 - GAMMA_T) * theta, f0 - GAMMA_F * theta));
+                                    }
+                                    return LineSearch::Accepted {
+                                        alpha: 1.0,
+                                        soc: true,
+                                    };
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            alpha *= self.s.backtrack_factor;
+            if alpha < self.s.min_step.max(1e-4) {
+                return LineSearch::Failed;
+            }
+        }
+    }
+
+    /// Filter acceptance of `self.trial.v` (see [`Self::filter_search`]):
+    /// `(acceptable, f-type step)`.
+    #[allow(clippy::too_many_arguments)]
+    fn filter_ok(
+        &self,
+        f0: f64,
+        theta: f64,
+        gp: f64,
+        alpha: f64,
+        s_t: f64,
+        s_f: f64,
+        gamma_t: f64,
+        gamma_f: f64,
+    ) -> (bool, bool) {
+        let ft = self.trial.v.f;
+        let tt = self.trial.v.l1_violation();
+        let slack = 1e-14 * f0.abs().max(1.0);
+        if !(ft.is_finite() && tt.is_finite()) || tt >= self.theta_max {
+            return (false, false);
+        }
+        if self.filter.iter().any(|&(t, f)| tt >= t && ft >= f) {
+            return (false, false);
+        }
+        let m = alpha * gp;
+        let switching = m < 0.0 && (-m).powf(s_f) * alpha.powf(1.0 - s_f) > theta.powf(s_t);
+        if theta <= self.theta_min && switching {
+            return (ft <= f0 + self.s.armijo * m + slack, true);
+        }
+        (
+            tt <= (1.0 - gamma_t) * theta || ft <= f0 - gamma_f * theta + slack,
+            false,
+        )
+    }
+
     /// `trial.x = clip(cur.x + alpha p)`.
     fn set_trial(&mut self, p: &DVector<f64>, alpha: f64) {
         for j in 0..self.n {
@@ -852,9 +1028,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             std::mem::take(&mut self.soc_eq),
             std::mem::take(&mut self.soc_ineq),
         );
-        let mut ws = std::mem::replace(&mut self.qp, QpWorkspace::new(0, 1e-8, 1));
-        let r = ws.solve(&self.problem(&ce, &ci, None));
-        self.qp = ws;
+        let r = self.working_set_solve(Some((&ce, &ci)));
         self.soc_eq = ce;
         self.soc_ineq = ci;
         match r.outcome {
@@ -883,7 +1057,10 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         self.y -= &c.grad;
         self.y += &self.yc;
         match self.hess.as_mut() {
-            Some(h) => matches!(h.update(&self.sv, &self.y, &self.yc), BfgsUpdate::Reset),
+            Some(h) => matches!(
+                h.update(&self.sv, &self.y, &self.yc, self.trial.jr.as_ref()),
+                BfgsUpdate::Reset
+            ),
             None => false,
         }
     }
