@@ -1042,6 +1042,31 @@ fn optimize_gait1_converges_and_writes_a_result_that_evaluate_reads_back() {
     assert!(es.contains("feasible: max violation"), "{es}");
     let want = format!("{cw:.3}");
     assert!(es.contains(&want[..want.len() - 1]), "C_W {want} in {es}");
+    // A result file's chart carries the gait (public parameters may mean the mirror knee
+    // flexion, SPEC §9): with other `params` beside it, evaluate still reads the chart.
+    let start = dir.join("start.json");
+    let o = fbknee(&["evaluate", "--gait", "1", "--out", path_str(&start)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sv: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&start).unwrap()).unwrap();
+    let mut mixed = v.clone();
+    mixed["params"] = sv["params"].clone();
+    assert_ne!(mixed["params"], v["params"]);
+    let mixed_path = dir.join("mixed.json");
+    std::fs::write(&mixed_path, mixed.to_string()).unwrap();
+    let e = fbknee(&["evaluate", "--gait", "1", "--params", path_str(&mixed_path)]);
+    assert!(e.status.success(), "{}", stderr(&e));
+    assert!(
+        stdout(&e).contains(&want[..want.len() - 1]),
+        "{}",
+        stdout(&e)
+    );
+    // ... and a malformed chart is an input error naming it.
+    mixed["result"]["chart"] = serde_json::json!([1.0, "x"]);
+    std::fs::write(&mixed_path, mixed.to_string()).unwrap();
+    let e = fbknee(&["evaluate", "--gait", "1", "--params", path_str(&mixed_path)]);
+    assert_eq!(e.status.code(), Some(2), "{}", stderr(&e));
+    assert!(stderr(&e).contains("result.chart"), "{}", stderr(&e));
 }
 
 #[test]

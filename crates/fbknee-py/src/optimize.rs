@@ -92,6 +92,14 @@ impl PyOptimizeResult {
         PyArray1::from_slice(py, &self.inner.params)
     }
 
+    /// Whether `params` evaluate to this gait: false when a knee ends just beyond its
+    /// flexion of maximum reach, where the public parameters mean the smaller flexion
+    /// of the same leg length (SPEC §9) and only `chart` describes the gait.
+    #[getter]
+    fn params_reproduce(&self) -> bool {
+        self.inner.params_reproduce
+    }
+
     /// Joint-space chart values of the returned point (unscaled; see `chart_names`).
     #[getter]
     fn chart<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {

@@ -1341,6 +1341,7 @@ mod tests {
             speed_kmh: 2.2,
             params: &record.params,
             param_names: &record.param_names,
+            chart: None,
             model: &model,
             record: &record,
         };

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use anyhow::anyhow;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use fbknee_core::gait::paper::{paper_gait2_params, PAPER_GAIT1, PAPER_GAIT2, PAPER_SPEED_KMH};
+use fbknee_core::gait::problem::GaitProblem;
 use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind, GaitRecord};
 use fbknee_core::model::write_atomic;
 use fbknee_core::{KneeKind, Model};
@@ -104,6 +105,10 @@ pub struct EvaluationFile<'a> {
     pub params: &'a [f64],
     /// Their names.
     pub param_names: &'a [String],
+    /// The joint-space chart evaluated, when it came from a result file (it describes the
+    /// gait where `params` may mean the mirror knee flexion, SPEC §9).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub chart: Option<&'a [f64]>,
     /// The model evaluated.
     pub model: &'a Model,
     /// The record of the evaluation.
@@ -147,6 +152,9 @@ pub(crate) struct ParamsSource {
     pub(crate) knee: Option<String>,
     /// The speed (km/h) the file records, if any.
     pub(crate) speed_kmh: Option<f64>,
+    /// The joint-space chart of an `optimize` result file (`result.chart`), which
+    /// describes the gait exactly where the public parameters cannot (SPEC §9).
+    pub(crate) chart: Option<Vec<f64>>,
 }
 
 /// Samples per double-support phase for `ss` per single-support phase: `ss / 4` rounded
@@ -157,7 +165,8 @@ pub fn double_support_samples(ss: usize) -> usize {
 }
 
 /// Reads a parameter file for `gait`: a JSON array of numbers, or an object with a
-/// `params` array. Every failure is an [`InputError`] starting with the file's name; a
+/// `params` array (and, from `optimize` or `evaluate` output, the joint-space chart as
+/// `result.chart` or `chart`, returned in the source: it describes the gait exactly). Every failure is an [`InputError`] starting with the file's name; a
 /// wrong length lists the expected names.
 pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>, ParamsSource)> {
     let name = path.display().to_string();
@@ -169,6 +178,7 @@ pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>,
         label: name.clone(),
         knee: None,
         speed_kmh: None,
+        chart: None,
     };
     let array = match &value {
         serde_json::Value::Array(a) => a,
@@ -193,6 +203,28 @@ pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>,
             }
             source.knee = o.get("knee").and_then(|k| k.as_str()).map(str::to_string);
             source.speed_kmh = o.get("speed_kmh").and_then(|v| v.as_f64());
+            let chart = o.get("chart").map(|c| (c, "chart")).or_else(|| {
+                o.get("result")
+                    .and_then(|r| r.get("chart"))
+                    .map(|c| (c, "result.chart"))
+            });
+            if let Some((c, key)) = chart {
+                let chart: Option<Vec<f64>> = c
+                    .as_array()
+                    .and_then(|c| c.iter().map(|v| v.as_f64()).collect());
+                match chart {
+                    Some(c) if c.len() == gait.n_params() && c.iter().all(|v| v.is_finite()) => {
+                        source.chart = Some(c)
+                    }
+                    _ => {
+                        return Err(bad(format!(
+                            "`{key}` must be {} finite numbers",
+                            gait.n_params()
+                        ))
+                        .into())
+                    }
+                }
+            }
             a
         }
         _ => {
@@ -269,6 +301,7 @@ impl EvaluateArgs {
                     },
                     knee: None,
                     speed_kmh: Some(PAPER_SPEED_KMH),
+                    chart: None,
                 },
             ),
             (None, false) => (
@@ -282,6 +315,7 @@ impl EvaluateArgs {
                     label: "built-in starting point".into(),
                     knee: None,
                     speed_kmh: None,
+                    chart: None,
                 },
             ),
         };
@@ -298,7 +332,15 @@ impl EvaluateArgs {
                 speed.kmh()
             );
         }
-        let evaluation = gait.evaluate(&params, true).map_err(|e| {
+        // A result file's chart is the gait itself; its public parameters may mean the
+        // mirror knee flexion (SPEC §9).
+        let evaluated = match &source.chart {
+            Some(chart) => {
+                GaitProblem::new(gait.clone()).and_then(|prob| prob.evaluate_chart(chart, true))
+            }
+            None => gait.evaluate(&params, true),
+        };
+        let evaluation = evaluated.map_err(|e| {
             failure(
                 &format!("the parameters cannot be assembled into a step of gait {n}"),
                 &e,
@@ -316,6 +358,7 @@ impl EvaluateArgs {
                 speed_kmh: speed.kmh(),
                 params: &record.params,
                 param_names: &record.param_names,
+                chart: source.chart.as_deref(),
                 model: &model,
                 record: &record,
             };

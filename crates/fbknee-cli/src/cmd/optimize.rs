@@ -8,7 +8,7 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::anyhow;
-use fbknee_core::gait::optimize::{optimize, OptimizeResult, OptimizeSettings};
+use fbknee_core::gait::optimize::{optimize, optimize_chart, OptimizeResult, OptimizeSettings};
 use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind};
 use fbknee_core::model::write_atomic;
 use fbknee_core::{KneeKind, Model};
@@ -139,10 +139,16 @@ impl OptimizeArgs {
         if self.max_iterations == 0 {
             return Err(InputError::new("--max-iterations must be at least 1").into());
         }
-        let start = match &self.start {
-            Some(path) => read_params(path, &gait)?.0,
-            None => initial_guess(&gait)
-                .map_err(|e| anyhow!("the built-in starting point of gait {n} fails: {e}"))?,
+        let (start, start_chart) = match &self.start {
+            Some(path) => {
+                let (p, source) = read_params(path, &gait)?;
+                (p, source.chart)
+            }
+            None => (
+                initial_guess(&gait)
+                    .map_err(|e| anyhow!("the built-in starting point of gait {n} fails: {e}"))?,
+                None,
+            ),
         };
         let mut settings = OptimizeSettings {
             starts,
@@ -156,8 +162,13 @@ impl OptimizeArgs {
         settings.sqp.max_iterations = self.max_iterations;
         settings.sqp.verbose = self.verbose;
         let knee = model.knee.kind.name();
-        let r = optimize(&gait, Some(&start), &settings)
-            .map_err(|e| anyhow!("the optimisation could not start: {e}"))?;
+        // A result file's chart is the gait itself (its public parameters may mean the
+        // mirror knee flexion, SPEC §9).
+        let r = match &start_chart {
+            Some(chart) => optimize_chart(&gait, chart, &settings),
+            None => optimize(&gait, Some(&start), &settings),
+        }
+        .map_err(|e| anyhow!("the optimisation could not start: {e}"))?;
         let path = self
             .out
             .clone()
@@ -198,7 +209,7 @@ fn write_summary(
     path: &std::path::Path,
 ) -> anyhow::Result<()> {
     let rec = &r.record;
-    let lines = vec![
+    let mut lines = vec![
         (
             "gait".to_string(),
             format!("{} ({} knee)", rec.gait, rec.knee),
@@ -247,6 +258,15 @@ fn write_summary(
             format!("written to {}", path.display()),
         ),
     ];
+    if !r.params_reproduce {
+        lines.push((
+            "note".to_string(),
+            "a knee ends just beyond its flexion of maximum reach: the public parameters \
+             mean the smaller flexion (SPEC §9), so the result's `chart` carries the gait \
+             (`evaluate --params` and `optimize --start` read it from the file)"
+                .to_string(),
+        ));
+    }
     output::write_summary(out, &lines)?;
     if r.starts.len() > 1 {
         writeln!(out, "\nstarts:")?;

@@ -95,6 +95,12 @@ pub struct OptimizeResult {
     pub criterion: f64,
     /// Public parameters of the kept point.
     pub params: Vec<f64>,
+    /// Whether `params` evaluate to this gait. False when a knee flexion at the step's
+    /// end lies just beyond the flexion of maximum reach (crossed: 0.32°-0.64°): the
+    /// public parameters mean the smaller non-negative flexion of the same leg length
+    /// (SPEC §9), so only `chart` describes the gait; `fbknee evaluate --params` and
+    /// `optimize --start` read the chart of a result file.
+    pub params_reproduce: bool,
     /// Chart values of the kept point.
     pub chart: Vec<f64>,
     /// Chart variable names.
@@ -129,6 +135,22 @@ pub fn optimize(
     start: Option<&[f64]>,
     settings: &OptimizeSettings,
 ) -> Result<OptimizeResult> {
+    let p0 = match start {
+        Some(p) => p.to_vec(),
+        None => initial_guess(gait)?,
+    };
+    let z0 = GaitProblem::new(gait.clone())?.chart_from_params(&p0)?;
+    optimize_chart(gait, &z0, settings)
+}
+
+/// Optimises a gait from a start in the joint-space chart (an
+/// [`OptimizeResult::chart`], which public parameters cannot always carry: SPEC §9,
+/// docs/MODEL.md).
+pub fn optimize_chart(
+    gait: &Gait,
+    start_chart: &[f64],
+    settings: &OptimizeSettings,
+) -> Result<OptimizeResult> {
     if settings.starts == 0 {
         return Err(Error::invalid("starts", 0.0, "at least one start"));
     }
@@ -142,12 +164,14 @@ pub fn optimize(
         .map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))?;
     let t0 = std::time::Instant::now();
     let prob = GaitProblem::new(gait.clone())?;
-    let p0 = match start {
-        Some(p) => p.to_vec(),
-        None => initial_guess(gait)?,
-    };
-    let z0 = prob.chart_from_params(&p0)?;
-    let y0 = prob.to_scaled(&z0);
+    if start_chart.len() != gait.n_params() || start_chart.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid(
+            "start chart",
+            f64::NAN,
+            format!("needs {} finite values", gait.n_params()),
+        ));
+    }
+    let y0 = prob.to_scaled(start_chart);
     let (lo, hi) = crate::optim::Nlp::bounds(&prob);
     let mut best: Option<(f64, bool, crate::optim::SqpSolution)> = None;
     let mut kept_start = 0;
@@ -212,12 +236,18 @@ pub fn optimize(
     let record = eval
         .record
         .ok_or_else(|| Error::invalid("record", 0.0, "missing"))?;
+    // Public parameters mean the smaller non-negative knee flexion (SPEC §9): a knee just
+    // beyond the flexion of maximum reach is read back on the other side.
+    let params_reproduce = gait.evaluate(&eval.params, false).is_ok_and(|e| {
+        (e.criterion - eval.criterion).abs() <= 1e-6 * eval.criterion.abs().max(1e-12)
+    });
     Ok(OptimizeResult {
         status: sol.status,
         success: feasible && sol.status == Status::Converged,
         feasible,
         criterion: eval.criterion,
         params: eval.params,
+        params_reproduce,
         chart,
         chart_names: prob.chart_names().iter().map(|s| s.to_string()).collect(),
         record,
