@@ -755,8 +755,10 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
     }
 
     /// The (non-elastic) QP over `self.rows`, with constants `c` (the current
-    /// values if `None`), solved on a working set: the rows near activity first,
-    /// then the rows its step violates, until the step satisfies every row of
+    /// values if `None`), solved on a working set: the rows near activity or with a
+    /// positive multiplier first (not the rows forced into `self.rows` by earlier
+    /// trial points: once far from active they would only cost), then the rows its
+    /// step violates, until the step satisfies every row of
     /// `self.rows`. That step solves the QP over all of them (its KKT conditions
     /// hold with zero multipliers on the rows left out), for a fraction of the
     /// cost of handing Clarabel every row. Falls back to all rows when the loop
@@ -773,7 +775,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                 work.clear();
                 work.extend(self.rows.iter().copied().filter(|&r| {
                     let v = c_ineq[r];
-                    self.forced[r] || self.lam_ineq[r] > lam_tol || v > -thr || {
+                    self.lam_ineq[r] > lam_tol || v > -thr || {
                         let gnorm = self.cur.d.jac_ineq.row(r).norm();
                         v / gnorm.max(1.0) > -thr
                     }
