@@ -170,3 +170,27 @@ fn check_point(prob: &GaitProblem, y: &[f64]) -> bool {
     }
     true
 }
+
+/// The multistart runs its starts in parallel: the result is the same on one thread as on
+/// two (each start's arithmetic does not depend on the thread; starts compare in order).
+#[test]
+fn multistart_is_deterministic_whatever_the_thread_count() {
+    let g = Gait::new(&Model::default(), GaitKind::One, kmh_to_mps(2.2)).unwrap();
+    let s = OptimizeSettings {
+        starts: 3,
+        ..OptimizeSettings::default()
+    };
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| optimize(&g, None, &s).unwrap())
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a.chart, b.chart);
+    assert_eq!(a.kept_start, b.kept_start);
+    assert_eq!(a.starts, b.starts);
+    assert_eq!(a.evaluations, b.evaluations);
+    assert_eq!(a.starts.len(), 3);
+}

@@ -3,6 +3,7 @@
 //! is kept (or, if none is feasible, the least violating one), and a failed run still
 //! returns its best point, status and worst constraints.
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::problem::GaitProblem;
@@ -14,7 +15,8 @@ use crate::optim::{IterationRecord, Solver, SqpSettings, Status};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OptimizeSettings {
     /// Number of starts: the first is the given (or built-in) start, the others its
-    /// deterministic perturbations. Default 1.
+    /// deterministic perturbations; they run in parallel (in sequence with `sqp.verbose`)
+    /// and the result does not depend on the thread count. Default 1.
     pub starts: usize,
     /// Relative size of the perturbations (in scaled chart units). Default 0.1.
     pub perturbation: f64,
@@ -177,7 +179,9 @@ pub fn optimize_chart(
     let mut kept_start = 0;
     let mut starts = Vec::new();
     let mut evaluations = 0;
-    for k in 0..settings.starts {
+    // One start: its own problem (each has its own residual cache), the same arithmetic
+    // whichever thread runs it, so the outcome does not depend on the thread count.
+    let run_start = |k: usize| -> Result<crate::optim::SqpSolution> {
         let mut y = y0.clone();
         if k > 0 {
             let mut state =
@@ -191,8 +195,27 @@ pub fn optimize_chart(
                 y[9] = t_ds / 0.05;
             }
         }
-        let sol = Solver::solve(&prob, &y, &sqp)
-            .map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))?;
+        let own;
+        let p = if k == 0 {
+            &prob
+        } else {
+            own = GaitProblem::new(gait.clone())?;
+            &own
+        };
+        Solver::solve(p, &y, &sqp).map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))
+    };
+    // Starts run in parallel (a verbose log stays readable only in sequence); they are
+    // compared in index order below.
+    let solutions: Vec<Result<crate::optim::SqpSolution>> = if sqp.verbose || settings.starts == 1 {
+        (0..settings.starts).map(run_start).collect()
+    } else {
+        (0..settings.starts)
+            .into_par_iter()
+            .map(run_start)
+            .collect()
+    };
+    for (k, sol) in solutions.into_iter().enumerate() {
+        let sol = sol?;
         evaluations += sol.evaluations;
         let feasible = sol.max_violation <= settings.feasibility_tolerance && sol.f.is_finite();
         starts.push(StartSummary {
