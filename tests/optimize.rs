@@ -22,15 +22,7 @@ fn run(kind: GaitKind, knee: KneeKind) {
         r.record.duration,
         r.elapsed_s
     );
-    // Gait 2's single start may end on a feasible point where the active constraints are
-    // degenerate (multipliers ~1e10) and the KKT residual stalls near 1e-4: StepTooSmall,
-    // still a feasible, much cheaper gait (the multistart of the CLI converges there).
-    assert!(
-        r.status == Status::Converged
-            || (kind == GaitKind::Two && r.status == Status::StepTooSmall && r.feasible),
-        "{kind:?} {knee}: {:?}",
-        r.status
-    );
+    assert_eq!(r.status, Status::Converged, "{kind:?} {knee}");
     assert!(
         r.feasible && r.record.max_violation <= 1e-6,
         "{kind:?} {knee}: {}",

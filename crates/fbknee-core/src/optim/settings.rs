@@ -32,7 +32,9 @@ pub enum LineSearchMode {
     Merit,
     /// Backtracking filter on `(violation, f)` (Wächter & Biegler 2005), with the
     /// ℓ1 merit search as fallback when the filter rejects every step length down
-    /// to 1e-4, and for elastic steps. Needs no penalty parameter, so a point
+    /// to 1e-4, for elastic steps, and (away from feasibility) for a trial point
+    /// whose violation exceeds both the current one and 100 times the least
+    /// violation of an iterate so far. Needs no penalty parameter, so a point
     /// that is almost feasible is not held back by a huge `mu` (the Maratos
     /// crawl of the merit search); on the gait problems it finds far better
     /// optima (docs/MODEL.md).

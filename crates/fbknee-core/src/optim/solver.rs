@@ -70,6 +70,11 @@ pub fn solve<P: Nlp + ?Sized>(
     Solver::solve(nlp, x0, settings)
 }
 
+/// Away from feasibility the filter search leaves to the merit search any trial
+/// point whose violation exceeds both the current one and this multiple of the
+/// least violation of an iterate so far.
+const FILTER_GROWTH: f64 = 100.0;
+
 /// Clarabel solves of one working-set QP before it is solved with all its rows.
 const WORKING_SET_ROUNDS: usize = 8;
 
@@ -103,6 +108,18 @@ struct Step {
     qp: QpResult,
     elastic: bool,
     status: QpStatus,
+}
+
+/// What the filter says of a trial point.
+enum FilterVerdict {
+    /// Acceptable; `f_type` when by the switching condition and Armijo on `f`
+    /// (such a step adds no filter entry).
+    Accept {
+        f_type: bool,
+    },
+    Reject,
+    /// The violation would grow past the cap: the ℓ1 merit search decides this step.
+    ToMerit,
 }
 
 enum LineSearch {
@@ -168,6 +185,8 @@ struct Run<'a, P: ?Sized> {
     /// `theta_max = 1e4 max(1, theta_0)`, `theta_min = 1e-4 max(1, theta_0)`).
     theta_max: f64,
     theta_min: f64,
+    /// Least violation of an iterate so far (filter search).
+    theta_best: f64,
 }
 
 fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), SqpError> {
@@ -261,6 +280,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             filter: Vec::new(),
             theta_max: f64::NAN,
             theta_min: f64::NAN,
+            theta_best: f64::INFINITY,
         })
     }
 
@@ -917,6 +937,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             self.theta_max = 1e4 * theta.max(1.0);
             self.theta_min = 1e-4 * theta.max(1.0);
         }
+        self.theta_best = self.theta_best.min(theta);
         let mut alpha = 1.0_f64;
         let mut soc_tried = !self.s.second_order_correction;
         loop {
@@ -925,8 +946,11 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                 if let Some(idx) = self.screened_violations() {
                     return LineSearch::Screened(idx);
                 }
-                let (ok, f_type) = self.filter_ok(f0, theta, gp, alpha, S_T, S_F, GAMMA_T, GAMMA_F);
-                if ok {
+                let verdict = self.filter_ok(f0, theta, gp, alpha, S_T, S_F, GAMMA_T, GAMMA_F);
+                if let FilterVerdict::ToMerit = verdict {
+                    return LineSearch::Failed;
+                }
+                if let FilterVerdict::Accept { f_type } = verdict {
                     if self.eval_trial_derivs() {
                         if !f_type {
                             self.filter
@@ -940,9 +964,11 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                         if let Some(q) = self.soc_step(&step.qp.p) {
                             self.set_trial(&q, 1.0);
                             if self.eval_trial_values() && self.screened_violations().is_none() {
-                                let (ok, f_type) =
+                                let verdict =
                                     self.filter_ok(f0, theta, gp, 1.0, S_T, S_F, GAMMA_T, GAMMA_F);
-                                if ok && self.eval_trial_derivs() {
+                                if let (FilterVerdict::Accept { f_type }, true) =
+                                    (verdict, self.eval_trial_derivs())
+                                {
                                     if !f_type {
                                         self.filter
                                             .push(((1.0 - GAMMA_T) * theta, f0 - GAMMA_F * theta));
@@ -964,8 +990,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         }
     }
 
-    /// Filter acceptance of `self.trial.v` (see [`Self::filter_search`]):
-    /// `(acceptable, f-type step)`.
+    /// Filter acceptance of `self.trial.v` (see [`Self::filter_search`]).
     #[allow(clippy::too_many_arguments)]
     fn filter_ok(
         &self,
@@ -977,25 +1002,37 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         s_f: f64,
         gamma_t: f64,
         gamma_f: f64,
-    ) -> (bool, bool) {
+    ) -> FilterVerdict {
         let ft = self.trial.v.f;
         let tt = self.trial.v.l1_violation();
         let slack = 1e-14 * f0.abs().max(1.0);
+        // Beyond Wächter & Biegler: away from feasibility, a violation growing past both
+        // the current one and FILTER_GROWTH times the least of any iterate so far is left
+        // to the merit search, or the filter trades a steady decrease of f for
+        // violations swinging over orders of magnitude (gait 2 revolute).
+        if theta > self.theta_min && tt > (FILTER_GROWTH * self.theta_best).max(theta) {
+            return FilterVerdict::ToMerit;
+        }
         if !(ft.is_finite() && tt.is_finite()) || tt >= self.theta_max {
-            return (false, false);
+            return FilterVerdict::Reject;
         }
         if self.filter.iter().any(|&(t, f)| tt >= t && ft >= f) {
-            return (false, false);
+            return FilterVerdict::Reject;
         }
         let m = alpha * gp;
         let switching = m < 0.0 && (-m).powf(s_f) * alpha.powf(1.0 - s_f) > theta.powf(s_t);
         if theta <= self.theta_min && switching {
-            return (ft <= f0 + self.s.armijo * m + slack, true);
+            return if ft <= f0 + self.s.armijo * m + slack {
+                FilterVerdict::Accept { f_type: true }
+            } else {
+                FilterVerdict::Reject
+            };
         }
-        (
-            tt <= (1.0 - gamma_t) * theta || ft <= f0 - gamma_f * theta + slack,
-            false,
-        )
+        if tt <= (1.0 - gamma_t) * theta || ft <= f0 - gamma_f * theta + slack {
+            FilterVerdict::Accept { f_type: false }
+        } else {
+            FilterVerdict::Reject
+        }
     }
 
     /// `trial.x = clip(cur.x + alpha p)`.
