@@ -166,8 +166,9 @@ pub fn double_support_samples(ss: usize) -> usize {
 
 /// Reads a parameter file for `gait`: a JSON array of numbers, or an object with a
 /// `params` array (and, from `optimize` or `evaluate` output, the joint-space chart as
-/// `result.chart` or `chart`, returned in the source: it describes the gait exactly). Every failure is an [`InputError`] starting with the file's name; a
-/// wrong length lists the expected names.
+/// `result.chart` or `chart`, returned in the source: it describes the gait exactly).
+/// Every failure is an [`InputError`] starting with the file's name; a wrong length
+/// lists the expected names.
 pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>, ParamsSource)> {
     let name = path.display().to_string();
     let bad = |msg: String| InputError::new(format!("{name}: {msg}"));

@@ -137,12 +137,15 @@ pub fn optimize(
     start: Option<&[f64]>,
     settings: &OptimizeSettings,
 ) -> Result<OptimizeResult> {
+    let sqp = sqp_settings(gait, settings)?;
+    let t0 = std::time::Instant::now();
+    let prob = GaitProblem::new(gait.clone())?;
     let p0 = match start {
         Some(p) => p.to_vec(),
         None => initial_guess(gait)?,
     };
-    let z0 = GaitProblem::new(gait.clone())?.chart_from_params(&p0)?;
-    optimize_chart(gait, &z0, settings)
+    let z0 = prob.chart_from_params(&p0)?;
+    run_starts(gait, prob, &z0, &sqp, settings, t0)
 }
 
 /// Optimises a gait from a start in the joint-space chart (an
@@ -153,6 +156,14 @@ pub fn optimize_chart(
     start_chart: &[f64],
     settings: &OptimizeSettings,
 ) -> Result<OptimizeResult> {
+    let sqp = sqp_settings(gait, settings)?;
+    let t0 = std::time::Instant::now();
+    let prob = GaitProblem::new(gait.clone())?;
+    run_starts(gait, prob, start_chart, &sqp, settings, t0)
+}
+
+/// The SQP settings for `gait` (gait-1 screening applied), validated with the start count.
+fn sqp_settings(gait: &Gait, settings: &OptimizeSettings) -> Result<SqpSettings> {
     if settings.starts == 0 {
         return Err(Error::invalid("starts", 0.0, "at least one start"));
     }
@@ -164,8 +175,18 @@ pub fn optimize_chart(
     }
     sqp.validate()
         .map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))?;
-    let t0 = std::time::Instant::now();
-    let prob = GaitProblem::new(gait.clone())?;
+    Ok(sqp)
+}
+
+/// The multistart from `start_chart` on `prob` (the problem of start 0), timed from `t0`.
+fn run_starts(
+    gait: &Gait,
+    prob: GaitProblem,
+    start_chart: &[f64],
+    sqp: &SqpSettings,
+    settings: &OptimizeSettings,
+    t0: std::time::Instant,
+) -> Result<OptimizeResult> {
     if start_chart.len() != gait.n_params() || start_chart.iter().any(|v| !v.is_finite()) {
         return Err(Error::invalid(
             "start chart",
@@ -202,7 +223,7 @@ pub fn optimize_chart(
             own = GaitProblem::new(gait.clone())?;
             &own
         };
-        Solver::solve(p, &y, &sqp).map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))
+        Solver::solve(p, &y, sqp).map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))
     };
     // Starts run in parallel (a verbose log stays readable only in sequence); they are
     // compared in index order below.

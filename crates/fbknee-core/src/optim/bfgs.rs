@@ -231,10 +231,8 @@ impl StructuredSecant {
         self.a.fill_diagonal(scale);
     }
 
-    fn update(&mut self, s: &DVector<f64>, y: &DVector<f64>, jr_new: &DMatrix<f64>) -> BfgsUpdate {
-        if jr_new.ncols() == self.jtj.ncols() {
-            self.jtj.gemm_tr(2.0, jr_new, jr_new, 0.0);
-        }
+    /// Update with `jtj` already at the new point ([`HessianApprox::set_residual_jacobian`]).
+    fn update(&mut self, s: &DVector<f64>, y: &DVector<f64>) -> BfgsUpdate {
         self.work.b.copy_from(&self.jtj);
         self.work.b += &self.a;
         self.work.rescale_next = false;
@@ -256,27 +254,23 @@ impl StructuredSecant {
     }
 }
 
+/// `out = jtj + correction + 1e-10 max(1, max diag) I`.
+fn jtj_plus(out: &mut DMatrix<f64>, jtj: &DMatrix<f64>, correction: &DMatrix<f64>) {
+    out.copy_from(jtj);
+    *out += correction;
+    let reg = 1e-10 * out.diagonal().amax().max(1.0);
+    for i in 0..out.nrows() {
+        out[(i, i)] += reg;
+    }
+}
+
 impl HessianApprox {
     /// Writes the current positive definite approximation into `out`.
     pub(crate) fn assemble(&self, out: &mut DMatrix<f64>) {
         match self {
             HessianApprox::Bfgs(b) => out.copy_from(b.matrix()),
-            HessianApprox::GaussNewton { jtj, bc } => {
-                out.copy_from(jtj);
-                *out += bc.matrix();
-                let reg = 1e-10 * out.diagonal().amax().max(1.0);
-                for i in 0..out.nrows() {
-                    out[(i, i)] += reg;
-                }
-            }
-            HessianApprox::Structured(st) => {
-                out.copy_from(&st.jtj);
-                *out += &st.a;
-                let reg = 1e-10 * out.diagonal().amax().max(1.0);
-                for i in 0..out.nrows() {
-                    out[(i, i)] += reg;
-                }
-            }
+            HessianApprox::GaussNewton { jtj, bc } => jtj_plus(out, jtj, bc.matrix()),
+            HessianApprox::Structured(st) => jtj_plus(out, &st.jtj, &st.a),
         }
     }
 
@@ -298,22 +292,18 @@ impl HessianApprox {
     }
 
     /// Quasi-Newton update: `y_full` is the change of the Lagrangian
-    /// gradient, `y_constraints` the change of its constraint part, `jr_new`
-    /// the residual Jacobian at the new point (used by the structured model).
+    /// gradient, `y_constraints` the change of its constraint part. The
+    /// structured model expects `set_residual_jacobian` at the new point first.
     pub(crate) fn update(
         &mut self,
         s: &DVector<f64>,
         y_full: &DVector<f64>,
         y_constraints: &DVector<f64>,
-        jr_new: Option<&DMatrix<f64>>,
     ) -> BfgsUpdate {
         match self {
             HessianApprox::Bfgs(b) => b.update(s, y_full),
             HessianApprox::GaussNewton { bc, .. } => bc.update(s, y_constraints),
-            HessianApprox::Structured(st) => match jr_new {
-                Some(jr) => st.update(s, y_full, jr),
-                None => BfgsUpdate::Skipped,
-            },
+            HessianApprox::Structured(st) => st.update(s, y_full),
         }
     }
 

@@ -33,8 +33,9 @@ pub enum QpStatus {
     None,
 }
 
-/// Data of one subproblem (references only: copying it is cheap). Constraint rows: `c_eq + J_eq p = 0`,
-/// `c_ineq[r] + J_ineq[r,:] p <= 0` for `r` in `rows`, `lower <= p <= upper`.
+/// Data of one subproblem (references only: copying it is cheap). Constraint rows:
+/// `c_eq + J_eq p = 0`, `c_ineq[r] + J_ineq[r,:] p <= 0` for `r` in `rows`,
+/// `lower <= p <= upper`.
 #[derive(Clone, Copy)]
 pub(crate) struct QpProblem<'a> {
     /// Curvature `H` (None: zero, i.e. an LP).

@@ -75,6 +75,13 @@ pub fn solve<P: Nlp + ?Sized>(
 /// least violation of an iterate so far.
 const FILTER_GROWTH: f64 = 100.0;
 
+/// Wächter & Biegler's filter margins (`gamma_theta`, `gamma_f`) and switching
+/// exponents (`s_theta`, `s_f`).
+const FILTER_GAMMA_T: f64 = 1e-5;
+const FILTER_GAMMA_F: f64 = 1e-5;
+const FILTER_S_T: f64 = 1.1;
+const FILTER_S_F: f64 = 2.3;
+
 /// Clarabel solves of one working-set QP before it is solved with all its rows.
 const WORKING_SET_ROUNDS: usize = 8;
 
@@ -538,13 +545,14 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                     rec.alpha = alpha;
                     rec.soc = soc;
                     rec.step_norm = step;
+                    // the new point's 2 J_r'J_r first: the structured update needs it
+                    if let (Some(h), Some(jr)) = (self.hess.as_mut(), self.trial.jr.as_ref()) {
+                        h.set_residual_jacobian(jr);
+                    }
                     if self.hessian_update() {
                         rec.hessian_reset = true;
                     }
                     std::mem::swap(&mut self.cur, &mut self.trial);
-                    if let (Some(h), Some(jr)) = (self.hess.as_mut(), self.cur.jr.as_ref()) {
-                        h.set_residual_jacobian(jr);
-                    }
                     self.iterations += 1;
                     self.track_best();
                     if step <= 1e-15 * inf_norm(&self.cur.x).max(1.0) {
@@ -678,11 +686,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             let keep = match self.s.screening {
                 None => true,
                 Some(thr) => {
-                    let c = self.cur.v.ineq[i];
-                    self.forced[i] || self.lam_ineq[i] > lam_tol || c > -thr || {
-                        let gnorm = self.cur.d.jac_ineq.row(i).norm();
-                        c / gnorm.max(1.0) > -thr
-                    }
+                    self.forced[i] || self.near_active(i, self.cur.v.ineq[i], thr, lam_tol)
                 }
             };
             if keep {
@@ -690,6 +694,14 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                 self.in_qp[i] = true;
             }
         }
+    }
+
+    /// Row `i` with value `c` is within `thr` of active (absolutely, or scaled by its
+    /// gradient's norm) or has a multiplier above `lam_tol`.
+    fn near_active(&self, i: usize, c: f64, thr: f64, lam_tol: f64) -> bool {
+        self.lam_ineq[i] > lam_tol
+            || c > -thr
+            || c / self.cur.d.jac_ineq.row(i).norm().max(1.0) > -thr
     }
 
     fn problem<'b>(
@@ -793,13 +805,12 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             Some(thr) if self.rows.len() > 2 * self.n => {
                 let lam_tol = 1e-8 * inf_norm(&self.lam_ineq).max(1.0);
                 work.clear();
-                work.extend(self.rows.iter().copied().filter(|&r| {
-                    let v = c_ineq[r];
-                    self.lam_ineq[r] > lam_tol || v > -thr || {
-                        let gnorm = self.cur.d.jac_ineq.row(r).norm();
-                        v / gnorm.max(1.0) > -thr
-                    }
-                }));
+                work.extend(
+                    self.rows
+                        .iter()
+                        .copied()
+                        .filter(|&r| self.near_active(r, c_ineq[r], thr, lam_tol)),
+                );
                 ws.solve_working_set(&full, &mut work, &mut in_work, WORKING_SET_ROUNDS)
                     .0
             }
@@ -928,10 +939,6 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
     /// it and it reduces `theta` or `f` enough; near feasibility, when the step
     /// promises enough decrease of `f`, the Armijo condition on `f` alone.
     fn filter_search(&mut self, step: &Step, gp: f64, theta: f64) -> LineSearch {
-        const GAMMA_T: f64 = 1e-5;
-        const GAMMA_F: f64 = 1e-5;
-        const S_T: f64 = 1.1;
-        const S_F: f64 = 2.3;
         let f0 = self.cur.v.f;
         if self.theta_max.is_nan() {
             self.theta_max = 1e4 * theta.max(1.0);
@@ -946,16 +953,13 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                 if let Some(idx) = self.screened_violations() {
                     return LineSearch::Screened(idx);
                 }
-                let verdict = self.filter_ok(f0, theta, gp, alpha, S_T, S_F, GAMMA_T, GAMMA_F);
+                let verdict = self.filter_ok(f0, theta, gp, alpha);
                 if let FilterVerdict::ToMerit = verdict {
                     return LineSearch::Failed;
                 }
                 if let FilterVerdict::Accept { f_type } = verdict {
                     if self.eval_trial_derivs() {
-                        if !f_type {
-                            self.filter
-                                .push(((1.0 - GAMMA_T) * theta, f0 - GAMMA_F * theta));
-                        }
+                        self.filter_accepted(f_type, theta, f0);
                         return LineSearch::Accepted { alpha, soc: false };
                     }
                 } else if alpha == 1.0 && !soc_tried {
@@ -964,15 +968,10 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                         if let Some(q) = self.soc_step(&step.qp.p) {
                             self.set_trial(&q, 1.0);
                             if self.eval_trial_values() && self.screened_violations().is_none() {
-                                let verdict =
-                                    self.filter_ok(f0, theta, gp, 1.0, S_T, S_F, GAMMA_T, GAMMA_F);
                                 if let (FilterVerdict::Accept { f_type }, true) =
-                                    (verdict, self.eval_trial_derivs())
+                                    (self.filter_ok(f0, theta, gp, 1.0), self.eval_trial_derivs())
                                 {
-                                    if !f_type {
-                                        self.filter
-                                            .push(((1.0 - GAMMA_T) * theta, f0 - GAMMA_F * theta));
-                                    }
+                                    self.filter_accepted(f_type, theta, f0);
                                     return LineSearch::Accepted {
                                         alpha: 1.0,
                                         soc: true,
@@ -990,19 +989,16 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         }
     }
 
+    /// An accepted step from `(theta, f0)`: all but f-type ones enter the filter.
+    fn filter_accepted(&mut self, f_type: bool, theta: f64, f0: f64) {
+        if !f_type {
+            self.filter
+                .push(((1.0 - FILTER_GAMMA_T) * theta, f0 - FILTER_GAMMA_F * theta));
+        }
+    }
+
     /// Filter acceptance of `self.trial.v` (see [`Self::filter_search`]).
-    #[allow(clippy::too_many_arguments)]
-    fn filter_ok(
-        &self,
-        f0: f64,
-        theta: f64,
-        gp: f64,
-        alpha: f64,
-        s_t: f64,
-        s_f: f64,
-        gamma_t: f64,
-        gamma_f: f64,
-    ) -> FilterVerdict {
+    fn filter_ok(&self, f0: f64, theta: f64, gp: f64, alpha: f64) -> FilterVerdict {
         let ft = self.trial.v.f;
         let tt = self.trial.v.l1_violation();
         let slack = 1e-14 * f0.abs().max(1.0);
@@ -1020,7 +1016,8 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             return FilterVerdict::Reject;
         }
         let m = alpha * gp;
-        let switching = m < 0.0 && (-m).powf(s_f) * alpha.powf(1.0 - s_f) > theta.powf(s_t);
+        let switching = m < 0.0
+            && (-m).powf(FILTER_S_F) * alpha.powf(1.0 - FILTER_S_F) > theta.powf(FILTER_S_T);
         if theta <= self.theta_min && switching {
             return if ft <= f0 + self.s.armijo * m + slack {
                 FilterVerdict::Accept { f_type: true }
@@ -1028,7 +1025,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                 FilterVerdict::Reject
             };
         }
-        if tt <= (1.0 - gamma_t) * theta || ft <= f0 - gamma_f * theta + slack {
+        if tt <= (1.0 - FILTER_GAMMA_T) * theta || ft <= f0 - FILTER_GAMMA_F * theta + slack {
             FilterVerdict::Accept { f_type: false }
         } else {
             FilterVerdict::Reject
@@ -1096,10 +1093,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         self.y -= &c.grad;
         self.y += &self.yc;
         match self.hess.as_mut() {
-            Some(h) => matches!(
-                h.update(&self.sv, &self.y, &self.yc, self.trial.jr.as_ref()),
-                BfgsUpdate::Reset
-            ),
+            Some(h) => matches!(h.update(&self.sv, &self.y, &self.yc), BfgsUpdate::Reset),
             None => false,
         }
     }
