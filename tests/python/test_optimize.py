@@ -52,6 +52,28 @@ def test_result_point_reproduces_its_evaluation(gait, result):
     assert result.chart.shape == (16,) and len(result.chart_names) == 16
 
 
+def test_evaluate_chart_reproduces_the_result_and_keeps_a_knee_past_the_fold(gait, result):
+    e = gait.evaluate_chart(result.chart)
+    assert e["criterion"] == pytest.approx(result.criterion, rel=1e-12)
+    if result.params_reproduce:
+        np.testing.assert_allclose(e["params"], result.params, rtol=0, atol=1e-12)
+    # the rear knee at heel strike just past the crossed knee's fold (~0.0056 rad): the
+    # public parameters of that chart mean the mirrored flexion, so they evaluate another
+    # gait; the chart evaluates the one asked for
+    i = list(result.chart_names).index("theta2(T)")
+    z = result.chart.copy()
+    z[i] = 0.008
+    past = gait.evaluate_chart(z)
+    mirrored = gait.evaluate(past["params"])
+    assert abs(past["criterion"] - mirrored["criterion"]) > 1e-3 * past["criterion"]
+    assert past["x"][-1] != pytest.approx(mirrored["x"][-1], abs=1e-6)
+    with pytest.raises(fbknee.DimensionError, match="chart"):
+        gait.evaluate_chart(result.chart[:3])
+    z[0] = np.nan
+    with pytest.raises(fbknee.NotFiniteError, match="chart"):
+        gait.evaluate_chart(z)
+
+
 def test_starts_log_and_worst_constraints(result):
     (s,) = result.starts
     assert s["start"] == 0 and s["status"] == "converged"

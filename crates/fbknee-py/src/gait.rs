@@ -10,6 +10,7 @@ use std::sync::OnceLock;
 
 use fbknee_core::gait::initial::initial_guess;
 use fbknee_core::gait::paper::{paper_gait2_params, PAPER_GAIT1, PAPER_GAIT2};
+use fbknee_core::gait::problem::GaitProblem;
 use fbknee_core::gait::{kmh_to_mps, Gait, GaitImpact, GaitKind, GaitRecord, Sample};
 use fbknee_core::{Error, KneeKind, Model};
 use numpy::ndarray::Array2;
@@ -376,6 +377,30 @@ impl PyGait {
     ) -> PyResult<Bound<'py, PyDict>> {
         let p = self.params(params)?;
         let r = self.record(py, p)?;
+        record_dict(py, &r)
+    }
+
+    /// Evaluates joint-space chart values `chart` (1-D float64 array of length n_params,
+    /// unscaled, in the order of `GaitNlp.chart_names`), such as `OptimizeResult.chart`.
+    /// Returns the same dict as `evaluate`, whose `params` are the chart's public
+    /// parameters. Use it for a result whose `params_reproduce` is False: its knee ends
+    /// beyond the flexion of maximum reach, the public parameters mean the other flexion of
+    /// the same leg length (SPEC §9) and `evaluate(result.params)` evaluates another gait.
+    /// Raises the same errors as `evaluate` (the chart's bounds are not checked: a chart
+    /// outside them is evaluated as it is). Runs with the GIL released.
+    fn evaluate_chart<'py>(
+        &self,
+        py: Python<'py>,
+        chart: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let z = array1_f64(chart, "chart")?;
+        let g = self.inner.clone();
+        let r = detach(py, move || {
+            GaitProblem::new(g)?
+                .evaluate_chart(&z, true)?
+                .record
+                .ok_or_else(|| Error::invalid("record", f64::NAN, "the core returned no record"))
+        })?;
         record_dict(py, &r)
     }
 
