@@ -94,6 +94,7 @@ def run_row(gait: int, knee: str, names: list[str], repeats: int, log) -> list[s
         if spread > 1e-9 * max(1.0, abs(first.criterion)):
             log(f"  WARNING: {first.solver} not deterministic: C_W spread {spread:.3e}")
         first.wall_s = statistics.median(r.wall_s for r in runs)
+        first.runs = runs
         out.append(first)
     return out
 
@@ -128,6 +129,32 @@ def verdict(rows: list[solvers.Run]) -> tuple[str, list[str]]:
             reasons.append(f"same C_W as {p.solver} (rel. diff "
                            f"{ours.criterion / p.criterion - 1:+.1e})")
     return ("yes" if ok else "no"), reasons
+
+
+def time_to_target_lines(results: list[list[solvers.Run]]) -> list[str]:
+    """Ours against each peer's *own* final C_W: when did our run first hold a feasible
+    point at or below it? Median over our runs; the peer's median wall time over it."""
+    lines = ["| gait | knee | peer (its C_W, max g) | ours first there: iterate, time (s) "
+             "| peer wall (s) | ratio |", "|---|---|---|---:|---:|---:|"]
+    for rows in results:
+        ours = next((r for r in rows if r.solver == "fbknee SQP"), None)
+        if ours is None or ours.trace is None:
+            continue
+        for p in rows:
+            if p is ours or not np.isfinite(p.criterion):
+                continue
+            hits = [solvers.time_to(r.trace, p.criterion, SAME_CW_RTOL)
+                    for r in getattr(ours, "runs", [ours])]
+            peer = f"{p.solver} ({p.criterion:.3f}, {p.max_violation:.1e})"
+            if any(h is None for h in hits):
+                lines.append(f"| {p.gait} | {p.knee} | {peer} | not reached | "
+                             f"{p.wall_s:.3f} | – |")
+                continue
+            t = statistics.median(h[0] for h in hits)
+            k = hits[0][1]
+            lines.append(f"| {p.gait} | {p.knee} | {peer} | {k}, {t:.3f} | {p.wall_s:.3f} "
+                         f"| {p.wall_s / t:.1f}x |")
+    return lines
 
 
 def fmt_int(v) -> str:
@@ -217,8 +244,10 @@ def main(argv=None) -> int:
         results.append(run_row(int(g), k, a.solvers, a.repeats, log))
     t = table(results)
     v = verdict_lines(results)
+    tt = time_to_target_lines(results)
     log("\n".join(t))
     log("\n".join(v))
+    log("\n".join(tt))
 
     pin_lines: list[str] = []
     if not a.no_pinocchio:
@@ -274,6 +303,17 @@ def main(argv=None) -> int:
         "constraint satisfied.",
         "",
         *v,
+        "",
+        "### Time to each peer's result (for reading, not the goal)",
+        "",
+        "The goal compares whole runs. This table asks a second question: how soon did "
+        "our run (the same runs as above) first hold a point that is feasible "
+        f"(max g <= {solvers.FEAS_TOL:g}) with a C_W at or below the peer's final one "
+        "(feasible or not)? The time charges all of our call's set-up and finishing work "
+        "to that iterate (our whole wall time minus the solver's time after it, from the "
+        "log's `elapsed_s`); a solver stopped there would not know it had arrived.",
+        "",
+        *tt,
         "",
     ]
     if pin_lines:

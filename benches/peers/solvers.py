@@ -51,6 +51,10 @@ class Run:
     max_violation: float
     x: np.ndarray
     failed_evals: int = 0
+    #: Ours only: `(t, C_W, max g)` of every iterate, `t` the wall time at which the call
+    #: had it, conservatively: the call's whole wall time minus the solver's time after
+    #: that iterate (all set-up and finishing work is charged to every iterate).
+    trace: Optional[list[tuple[float, float, float]]] = None
 
     @property
     def feasible(self) -> bool:
@@ -210,6 +214,16 @@ def chart_scale(names: list[str]) -> np.ndarray:
     return np.array([one(n) for n in names])
 
 
+def time_to(trace: list[tuple[float, float, float]], target: float,
+            rtol: float = 1e-6) -> Optional[tuple[float, int]]:
+    """`(t, k)` of the first iterate `k` of `trace` that is feasible (`max g <= FEAS_TOL`)
+    with `C_W <= target (1 + rtol)`, or None."""
+    for k, (t, cw, viol) in enumerate(trace):
+        if viol <= FEAS_TOL and cw <= target * (1 + rtol):
+            return t, k
+    return None
+
+
 def ours_point(nlp: fbknee.GaitNlp, r: fbknee.OptimizeResult) -> np.ndarray:
     """Our optimum in the NLP's scaled variables, from the result's chart.
 
@@ -234,10 +248,14 @@ def run_ours(gait: int, knee: str, speed_kmh: float = 2.2) -> Run:
     wall = time.perf_counter() - t0
     x = ours_point(nlp, r)
     cw, viol = _final(nlp, x)
+    log = r.log
+    t_last = log[-1]["elapsed_s"]
+    trace = [(wall - (t_last - it["elapsed_s"]), it["objective"] * nlp.criterion_scale,
+              it["max_violation"]) for it in log]
     # `evaluations` are the SQP's gait evaluations (line searches); it computes one
     # finite-difference derivative pass per iteration, plus one at the start.
     return Run("fbknee SQP", gait, knee, r.status, bool(r.success), wall, int(r.evaluations),
-               int(r.iterations) + 1, int(r.iterations), cw, viol, x)
+               int(r.iterations) + 1, int(r.iterations), cw, viol, x, trace=trace)
 
 
 SOLVERS = {"slsqp": run_slsqp, "ipopt": run_ipopt, "ours": run_ours}

@@ -84,6 +84,9 @@ def test_starts_log_and_worst_constraints(result):
     assert set(log[0]) >= {"iteration", "objective", "max_violation", "step_norm", "kkt", "merit"}
     assert log[-1]["objective"] < log[0]["objective"]
     assert log[-1]["max_violation"] <= 1e-6
+    # each iterate's time: from the solver's start, in order, within the whole call
+    t = [r["elapsed_s"] for r in log]
+    assert t[0] > 0 and all(a <= b for a, b in zip(t, t[1:])) and t[-1] <= result.elapsed_s
     worst = result.worst_constraints(3)
     assert len(worst) == 3 and worst[0][3] >= worst[1][3] >= worst[2][3]
     assert worst[0][3] == pytest.approx(result.evaluation["max_violation"])

@@ -45,6 +45,7 @@ fn log_dict<'py>(py: Python<'py>, r: &IterationRecord) -> PyResult<Bound<'py, Py
     d.set_item("penalty", r.penalty)?;
     d.set_item("alpha", r.alpha)?;
     d.set_item("hessian_reset", r.hessian_reset)?;
+    d.set_item("elapsed_s", r.elapsed_s)?;
     Ok(d)
 }
 
@@ -152,7 +153,8 @@ impl PyOptimizeResult {
     /// The kept run's iteration log: one dict per pass with `iteration`, `objective` (the
     /// scaled objective `C_W / criterion_scale`), `max_violation` (max(0, g)), `step_norm`,
     /// `kkt` (largest scaled KKT residual), `merit`, `penalty`, `alpha` (0 when no step was
-    /// taken) and `hessian_reset`.
+    /// taken), `hessian_reset` and `elapsed_s` (seconds from the solver's start until the
+    /// iterate was reached; timing, varies run to run).
     #[getter]
     fn log<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         let out = PyList::empty(py);

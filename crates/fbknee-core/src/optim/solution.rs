@@ -67,7 +67,9 @@ impl KktResiduals {
 }
 
 /// One row of the iteration log (values at the iterate where the iteration started).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// Equality ignores `elapsed_s`: two runs of the same problem compare equal whatever
+/// their timing.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct IterationRecord {
     /// Iteration number (0 = start point).
     pub iteration: usize,
@@ -93,6 +95,28 @@ pub struct IterationRecord {
     pub qp_inequalities: usize,
     /// True if the Hessian approximation was reset in this iteration.
     pub hessian_reset: bool,
+    /// Wall-clock seconds from the solver's start until `x_k` was available (its values
+    /// and derivatives evaluated). Timing only: it varies from run to run, everything
+    /// else in the record does not. 0 in logs written before this field existed.
+    #[serde(default)]
+    pub elapsed_s: f64,
+}
+
+impl PartialEq for IterationRecord {
+    fn eq(&self, o: &Self) -> bool {
+        self.iteration == o.iteration
+            && self.objective == o.objective
+            && self.max_violation == o.max_violation
+            && self.step_norm == o.step_norm
+            && self.kkt == o.kkt
+            && self.merit == o.merit
+            && self.penalty == o.penalty
+            && self.alpha == o.alpha
+            && self.qp_status == o.qp_status
+            && self.soc == o.soc
+            && self.qp_inequalities == o.qp_inequalities
+            && self.hessian_reset == o.hessian_reset
+    }
 }
 
 /// A point remembered during the run.

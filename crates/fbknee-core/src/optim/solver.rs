@@ -194,6 +194,9 @@ struct Run<'a, P: ?Sized> {
     theta_min: f64,
     /// Least violation of an iterate so far (filter search).
     theta_best: f64,
+    /// When the solver started, and when `cur` was reached (seconds after).
+    started: std::time::Instant,
+    cur_reached_s: f64,
 }
 
 fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), SqpError> {
@@ -288,6 +291,8 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             theta_max: f64::NAN,
             theta_min: f64::NAN,
             theta_best: f64::INFINITY,
+            started: std::time::Instant::now(),
+            cur_reached_s: 0.0,
         })
     }
 
@@ -465,6 +470,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             hess.set_residual_jacobian(jr);
         }
         self.hess = Some(hess);
+        self.cur_reached_s = self.started.elapsed().as_secs_f64();
         self.track_best();
         if self.s.verbose {
             eprintln!(
@@ -519,6 +525,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                 soc: false,
                 qp_inequalities: self.rows.len(),
                 hessian_reset: false,
+                elapsed_s: self.cur_reached_s,
             };
             let done = match outcome {
                 Outcome::Converged => Some(Status::Converged),
@@ -553,6 +560,7 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                         rec.hessian_reset = true;
                     }
                     std::mem::swap(&mut self.cur, &mut self.trial);
+                    self.cur_reached_s = self.started.elapsed().as_secs_f64();
                     self.iterations += 1;
                     self.track_best();
                     if step <= 1e-15 * inf_norm(&self.cur.x).max(1.0) {

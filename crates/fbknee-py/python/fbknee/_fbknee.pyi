@@ -163,6 +163,7 @@ class _IterationRecord(TypedDict):
     penalty: float
     alpha: float
     hessian_reset: bool
+    elapsed_s: float
 
 class FbkneeError(ValueError): ...
 
