@@ -414,6 +414,10 @@ fn settings_validate_and_roundtrip() {
             screening: Some(0.0),
             ..s.clone()
         },
+        SqpSettings {
+            tol_step: 0.0,
+            ..s.clone()
+        },
     ] {
         assert!(matches!(
             bad.validate(),

@@ -131,6 +131,15 @@ fn xorshift(state: &mut u64) -> f64 {
     (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
 }
 
+/// The point a run returns, with its objective and largest violation: the last iterate
+/// if it converged, else the best one it saw (the best feasible, or the least violating).
+fn returned_point(sol: &crate::optim::SqpSolution) -> (&[f64], f64, f64) {
+    match sol.best() {
+        Some(b) if sol.status != Status::Converged => (&b.x, b.f, b.max_violation),
+        _ => (&sol.x, sol.f, sol.max_violation),
+    }
+}
+
 /// Optimises a gait from `start` (public parameters; the built-in start if `None`).
 pub fn optimize(
     gait: &Gait,
@@ -196,7 +205,6 @@ fn run_starts(
     }
     let y0 = prob.to_scaled(start_chart);
     let (lo, hi) = crate::optim::Nlp::bounds(&prob);
-    let mut best: Option<(f64, bool, crate::optim::SqpSolution)> = None;
     let mut kept_start = 0;
     let mut starts = Vec::new();
     let mut evaluations = 0;
@@ -235,47 +243,37 @@ fn run_starts(
             .map(run_start)
             .collect()
     };
+    // Starts are compared, summarised and judged feasible at the point each returns.
+    let mut best: Option<(f64, f64, bool, crate::optim::SqpSolution)> = None;
     for (k, sol) in solutions.into_iter().enumerate() {
         let sol = sol?;
         evaluations += sol.evaluations;
-        let feasible = sol.max_violation <= settings.feasibility_tolerance && sol.f.is_finite();
+        let (_, f, viol) = returned_point(&sol);
+        let feasible = viol <= settings.feasibility_tolerance && f.is_finite();
         starts.push(StartSummary {
             start: k,
             status: sol.status,
-            criterion: sol.f * prob.criterion_scale(),
-            max_violation: sol.max_violation,
+            criterion: f * prob.criterion_scale(),
+            max_violation: viol,
             iterations: sol.iterations,
         });
         let better = match &best {
             None => true,
-            Some((f, feas, _)) => match (feasible, *feas) {
+            Some((bf, bviol, bfeas, _)) => match (feasible, *bfeas) {
                 (true, false) => true,
                 (false, true) => false,
-                (true, true) => sol.f < *f,
-                (false, false) => {
-                    sol.max_violation
-                        < best
-                            .as_ref()
-                            .map(|b| b.2.max_violation)
-                            .unwrap_or(f64::INFINITY)
-                }
+                (true, true) => f < *bf,
+                (false, false) => viol < *bviol,
             },
         };
         if better {
             kept_start = k;
-            best = Some((sol.f, feasible, sol));
+            best = Some((f, viol, feasible, sol));
         }
     }
-    let (_, feasible, sol) = best.ok_or_else(|| Error::invalid("starts", 0.0, "no start ran"))?;
-    // A run that did not converge reports its best point (feasible first), not its last.
-    let x = if sol.status == Status::Converged {
-        sol.x.clone()
-    } else {
-        sol.best()
-            .map(|b| b.x.clone())
-            .unwrap_or_else(|| sol.x.clone())
-    };
-    let chart = prob.from_scaled(&x);
+    let (_, _, feasible, sol) =
+        best.ok_or_else(|| Error::invalid("starts", 0.0, "no start ran"))?;
+    let chart = prob.from_scaled(returned_point(&sol).0);
     let eval = prob.evaluate_chart(&chart, true)?;
     let record = eval
         .record

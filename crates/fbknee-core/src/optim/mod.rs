@@ -40,7 +40,8 @@
 //!   on the ℓ1 merit $\phi(x;\mu) = f + \mu(\|c_E\|_1 + \|c_I^+\|_1)$
 //!   ([`LineSearchMode`]), both with a second-order correction against the
 //!   Maratos effect;
-//! * iterates always satisfy the bounds; the run stops on scaled KKT residuals.
+//! * iterates always satisfy the bounds; the run stops on scaled KKT residuals and a
+//!   vanishing QP step ([`SqpSettings::tol_step`]).
 //!
 //! Usage: implement [`Nlp`] (derivatives default to finite differences, see
 //! [`fd`]) and call [`Solver::solve`] with [`SqpSettings`]; the result is an

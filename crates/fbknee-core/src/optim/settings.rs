@@ -55,6 +55,10 @@ pub struct SqpSettings {
     pub tol_feasibility: f64,
     /// Tolerance on `max_i |lambda_i c_i| / max(1, |multipliers|_inf)` (bounds included). Default: 1e-6.
     pub tol_complementarity: f64,
+    /// Convergence also requires the QP step to satisfy `|p|_inf <= tol_step * max(1, |x|_inf)`:
+    /// at a KKT point the step vanishes, while the scaled residuals above can pass far from
+    /// one when some multipliers are huge. Default: 1e-3.
+    pub tol_step: f64,
     /// Declare `Infeasible` when the best first-order decrease of the violation is below this fraction of it. Default: 1e-6.
     pub tol_infeasibility: f64,
     /// Hessian approximation. Default: `HessianMode::Auto`.
@@ -111,6 +115,7 @@ impl Default for SqpSettings {
             tol_stationarity: 1e-6,
             tol_feasibility: 1e-6,
             tol_complementarity: 1e-6,
+            tol_step: 1e-3,
             tol_infeasibility: 1e-6,
             hessian: HessianMode::Auto,
             bfgs_damping: 0.2,
@@ -169,6 +174,7 @@ impl SqpSettings {
         positive("tol_feasibility", self.tol_feasibility)?;
         positive("tol_complementarity", self.tol_complementarity)?;
         positive("tol_infeasibility", self.tol_infeasibility)?;
+        positive("tol_step", self.tol_step)?;
         open_interval("bfgs_damping", self.bfgs_damping, 0.0, 1.0)?;
         positive("penalty_initial", self.penalty_initial)?;
         if !(self.penalty_margin.is_finite() && self.penalty_margin >= 0.0) {

@@ -612,7 +612,14 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             self.lam_ineq.copy_from(&step.qp.lam_ineq);
             self.mu_b.copy_from(&step.qp.mu_bounds);
             let kkt = self.kkt();
-            if kkt.stationarity <= self.s.tol_stationarity
+            // The scaled residuals alone are not enough: with multipliers of 1e5-1e6 (gait
+            // 2's degenerate friction and impact rows) they pass at |grad L| ~ 0.1-3 while
+            // the QP still steps 0.02-0.7 (docs/MODEL.md). At a KKT point the QP step
+            // vanishes, so it must be small too.
+            let step_small =
+                inf_norm(&step.qp.p) <= self.s.tol_step * inf_norm(&self.cur.x).max(1.0);
+            if step_small
+                && kkt.stationarity <= self.s.tol_stationarity
                 && kkt.feasibility <= self.s.tol_feasibility
                 && kkt.complementarity <= self.s.tol_complementarity
             {
