@@ -64,6 +64,34 @@ fn run(kind: GaitKind, knee: KneeKind, converges: bool) {
     // just beyond its flexion of maximum reach, which they read as the smaller flexion
     // of the same leg length (SPEC §9): then only that chart entry differs, mirrored.
     let prob = GaitProblem::new(g.clone()).unwrap();
+    // The returned point is at least as good as every feasible iterate of the kept run
+    // (better when a non-converged run's last iterate was projected onto the constraints).
+    let best_logged = r
+        .log
+        .iter()
+        .filter(|it| it.max_violation <= 1e-6)
+        .map(|it| it.objective * prob.criterion_scale())
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        r.criterion <= best_logged * (1.0 + 1e-9),
+        "{kind:?} {knee}: {} vs best feasible iterate {best_logged}",
+        r.criterion
+    );
+    let last = r.log.last().unwrap();
+    let last_cw = last.objective * prob.criterion_scale();
+    if r.status != Status::Converged
+        && last.max_violation > 1e-6
+        && last.max_violation <= 1e-2
+        && last_cw < best_logged
+    {
+        // the nearly feasible last iterate was projected: a feasible point near its C_W
+        assert!(
+            r.criterion < best_logged && r.criterion <= 1.05 * last_cw,
+            "{kind:?} {knee}: {} (last iterate {last_cw} at {:.1e}, best feasible {best_logged})",
+            r.criterion,
+            last.max_violation
+        );
+    }
     let ec = prob.evaluate_chart(&r.chart, false).unwrap();
     assert!((ec.criterion - r.criterion).abs() < 1e-9 * r.criterion);
     let e = g.evaluate(&r.params, false).unwrap();

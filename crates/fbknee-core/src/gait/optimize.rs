@@ -1,7 +1,9 @@
 //! Gait optimisation (SPEC §10): our SQP ([`crate::optim`]) on the [`GaitProblem`], from
 //! the built-in start or a given one, with deterministic multistart; the best feasible run
 //! is kept (or, if none is feasible, the least violating one), and a failed run still
-//! returns its best point, status and worst constraints.
+//! returns its best point, status and worst constraints. A run that did not converge has
+//! its nearly feasible last iterate projected onto the constraints first (its best point
+//! may be that projection).
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -9,7 +11,12 @@ use serde::{Deserialize, Serialize};
 use super::problem::GaitProblem;
 use super::{initial::initial_guess, Gait, GaitKind, GaitRecord};
 use crate::error::{Error, Result};
-use crate::optim::{IterationRecord, Solver, SqpSettings, Status};
+use nalgebra::DMatrix;
+
+use crate::optim::{
+    BestPoint, Derivatives, EvalError, IterationRecord, Nlp, ResidualsResult, Solver, SqpSettings,
+    SqpSolution, Status, Values,
+};
 
 /// Settings of [`optimize`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -131,6 +138,101 @@ fn xorshift(state: &mut u64) -> f64 {
     (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
 }
 
+/// Largest violation of a non-converged run's last iterate that is still projected.
+const PROJECT_MAX_VIOLATION: f64 = 1e-2;
+/// Iteration limit of that projection.
+const PROJECT_ITERATIONS: usize = 50;
+
+/// The nearest feasible point to `y0` (scaled chart variables): `min |y - y0|^2` under
+/// the gait's constraints and bounds. Its residuals are `y - y0`, so the structured
+/// Hessian model starts from the objective's exact Hessian `2 I`.
+struct Projection<'a> {
+    prob: &'a GaitProblem,
+    y0: Vec<f64>,
+}
+
+impl Nlp for Projection<'_> {
+    fn n(&self) -> usize {
+        self.prob.n()
+    }
+
+    fn n_eq(&self) -> usize {
+        0
+    }
+
+    fn n_ineq(&self) -> usize {
+        self.prob.n_ineq()
+    }
+
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.prob.bounds()
+    }
+
+    fn evaluate(&self, y: &[f64], out: &mut Values) -> std::result::Result<(), EvalError> {
+        self.prob.evaluate(y, out)?;
+        out.f = y.iter().zip(&self.y0).map(|(a, b)| (a - b) * (a - b)).sum();
+        Ok(())
+    }
+
+    fn derivatives(&self, y: &[f64], out: &mut Derivatives) -> std::result::Result<(), EvalError> {
+        self.prob.derivatives(y, out)?;
+        for (j, g) in out.grad.iter_mut().enumerate() {
+            *g = 2.0 * (y[j] - self.y0[j]);
+        }
+        Ok(())
+    }
+
+    fn residuals(&self, y: &[f64]) -> Option<ResidualsResult> {
+        let r = y.iter().zip(&self.y0).map(|(a, b)| a - b).collect();
+        Some(Ok((r, DMatrix::identity(y.len(), y.len()))))
+    }
+}
+
+/// A run that did not converge often ends with its iterates hovering just outside the
+/// feasible set at a C_W far below that of the best feasible point it met (gait 2
+/// revolute at 2.2 km/h: last iterate 160.9 at a violation of 6e-6, best feasible point
+/// 349.7). If the last iterate is within [`PROJECT_MAX_VIOLATION`] and below the best
+/// feasible objective, project it onto the feasible set ([`Projection`]); a feasible
+/// projection with a lower C_W becomes the run's best feasible point (its status stays
+/// what the SQP said). The projection's evaluations are added to the run's.
+fn project_last_iterate(p: &GaitProblem, sol: &mut SqpSolution, sqp: &SqpSettings) {
+    let best_f = sol.best_feasible.as_ref().map_or(f64::INFINITY, |b| b.f);
+    let worth_it = sol.status != Status::Converged
+        && sol.max_violation > sqp.tol_feasibility
+        && sol.max_violation <= PROJECT_MAX_VIOLATION
+        && sol.f < best_f;
+    if !worth_it {
+        return;
+    }
+    let nlp = Projection {
+        prob: p,
+        y0: sol.x.clone(),
+    };
+    let settings = SqpSettings {
+        max_iterations: PROJECT_ITERATIONS,
+        verbose: false,
+        ..sqp.clone()
+    };
+    let Ok(proj) = Solver::solve(&nlp, &sol.x, &settings) else {
+        return;
+    };
+    sol.evaluations += proj.evaluations;
+    let Some(point) = proj.best_feasible else {
+        return;
+    };
+    let mut v = Values::new(0, p.n_ineq());
+    // (evaluate fails on a non-finite value, so `v.f` compares)
+    if p.evaluate(&point.x, &mut v).is_err() || v.f >= best_f {
+        return;
+    }
+    sol.best_feasible = Some(BestPoint {
+        x: point.x,
+        f: v.f,
+        max_violation: v.max_violation(),
+        iteration: sol.iterations,
+    });
+}
+
 /// The point a run returns, with its objective and largest violation: the last iterate
 /// if it converged, else the best one it saw (the best feasible, or the least violating).
 fn returned_point(sol: &crate::optim::SqpSolution) -> (&[f64], f64, f64) {
@@ -231,7 +333,10 @@ fn run_starts(
             own = GaitProblem::new(gait.clone())?;
             &own
         };
-        Solver::solve(p, &y, sqp).map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))
+        let mut sol = Solver::solve(p, &y, sqp)
+            .map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))?;
+        project_last_iterate(p, &mut sol, sqp);
+        Ok(sol)
     };
     // Starts run in parallel (a verbose log stays readable only in sequence); they are
     // compared in index order below.
