@@ -144,7 +144,7 @@ def time_to_target_lines(results: list[list[solvers.Run]]) -> list[str]:
             if p is ours or not np.isfinite(p.criterion):
                 continue
             hits = [solvers.time_to(r.trace, p.criterion, SAME_CW_RTOL)
-                    for r in getattr(ours, "runs", [ours])]
+                    for r in (ours.runs or [ours])]
             peer = f"{p.solver} ({p.criterion:.3f}, {p.max_violation:.1e})"
             if any(h is None for h in hits):
                 lines.append(f"| {p.gait} | {p.knee} | {peer} | not reached | "

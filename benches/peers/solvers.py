@@ -55,6 +55,8 @@ class Run:
     #: had it, conservatively: the call's whole wall time minus the solver's time after
     #: that iterate (all set-up and finishing work is charged to every iterate).
     trace: Optional[list[tuple[float, float, float]]] = None
+    #: All repeats of this row and solver (set by `run.py` on the first, which it keeps).
+    runs: list["Run"] = dataclasses.field(default_factory=list)
 
     @property
     def feasible(self) -> bool:

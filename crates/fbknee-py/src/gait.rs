@@ -11,7 +11,9 @@ use std::sync::OnceLock;
 use fbknee_core::gait::initial::initial_guess;
 use fbknee_core::gait::paper::{paper_gait2_params, PAPER_GAIT1, PAPER_GAIT2};
 use fbknee_core::gait::problem::GaitProblem;
-use fbknee_core::gait::{kmh_to_mps, Gait, GaitImpact, GaitKind, GaitRecord, Sample};
+use fbknee_core::gait::{
+    kmh_to_mps, Gait, GaitEvaluation, GaitImpact, GaitKind, GaitRecord, Sample,
+};
 use fbknee_core::{Error, KneeKind, Model};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
@@ -227,6 +229,12 @@ pub struct PyGait {
     n_constraints: OnceLock<usize>,
 }
 
+/// The record of an evaluation made with `record = true`.
+fn record_of(e: GaitEvaluation) -> Result<GaitRecord, Error> {
+    e.record
+        .ok_or_else(|| Error::invalid("record", f64::NAN, "the core returned no record"))
+}
+
 impl PyGait {
     pub(crate) fn new(inner: Gait) -> Self {
         PyGait {
@@ -241,11 +249,7 @@ impl PyGait {
 
     fn record(&self, py: Python<'_>, p: Vec<f64>) -> PyResult<GaitRecord> {
         let g = &self.inner;
-        detach(py, move || {
-            g.evaluate(&p, true)?
-                .record
-                .ok_or_else(|| Error::invalid("record", f64::NAN, "the core returned no record"))
-        })
+        detach(py, move || record_of(g.evaluate(&p, true)?))
     }
 }
 
@@ -396,10 +400,7 @@ impl PyGait {
         let z = array1_f64(chart, "chart")?;
         let g = self.inner.clone();
         let r = detach(py, move || {
-            GaitProblem::new(g)?
-                .evaluate_chart(&z, true)?
-                .record
-                .ok_or_else(|| Error::invalid("record", f64::NAN, "the core returned no record"))
+            record_of(GaitProblem::new(g)?.evaluate_chart(&z, true)?)
         })?;
         record_dict(py, &r)
     }

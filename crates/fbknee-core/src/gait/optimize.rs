@@ -10,9 +10,9 @@ use serde::{Deserialize, Serialize};
 
 use super::problem::GaitProblem;
 use super::{initial::initial_guess, Gait, GaitKind, GaitRecord};
-use crate::error::{Error, Result};
 use nalgebra::DMatrix;
 
+use crate::error::{Error, Result};
 use crate::optim::{
     BestPoint, Derivatives, EvalError, IterationRecord, Nlp, ResidualsResult, Solver, SqpSettings,
     SqpSolution, Status, Values,
@@ -220,6 +220,7 @@ fn project_last_iterate(p: &GaitProblem, sol: &mut SqpSolution, sqp: &SqpSetting
     let Some(point) = proj.best_feasible else {
         return;
     };
+    // C_W there (the projection's own values hold the distance instead)
     let mut v = Values::new(0, p.n_ineq());
     // (evaluate fails on a non-finite value, so `v.f` compares)
     if p.evaluate(&point.x, &mut v).is_err() || v.f >= best_f {
@@ -235,7 +236,7 @@ fn project_last_iterate(p: &GaitProblem, sol: &mut SqpSolution, sqp: &SqpSetting
 
 /// The point a run returns, with its objective and largest violation: the last iterate
 /// if it converged, else the best one it saw (the best feasible, or the least violating).
-fn returned_point(sol: &crate::optim::SqpSolution) -> (&[f64], f64, f64) {
+fn returned_point(sol: &SqpSolution) -> (&[f64], f64, f64) {
     match sol.best() {
         Some(b) if sol.status != Status::Converged => (&b.x, b.f, b.max_violation),
         _ => (&sol.x, sol.f, sol.max_violation),
@@ -306,13 +307,13 @@ fn run_starts(
         ));
     }
     let y0 = prob.to_scaled(start_chart);
-    let (lo, hi) = crate::optim::Nlp::bounds(&prob);
+    let (lo, hi) = prob.bounds();
     let mut kept_start = 0;
     let mut starts = Vec::new();
     let mut evaluations = 0;
     // One start: its own problem (each has its own residual cache), the same arithmetic
     // whichever thread runs it, so the outcome does not depend on the thread count.
-    let run_start = |k: usize| -> Result<crate::optim::SqpSolution> {
+    let run_start = |k: usize| -> Result<SqpSolution> {
         let mut y = y0.clone();
         if k > 0 {
             let mut state =
@@ -340,7 +341,7 @@ fn run_starts(
     };
     // Starts run in parallel (a verbose log stays readable only in sequence); they are
     // compared in index order below.
-    let solutions: Vec<Result<crate::optim::SqpSolution>> = if sqp.verbose || settings.starts == 1 {
+    let solutions: Vec<Result<SqpSolution>> = if sqp.verbose || settings.starts == 1 {
         (0..settings.starts).map(run_start).collect()
     } else {
         (0..settings.starts)
@@ -349,7 +350,7 @@ fn run_starts(
             .collect()
     };
     // Starts are compared, summarised and judged feasible at the point each returns.
-    let mut best: Option<(f64, f64, bool, crate::optim::SqpSolution)> = None;
+    let mut best: Option<(f64, f64, bool, SqpSolution)> = None;
     for (k, sol) in solutions.into_iter().enumerate() {
         let sol = sol?;
         evaluations += sol.evaluations;

@@ -104,6 +104,22 @@ pub struct IterationRecord {
 
 impl PartialEq for IterationRecord {
     fn eq(&self, o: &Self) -> bool {
+        // Exhaustive: a new field fails to compile here until it is compared (or skipped).
+        let IterationRecord {
+            iteration: _,
+            objective: _,
+            max_violation: _,
+            step_norm: _,
+            kkt: _,
+            merit: _,
+            penalty: _,
+            alpha: _,
+            qp_status: _,
+            soc: _,
+            qp_inequalities: _,
+            hessian_reset: _,
+            elapsed_s: _,
+        } = self;
         self.iteration == o.iteration
             && self.objective == o.objective
             && self.max_violation == o.max_violation
