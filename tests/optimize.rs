@@ -38,12 +38,29 @@ fn run(kind: GaitKind, knee: KneeKind, converges: bool) {
             again.criterion,
             r.criterion
         );
-    } else {
+    } else if r.status == Status::Converged {
+        // Converged in a restart from a projected point, where the steps vanish but the
+        // stationarity measure scatters with the finite-difference noise times multipliers
+        // of 1e6: a restart from there finds nothing better and stops soon.
+        let settings = OptimizeSettings {
+            sqp: fbknee_core::optim::SqpSettings {
+                max_iterations: 20,
+                ..OptimizeSettings::default().sqp
+            },
+            ..OptimizeSettings::default()
+        };
+        let again = optimize_chart(&g, &r.chart, &settings).unwrap();
         assert!(
-            matches!(r.status, Status::Converged | Status::MaxIterations),
-            "{kind:?} {knee}: {:?}",
-            r.status
+            matches!(again.status, Status::Converged | Status::StepTooSmall)
+                && (again.criterion - r.criterion).abs() <= 1e-6 * r.criterion,
+            "{kind:?} {knee} restarted: {:?} after {} iterations, C_W {} vs {}",
+            again.status,
+            again.iterations,
+            again.criterion,
+            r.criterion
         );
+    } else {
+        assert_eq!(r.status, Status::MaxIterations, "{kind:?} {knee}");
     }
     // The start's summary describes the returned point (its best one if not converged).
     let kept = &r.starts[r.kept_start];
@@ -72,24 +89,64 @@ fn run(kind: GaitKind, knee: KneeKind, converges: bool) {
         .filter(|it| it.max_violation <= 1e-6)
         .map(|it| it.objective * prob.criterion_scale())
         .fold(f64::INFINITY, f64::min);
+    // (A converged run returns its last iterate, which the filter may have reached by
+    // trading an increase of C_W within the tolerances for a lower violation.)
+    let slack = if r.status == Status::Converged {
+        1e-6
+    } else {
+        1e-9
+    };
     assert!(
-        r.criterion <= best_logged * (1.0 + 1e-9),
+        r.criterion <= best_logged * (1.0 + slack),
         "{kind:?} {knee}: {} vs best feasible iterate {best_logged}",
         r.criterion
     );
-    let last = r.log.last().unwrap();
-    let last_cw = last.objective * prob.criterion_scale();
-    if r.status != Status::Converged
-        && last.max_violation > 1e-6
-        && last.max_violation <= 1e-2
-        && last_cw < best_logged
-    {
+    // One record per pass of the SQP (a failed line search adds a record at the same
+    // iteration), the last at the run's iteration count.
+    assert!(r.log.windows(2).all(|w| w[0].iteration <= w[1].iteration));
+    assert_eq!(r.log.last().unwrap().iteration, r.iterations);
+    // A restart from the projected last iterate continues the log from its iteration on.
+    let main_end = match r.restart_iteration {
+        Some(k) => r.log.iter().position(|it| it.iteration == k).unwrap(),
+        None => r.log.len(),
+    };
+    let main_log = &r.log[..main_end];
+    let cw = |it: &fbknee_core::optim::IterationRecord| it.objective * prob.criterion_scale();
+    let best_main = main_log
+        .iter()
+        .filter(|it| it.max_violation <= 1e-6)
+        .map(cw)
+        .fold(f64::INFINITY, f64::min);
+    let last = main_log.last().unwrap();
+    let last_cw = cw(last);
+    let projected = r.restart_iteration.is_some()
+        || (r.status != Status::Converged
+            && last.max_violation > 1e-6
+            && last.max_violation <= 1e-2
+            && last_cw < best_main);
+    if projected {
         // the nearly feasible last iterate was projected: a feasible point near its C_W
+        assert!(last.max_violation > 1e-6 && last.max_violation <= 1e-2);
         assert!(
-            r.criterion < best_logged && r.criterion <= 1.05 * last_cw,
-            "{kind:?} {knee}: {} (last iterate {last_cw} at {:.1e}, best feasible {best_logged})",
+            r.criterion < best_main && r.criterion <= 1.05 * last_cw,
+            "{kind:?} {knee}: {} (last iterate {last_cw} at {:.1e}, best feasible {best_main})",
             r.criterion,
             last.max_violation
+        );
+    }
+    if let Some(k) = r.restart_iteration {
+        // The restart from the projected point (one iteration after the main run's last)
+        // was kept: it converged no worse, or found a lower feasible point.
+        assert_eq!(k, last.iteration + 1);
+        let start = &r.log[main_end];
+        let start_cw = cw(start);
+        assert!(start.max_violation <= 1e-6 && start_cw < best_main);
+        assert!(
+            (r.status == Status::Converged && r.criterion <= start_cw * (1.0 + 1e-6))
+                || r.criterion < start_cw,
+            "{kind:?} {knee}: restart ended at {} ({:?}) from {start_cw}",
+            r.criterion,
+            r.status
         );
     }
     let ec = prob.evaluate_chart(&r.chart, false).unwrap();

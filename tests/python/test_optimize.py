@@ -37,6 +37,9 @@ def test_gait1_converges_below_the_start(gait, result):
     assert result.criterion < start
     assert result.iterations > 0 and result.evaluations > 0 and result.elapsed_s > 0
     assert "converged" in repr(result)
+    # converged in the main run: no restart, one log record per pass, the last at the count
+    assert result.restart_iteration is None
+    assert result.log[-1]["iteration"] == result.iterations
 
 
 def test_result_point_reproduces_its_evaluation(gait, result):

@@ -113,12 +113,19 @@ impl PyOptimizeResult {
         self.inner.chart_names.clone()
     }
 
-    /// SQP steps taken by the kept run.
+    /// SQP steps taken by the kept run (with a restart, see `restart_iteration`, those of
+    /// both runs and one for the projection).
     #[getter]
     fn iterations(&self) -> usize {
-        // The solver logs one record per pass and counts the passes whose step it accepted
-        // (those with a positive step length).
-        self.inner.log.iter().filter(|r| r.alpha > 0.0).count()
+        self.inner.iterations
+    }
+
+    /// `None`, or the iteration from which the log's records are those of a restart of the
+    /// SQP at the projection of the kept run's nearly feasible last iterate (kept because
+    /// it converged no worse or found a lower feasible point).
+    #[getter]
+    fn restart_iteration(&self) -> Option<usize> {
+        self.inner.restart_iteration
     }
 
     /// Gait evaluations over all starts (line searches; finite differences not counted).

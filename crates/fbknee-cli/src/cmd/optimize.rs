@@ -218,7 +218,7 @@ fn write_summary(
         (
             "status".to_string(),
             format!(
-                "{}{} after {} iterations (start {} of {})",
+                "{}{} after {} iterations (start {} of {}{})",
                 r.status,
                 if r.feasible {
                     ", feasible"
@@ -227,7 +227,12 @@ fn write_summary(
                 },
                 r.iterations,
                 r.kept_start + 1,
-                r.starts.len()
+                r.starts.len(),
+                match r.restart_iteration {
+                    Some(k) =>
+                        format!("; restarted at iteration {k} from its projected last iterate"),
+                    None => String::new(),
+                }
             ),
         ),
         ("C_W".to_string(), criterion_text(rec, r.criterion, 4)),

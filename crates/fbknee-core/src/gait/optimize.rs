@@ -3,7 +3,8 @@
 //! is kept (or, if none is feasible, the least violating one), and a failed run still
 //! returns its best point, status and worst constraints. A run that did not converge has
 //! its nearly feasible last iterate projected onto the constraints first (its best point
-//! may be that projection).
+//! may be that projection), and the SQP restarted from the projection (kept if it
+//! converges no worse or finds a lower feasible point).
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -120,8 +121,14 @@ pub struct OptimizeResult {
     pub log: Vec<IterationRecord>,
     /// Index of the kept start.
     pub kept_start: usize,
-    /// SQP iterations of the kept start.
+    /// SQP iterations of the kept start (with a restart, see `restart_iteration`, those of
+    /// both runs and one for the projection).
     pub iterations: usize,
+    /// `Some(k)`: the kept run used up its iterations (or stalled), its nearly feasible
+    /// last iterate was projected onto the constraints and the SQP restarted there; the
+    /// log's records from iteration `k` on are the restart's (the first is the projected
+    /// point). `None`: no restart was kept.
+    pub restart_iteration: Option<usize>,
     /// One line per start.
     pub starts: Vec<StartSummary>,
     /// Gait evaluations over all starts (line searches; finite differences not counted).
@@ -195,14 +202,14 @@ impl Nlp for Projection<'_> {
 /// feasible objective, project it onto the feasible set ([`Projection`]); a feasible
 /// projection with a lower C_W becomes the run's best feasible point (its status stays
 /// what the SQP said). The projection's evaluations are added to the run's.
-fn project_last_iterate(p: &GaitProblem, sol: &mut SqpSolution, sqp: &SqpSettings) {
+fn project_last_iterate(p: &GaitProblem, sol: &mut SqpSolution, sqp: &SqpSettings) -> bool {
     let best_f = sol.best_feasible.as_ref().map_or(f64::INFINITY, |b| b.f);
     let worth_it = sol.status != Status::Converged
         && sol.max_violation > sqp.tol_feasibility
         && sol.max_violation <= PROJECT_MAX_VIOLATION
         && sol.f < best_f;
     if !worth_it {
-        return;
+        return false;
     }
     let nlp = Projection {
         prob: p,
@@ -214,17 +221,18 @@ fn project_last_iterate(p: &GaitProblem, sol: &mut SqpSolution, sqp: &SqpSetting
         ..sqp.clone()
     };
     let Ok(proj) = Solver::solve(&nlp, &sol.x, &settings) else {
-        return;
+        return false;
     };
-    sol.evaluations += proj.evaluations;
+    // (+1: C_W at the projected point, below)
+    sol.evaluations += proj.evaluations + 1;
     let Some(point) = proj.best_feasible else {
-        return;
+        return false;
     };
     // C_W there (the projection's own values hold the distance instead)
     let mut v = Values::new(0, p.n_ineq());
     // (evaluate fails on a non-finite value, so `v.f` compares)
     if p.evaluate(&point.x, &mut v).is_err() || v.f >= best_f {
-        return;
+        return false;
     }
     sol.best_feasible = Some(BestPoint {
         x: point.x,
@@ -232,6 +240,72 @@ fn project_last_iterate(p: &GaitProblem, sol: &mut SqpSolution, sqp: &SqpSetting
         max_violation: v.max_violation(),
         iteration: sol.iterations,
     });
+    true
+}
+
+/// Iteration limit of the SQP restarted from a projected point ([`polish`]).
+const POLISH_ITERATIONS: usize = 100;
+
+/// Restarts the SQP from the projected point of a run that used up its iterations
+/// (a fresh Hessian model there often converges within a few iterations, where the
+/// old one crawled). The restart is kept if it converges at a C_W no worse than the
+/// projection's (to a relative 1e-6) or ends at a feasible point below it: the run then
+/// continues in the restart (its status, multipliers and last iterate), its log goes on
+/// with the restart's records (the first is the projected point, counted as one
+/// iteration), and the counts add up. A restart not kept still adds its evaluations.
+/// Returns the iteration number of the projected point in the log if the restart is kept.
+fn polish(
+    p: &GaitProblem,
+    sol: &mut SqpSolution,
+    sqp: &SqpSettings,
+    offset_s: f64,
+) -> Option<usize> {
+    let start = sol.best_feasible.clone()?;
+    let settings = SqpSettings {
+        max_iterations: POLISH_ITERATIONS,
+        ..sqp.clone()
+    };
+    let mut re = Solver::solve(p, &start.x, &settings).ok()?;
+    sol.evaluations += re.evaluations;
+    sol.derivative_evaluations += re.derivative_evaluations;
+    sol.qp_solves += re.qp_solves;
+    let (_, f, viol) = returned_point(&re);
+    let converged_no_worse = re.status == Status::Converged
+        && viol <= sqp.tol_feasibility
+        && f <= start.f + 1e-6 * start.f.abs();
+    let lower = re.best_feasible.as_ref().is_some_and(|b| b.f < start.f);
+    if !(converged_no_worse || lower) {
+        return None;
+    }
+    let base = sol.iterations + 1;
+    for rec in &mut re.log {
+        rec.iteration += base;
+        rec.elapsed_s += offset_s;
+    }
+    for b in [&mut re.best_feasible, &mut re.least_violation]
+        .into_iter()
+        .flatten()
+    {
+        b.iteration += base;
+    }
+    // the better of the two runs' best points
+    if re.best_feasible.as_ref().is_none_or(|b| b.f > start.f) {
+        re.best_feasible = Some(start);
+    }
+    if let (Some(a), Some(b)) = (&sol.least_violation, &re.least_violation) {
+        if a.max_violation < b.max_violation {
+            re.least_violation = Some(a.clone());
+        }
+    }
+    let mut log = std::mem::take(&mut sol.log);
+    log.append(&mut re.log);
+    re.log = log;
+    re.iterations += base;
+    re.evaluations = sol.evaluations;
+    re.derivative_evaluations = sol.derivative_evaluations;
+    re.qp_solves = sol.qp_solves;
+    *sol = re;
+    Some(base)
 }
 
 /// The point a run returns, with its objective and largest violation: the last iterate
@@ -290,6 +364,9 @@ fn sqp_settings(gait: &Gait, settings: &OptimizeSettings) -> Result<SqpSettings>
     Ok(sqp)
 }
 
+/// One start's outcome: its solution and where a kept restart begins in its log.
+type StartRun = (SqpSolution, Option<usize>);
+
 /// The multistart from `start_chart` on `prob` (the problem of start 0), timed from `t0`.
 fn run_starts(
     gait: &Gait,
@@ -313,7 +390,7 @@ fn run_starts(
     let mut evaluations = 0;
     // One start: its own problem (each has its own residual cache), the same arithmetic
     // whichever thread runs it, so the outcome does not depend on the thread count.
-    let run_start = |k: usize| -> Result<SqpSolution> {
+    let run_start = |k: usize| -> Result<StartRun> {
         let mut y = y0.clone();
         if k > 0 {
             let mut state =
@@ -334,14 +411,18 @@ fn run_starts(
             own = GaitProblem::new(gait.clone())?;
             &own
         };
+        let t = std::time::Instant::now();
         let mut sol = Solver::solve(p, &y, sqp)
             .map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))?;
-        project_last_iterate(p, &mut sol, sqp);
-        Ok(sol)
+        let mut restart = None;
+        if project_last_iterate(p, &mut sol, sqp) {
+            restart = polish(p, &mut sol, sqp, t.elapsed().as_secs_f64());
+        }
+        Ok((sol, restart))
     };
     // Starts run in parallel (a verbose log stays readable only in sequence); they are
     // compared in index order below.
-    let solutions: Vec<Result<SqpSolution>> = if sqp.verbose || settings.starts == 1 {
+    let solutions: Vec<Result<StartRun>> = if sqp.verbose || settings.starts == 1 {
         (0..settings.starts).map(run_start).collect()
     } else {
         (0..settings.starts)
@@ -350,11 +431,12 @@ fn run_starts(
             .collect()
     };
     // Starts are compared, summarised and judged feasible at the point each returns.
-    let mut best: Option<(f64, f64, bool, SqpSolution)> = None;
-    for (k, sol) in solutions.into_iter().enumerate() {
-        let sol = sol?;
+    let mut best: Option<(f64, f64, bool, StartRun)> = None;
+    for (k, run) in solutions.into_iter().enumerate() {
+        let run = run?;
+        let sol = &run.0;
         evaluations += sol.evaluations;
-        let (_, f, viol) = returned_point(&sol);
+        let (_, f, viol) = returned_point(sol);
         let feasible = viol <= settings.feasibility_tolerance && f.is_finite();
         starts.push(StartSummary {
             start: k,
@@ -374,10 +456,10 @@ fn run_starts(
         };
         if better {
             kept_start = k;
-            best = Some((f, viol, feasible, sol));
+            best = Some((f, viol, feasible, run));
         }
     }
-    let (_, _, feasible, sol) =
+    let (_, _, feasible, (sol, restart_iteration)) =
         best.ok_or_else(|| Error::invalid("starts", 0.0, "no start ran"))?;
     let chart = prob.from_scaled(returned_point(&sol).0);
     let eval = prob.evaluate_chart(&chart, true)?;
@@ -400,6 +482,7 @@ fn run_starts(
         chart_names: prob.chart_names().iter().map(|s| s.to_string()).collect(),
         record,
         iterations: sol.iterations,
+        restart_iteration,
         kept_start,
         log: sol.log,
         starts,
