@@ -287,3 +287,76 @@ fn bad_parameter_vectors_are_errors() {
     p2[9] = 10.0; // T_DS longer than the step
     assert!(g2.evaluate(&p2, false).is_err());
 }
+
+/// The gait-2 chart gives the double-support end by the rear knee's flexion; the rear
+/// foot angle `q_foot2` follows from the rear toe on the ground. Through a flat rear foot
+/// (`q_foot2 = 0`) that map, and with it `C_W`, must stay continuous: the point beyond is
+/// rejected by the constraint `ds.foot2_angle_nonpos[n]`, not by jumping to the other
+/// solution (the foot turned by about -2.4 rad, `C_W` eight orders of magnitude higher),
+/// a cliff the SQP used to stall against.
+#[test]
+fn double_support_end_is_continuous_through_a_flat_rear_foot() {
+    use fbknee_core::gait::problem::GaitProblem;
+    for knee in [KneeKind::Crossed, KneeKind::Revolute] {
+        let g = gait(GaitKind::Two, knee);
+        let prob = GaitProblem::new(g.clone()).unwrap();
+        assert_eq!(prob.chart_names()[0], "theta_rear(T_DS)");
+        let z0 = prob.chart_from_params(&initial_guess(&g).unwrap()).unwrap();
+        let at = |th: f64| {
+            let mut z = z0.clone();
+            z[0] = th;
+            z
+        };
+        let foot = |th: f64| prob.params_from_chart(&at(th)).unwrap()[0];
+        // The start has the heel up; straighten the rear knee until the foot is flat.
+        let (mut lo, mut hi) = (z0[0], z0[0]);
+        assert!(foot(lo) < 0.0, "{knee}: {}", foot(lo));
+        let step = if foot(z0[0] + 1e-3) > foot(z0[0]) {
+            1e-2
+        } else {
+            -1e-2
+        };
+        for _ in 0..200 {
+            hi += step;
+            if foot(hi) > 0.0 {
+                break;
+            }
+            lo = hi;
+        }
+        assert!(foot(hi) > 0.0, "{knee}: no flat rear foot near the start");
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if foot(mid) > 0.0 {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let h = 1e-6 * step.signum();
+        let (before, after) = (foot(lo - h), foot(hi + h));
+        assert!(
+            before <= 0.0 && after > 0.0 && (after - before).abs() < 1e-4,
+            "{knee}: q_foot2 {before} -> {after}"
+        );
+        let names = g
+            .constraint_names(&prob.params_from_chart(&at(hi + h)).unwrap())
+            .unwrap();
+        let n = g.settings().samples_ds;
+        let row = names
+            .iter()
+            .position(|c| c.name == format!("ds.foot2_angle_nonpos[{n}]"))
+            .unwrap();
+        let (ea, eb) = (
+            prob.evaluate_chart(&at(lo - h), false).unwrap(),
+            prob.evaluate_chart(&at(hi + h), false).unwrap(),
+        );
+        assert!(
+            (eb.criterion - ea.criterion).abs() < 1e-3 * ea.criterion,
+            "{knee}: C_W {} -> {}",
+            ea.criterion,
+            eb.criterion
+        );
+        assert!(ea.constraints[row] <= 0.0 && eb.constraints[row] > 0.0);
+        assert!((eb.constraints[row] - after).abs() < 1e-12);
+    }
+}

@@ -487,9 +487,14 @@ pub fn evaluate_config(
 /// The double-support end configuration from a chart that avoids the rear leg's fold:
 /// front shin angle `q_shin1`, front flexion `theta1` (front foot flat, ankle at
 /// `(0, H_p)`), trunk, and the rear knee's flexion `theta_rear`; the rear foot angle
-/// follows from the rear toe at `(L_p - l_p - step, 0)` (the solution with the heel up,
-/// closest to flat). Returns `[q_foot2, q_shin1, q_thigh1, q_trunk]` (the public
-/// double-support end parameters).
+/// follows from the rear toe at `(L_p - l_p - step, 0)`: of the two solutions, the one
+/// closest to flat. That is the heel-up one (`q_foot2 <= 0`) wherever one is near flat;
+/// where the heel would have to sink below the ground (`q_foot2 > 0`) the chart goes on
+/// continuously and the constraint `ds.foot2_angle_nonpos[n]` rejects the point (the
+/// other solution, the foot turned by about -2.4 rad, made `C_W` jump by eight orders of
+/// magnitude across `q_foot2 = 0`, a cliff that stalled the SQP on the gait-2 optima
+/// whose rear foot stays flat). Returns `[q_foot2, q_shin1, q_thigh1, q_trunk]` (the
+/// public double-support end parameters).
 pub fn ds_end_from_chart(
     gait: &Gait,
     q_shin1: f64,
@@ -539,15 +544,11 @@ pub fn ds_end_from_chart(
         // toe - ankle = R(q_foot2) r.
         let tv = toe - ankle;
         let q = crate::math::wrap_angle(tv.y.atan2(tv.x) - r.y.atan2(r.x));
-        if q <= 1e-12 && best.is_none_or(|b| q > b) {
+        if best.is_none_or(|b| q.abs() < b.abs()) {
             best = Some(q);
         }
     }
-    let q_foot2 = best.ok_or_else(|| Error::OutOfReach {
-        what: "rear foot angle (no heel-up solution)".into(),
-        value: 0.0,
-        lo: -std::f64::consts::FRAC_PI_2,
-        hi: 0.0,
-    })?;
+    // (two candidates were compared: `best` is set)
+    let q_foot2 = best.unwrap_or(0.0);
     Ok([q_foot2, q_shin1, q_shin1 + theta1, q_trunk])
 }
