@@ -149,6 +149,39 @@ fn run(kind: GaitKind, knee: KneeKind, converges: bool) {
             r.status
         );
     }
+    // No cliff next to the optimum: along every chart variable, the constraints 1e-4 away
+    // follow their finite-difference Jacobian (a discontinuity of the evaluation, like the
+    // rear foot chart's old jump to its other solution, would leave residuals of 1e4).
+    let y = prob.to_scaled(&r.chart);
+    let mut d = Derivatives::new(prob.n(), 0, prob.n_ineq());
+    prob.derivatives(&y, &mut d).unwrap();
+    let mut v0 = Values::new(0, prob.n_ineq());
+    prob.evaluate(&y, &mut v0).unwrap();
+    let mut v = Values::new(0, prob.n_ineq());
+    let mut probed = 0;
+    for j in 0..prob.n() {
+        for s in [-1e-4, 1e-4] {
+            let t = s * y[j].abs().max(1.0);
+            let mut yt = y.clone();
+            yt[j] += t;
+            if prob.evaluate(&yt, &mut v).is_err() {
+                continue;
+            }
+            probed += 1;
+            let worst = (0..prob.n_ineq())
+                .map(|i| (v.ineq[i] - v0.ineq[i] - t * d.jac_ineq[(i, j)]).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-2,
+                "{kind:?} {knee}: a step of {t:e} in {} leaves a residual {worst:e}",
+                prob.chart_names()[j]
+            );
+        }
+    }
+    assert!(
+        probed >= prob.n(),
+        "{kind:?} {knee}: only {probed} probes evaluated"
+    );
     let ec = prob.evaluate_chart(&r.chart, false).unwrap();
     assert!((ec.criterion - r.criterion).abs() < 1e-9 * r.criterion);
     let e = g.evaluate(&r.params, false).unwrap();
