@@ -538,17 +538,12 @@ pub fn ds_end_from_chart(
     let e = delta / l;
     let a = (l * l + len * len - rt * rt) / (2.0 * l);
     let h = (len * len - a * a).max(0.0).sqrt();
-    let mut best: Option<f64> = None;
-    for s in [1.0, -1.0] {
+    let [q_a, q_b] = [1.0, -1.0].map(|s| {
         let ankle = hip + e * a + crate::math::perp(&e) * (s * h);
         // toe - ankle = R(q_foot2) r.
         let tv = toe - ankle;
-        let q = crate::math::wrap_angle(tv.y.atan2(tv.x) - r.y.atan2(r.x));
-        if best.is_none_or(|b| q.abs() < b.abs()) {
-            best = Some(q);
-        }
-    }
-    // (two candidates were compared: `best` is set)
-    let q_foot2 = best.unwrap_or(0.0);
+        crate::math::wrap_angle(tv.y.atan2(tv.x) - r.y.atan2(r.x))
+    });
+    let q_foot2 = if q_b.abs() < q_a.abs() { q_b } else { q_a };
     Ok([q_foot2, q_shin1, q_shin1 + theta1, q_trunk])
 }

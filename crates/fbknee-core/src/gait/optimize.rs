@@ -201,7 +201,8 @@ impl Nlp for Projection<'_> {
 /// 349.7). If the last iterate is within [`PROJECT_MAX_VIOLATION`] and below the best
 /// feasible objective, project it onto the feasible set ([`Projection`]); a feasible
 /// projection with a lower C_W becomes the run's best feasible point (its status stays
-/// what the SQP said). The projection's evaluations are added to the run's.
+/// what the SQP said). The projection's evaluations, derivative passes and QP solves are
+/// added to the run's.
 fn project_last_iterate(p: &GaitProblem, sol: &mut SqpSolution, sqp: &SqpSettings) -> bool {
     let best_f = sol.best_feasible.as_ref().map_or(f64::INFINITY, |b| b.f);
     let worth_it = sol.status != Status::Converged
@@ -223,12 +224,14 @@ fn project_last_iterate(p: &GaitProblem, sol: &mut SqpSolution, sqp: &SqpSetting
     let Ok(proj) = Solver::solve(&nlp, &sol.x, &settings) else {
         return false;
     };
-    // (+1: C_W at the projected point, below)
-    sol.evaluations += proj.evaluations + 1;
+    sol.evaluations += proj.evaluations;
+    sol.derivative_evaluations += proj.derivative_evaluations;
+    sol.qp_solves += proj.qp_solves;
     let Some(point) = proj.best_feasible else {
         return false;
     };
     // C_W there (the projection's own values hold the distance instead)
+    sol.evaluations += 1;
     let mut v = Values::new(0, p.n_ineq());
     // (evaluate fails on a non-finite value, so `v.f` compares)
     if p.evaluate(&point.x, &mut v).is_err() || v.f >= best_f {
@@ -243,17 +246,21 @@ fn project_last_iterate(p: &GaitProblem, sol: &mut SqpSolution, sqp: &SqpSetting
     true
 }
 
-/// Iteration limit of the SQP restarted from a projected point ([`polish`]).
+/// Iteration limit of the SQP restarted from a projected point ([`polish`]), and no more
+/// than the run's own `max_iterations`.
 const POLISH_ITERATIONS: usize = 100;
 
-/// Restarts the SQP from the projected point of a run that used up its iterations
-/// (a fresh Hessian model there often converges within a few iterations, where the
-/// old one crawled). The restart is kept if it converges at a C_W no worse than the
-/// projection's (to a relative 1e-6) or ends at a feasible point below it: the run then
-/// continues in the restart (its status, multipliers and last iterate), its log goes on
-/// with the restart's records (the first is the projected point, counted as one
-/// iteration), and the counts add up. A restart not kept still adds its evaluations.
-/// Returns the iteration number of the projected point in the log if the restart is kept.
+/// Restarts the SQP from the projected point of a run that did not converge (mostly: that
+/// used up its iterations; a fresh Hessian model there often converges within a few
+/// iterations, where the old one crawled). The restart is kept if the point it returns
+/// is feasible and either below the projection's C_W or converged no worse than it (to a
+/// relative 1e-6): the run then continues in the restart (its status, multipliers and
+/// last iterate), its log goes on with the restart's records (the first is the projected
+/// point, numbered one after the main run's iteration count; their `elapsed_s` counts
+/// from the main run's start), and the counts add up, so the run's iterations may exceed
+/// `max_iterations` by up to `min(POLISH_ITERATIONS, max_iterations) + 1`. A restart not
+/// kept still adds its evaluations. Returns the projected point's iteration number in the
+/// log if the restart is kept.
 fn polish(
     p: &GaitProblem,
     sol: &mut SqpSolution,
@@ -262,19 +269,18 @@ fn polish(
 ) -> Option<usize> {
     let start = sol.best_feasible.clone()?;
     let settings = SqpSettings {
-        max_iterations: POLISH_ITERATIONS,
+        max_iterations: POLISH_ITERATIONS.min(sqp.max_iterations),
         ..sqp.clone()
     };
     let mut re = Solver::solve(p, &start.x, &settings).ok()?;
     sol.evaluations += re.evaluations;
     sol.derivative_evaluations += re.derivative_evaluations;
     sol.qp_solves += re.qp_solves;
+    // judged at the point the restart returns (its last iterate if it converged)
     let (_, f, viol) = returned_point(&re);
-    let converged_no_worse = re.status == Status::Converged
-        && viol <= sqp.tol_feasibility
-        && f <= start.f + 1e-6 * start.f.abs();
-    let lower = re.best_feasible.as_ref().is_some_and(|b| b.f < start.f);
-    if !(converged_no_worse || lower) {
+    let keep = viol <= sqp.tol_feasibility
+        && (f < start.f || (re.status == Status::Converged && f <= start.f + 1e-6 * start.f.abs()));
+    if !keep {
         return None;
     }
     let base = sol.iterations + 1;
@@ -288,9 +294,13 @@ fn polish(
     {
         b.iteration += base;
     }
-    // the better of the two runs' best points
+    // the better of the two runs' best points (the restart's first iterate is the
+    // projected point itself, so this only guards)
     if re.best_feasible.as_ref().is_none_or(|b| b.f > start.f) {
-        re.best_feasible = Some(start);
+        re.best_feasible = Some(BestPoint {
+            iteration: base,
+            ..start
+        });
     }
     if let (Some(a), Some(b)) = (&sol.least_violation, &re.least_violation) {
         if a.max_violation < b.max_violation {

@@ -96,7 +96,8 @@ pub struct IterationRecord {
     /// True if the Hessian approximation was reset in this iteration.
     pub hessian_reset: bool,
     /// Wall-clock seconds from the solver's start until `x_k` was available (its values
-    /// and derivatives evaluated). Timing only: it varies from run to run, everything
+    /// and derivatives evaluated; in the records of a restart that the gait optimisation
+    /// kept, from the main run's start). Timing only: it varies from run to run, everything
     /// else in the record does not. 0 in logs written before this field existed.
     #[serde(default)]
     pub elapsed_s: f64,
