@@ -83,12 +83,14 @@ fn run(kind: GaitKind, knee: KneeKind, converges: bool) {
     let prob = GaitProblem::new(g.clone()).unwrap();
     // The returned point is at least as good as every feasible iterate of the kept run
     // (better when a non-converged run's last iterate was projected onto the constraints).
-    let best_logged = r
-        .log
-        .iter()
-        .filter(|it| it.max_violation <= 1e-6)
-        .map(|it| it.objective * prob.criterion_scale())
-        .fold(f64::INFINITY, f64::min);
+    let cw = |it: &fbknee_core::optim::IterationRecord| it.objective * prob.criterion_scale();
+    let best_feasible_cw = |log: &[fbknee_core::optim::IterationRecord]| {
+        log.iter()
+            .filter(|it| it.max_violation <= 1e-6)
+            .map(cw)
+            .fold(f64::INFINITY, f64::min)
+    };
+    let best_logged = best_feasible_cw(&r.log);
     // (A converged run returns its last iterate, which the filter may have reached by
     // trading an increase of C_W within the tolerances for a lower violation.)
     let slack = if r.status == Status::Converged {
@@ -113,12 +115,7 @@ fn run(kind: GaitKind, knee: KneeKind, converges: bool) {
         None => r.log.len(),
     };
     let main_log = &r.log[..main_end];
-    let cw = |it: &fbknee_core::optim::IterationRecord| it.objective * prob.criterion_scale();
-    let best_main = main_log
-        .iter()
-        .filter(|it| it.max_violation <= 1e-6)
-        .map(cw)
-        .fold(f64::INFINITY, f64::min);
+    let best_main = best_feasible_cw(main_log);
     let last = main_log.last().unwrap();
     let last_cw = cw(last);
     let projected = r.restart_iteration.is_some()

@@ -294,14 +294,8 @@ fn polish(
     {
         b.iteration += base;
     }
-    // the better of the two runs' best points (the restart's first iterate is the
-    // projected point itself, so this only guards)
-    if re.best_feasible.as_ref().is_none_or(|b| b.f > start.f) {
-        re.best_feasible = Some(BestPoint {
-            iteration: base,
-            ..start
-        });
-    }
+    // (`re.best_feasible` is at or below the projected point: it is the restart's first
+    // iterate, feasible)
     if let (Some(a), Some(b)) = (&sol.least_violation, &re.least_violation) {
         if a.max_violation < b.max_violation {
             re.least_violation = Some(a.clone());
@@ -424,10 +418,11 @@ fn run_starts(
         let t = std::time::Instant::now();
         let mut sol = Solver::solve(p, &y, sqp)
             .map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))?;
-        let mut restart = None;
-        if project_last_iterate(p, &mut sol, sqp) {
-            restart = polish(p, &mut sol, sqp, t.elapsed().as_secs_f64());
-        }
+        let restart = if project_last_iterate(p, &mut sol, sqp) {
+            polish(p, &mut sol, sqp, t.elapsed().as_secs_f64())
+        } else {
+            None
+        };
         Ok((sol, restart))
     };
     // Starts run in parallel (a verbose log stays readable only in sequence); they are
