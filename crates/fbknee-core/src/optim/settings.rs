@@ -89,8 +89,9 @@ pub struct SqpSettings {
     /// `c_i / max(1, |grad c_i|) > -t` or a positive multiplier first, then the
     /// rows its step violates, until the step satisfies every row of the QP.
     /// The step is the same as with every row at once; each Clarabel solve sees
-    /// fewer rows (3-5x faster on gait 2). `None`: every row in one solve.
-    /// Default: Some(0.02).
+    /// fewer rows. A small `t` is cheapest: a few more solves of far smaller QPs
+    /// (gait 2 at 0.0002: ~55 rows per solve for ~20 active, 1.5 solves per QP).
+    /// `None`: every row in one solve. Default: Some(0.0002).
     pub qp_working_set: Option<f64>,
     /// Constraint screening: only inequalities with `c_i / max(1, |grad c_i|) > -threshold` enter the QP (others are re-added if a trial point violates them). Default: None (all enter).
     pub screening: Option<f64>,
@@ -126,7 +127,7 @@ impl Default for SqpSettings {
             min_step: 1e-10,
             second_order_correction: true,
             line_search: LineSearchMode::Filter,
-            qp_working_set: Some(0.02),
+            qp_working_set: Some(2e-4),
             elastic_penalty_initial: 100.0,
             elastic_penalty_growth: 10.0,
             elastic_penalty_max: 1e8,
