@@ -344,3 +344,70 @@ fn impossible_four_bars_are_typed_errors() {
     let e = m.validate().unwrap_err();
     assert!(matches!(e, Error::CannotAssemble { .. }), "{e}");
 }
+
+/// The leg's inverse kinematics (safeguarded Newton on the leg length): for every knee
+/// and flexions on both sides of the flexion of maximum reach, the length of a flexion
+/// leads back to that flexion on its branch, and `SmallestNonNegative` picks the smaller
+/// non-negative of the two.
+#[test]
+fn flexion_for_length_inverts_the_leg_length_on_each_branch() {
+    use fbknee_core::kinematics::leg::{FlexionBranch, LegGeometry};
+    for knee in [KneeKind::Revolute, KneeKind::Crossed, KneeKind::Open] {
+        let leg = LegGeometry::new(&Model::with_knee(knee)).unwrap();
+        let (ts, reach) = leg.max_reach();
+        let mut checked = 0;
+        // -34 to 57 degrees: inside every knee's searched range (the open knee's ends
+        // near 1.02 rad)
+        for i in 0..=120 {
+            let th = -0.6 + 1.6 * i as f64 / 120.0;
+            if (th - ts).abs() < 0.02 {
+                continue; // the length is flat there: the flexion is ill-conditioned
+            }
+            let Ok(len) = leg.length(th) else {
+                continue; // outside the four-bar's range
+            };
+            let branch = if th < ts {
+                FlexionBranch::Extended
+            } else {
+                FlexionBranch::Flexed
+            };
+            let back = leg.flexion_for_length(len, branch).unwrap();
+            assert!(
+                (back - th).abs() < 1e-11,
+                "{knee:?} theta {th}: {back} (len {len})"
+            );
+            let dl = leg.length(back).unwrap() - len;
+            assert!(dl.abs() < 1e-14, "{knee:?} theta {th}: length off by {dl}");
+            // the other branch meets the same length at the mirror flexion
+            let other = if th < ts {
+                FlexionBranch::Flexed
+            } else {
+                FlexionBranch::Extended
+            };
+            if let Ok(o) = leg.flexion_for_length(len, other) {
+                assert!((leg.length(o).unwrap() - len).abs() < 1e-14);
+                assert!((o - ts) * (th - ts) <= 0.0, "{knee:?} {th}: {o} same side");
+                let smallest = leg
+                    .flexion_for_length(len, FlexionBranch::SmallestNonNegative)
+                    .unwrap();
+                let (lo, hi) = (th.min(o), th.max(o));
+                let want = if lo >= 0.0 { lo } else { hi };
+                assert!((smallest - want).abs() < 1e-11, "{knee:?} {th}: {smallest}");
+            }
+            checked += 1;
+        }
+        assert!(checked > 100);
+        // at full reach: the flexion of maximum reach; beyond: a typed error
+        assert!(
+            (leg.flexion_for_length(reach, FlexionBranch::Flexed)
+                .unwrap()
+                - ts)
+                .abs()
+                < 1e-6
+        );
+        assert!(matches!(
+            leg.flexion_for_length(reach * 1.001, FlexionBranch::Flexed),
+            Err(Error::OutOfReach { .. })
+        ));
+    }
+}

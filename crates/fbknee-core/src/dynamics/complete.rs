@@ -32,9 +32,12 @@ pub const DOUBLE_SUPPORT_COORDS: [&str; 5] =
 
 fn check3(what: &str, q: &[f64], qd: &[f64], qdd: &[f64], n: usize) -> Result<()> {
     for (suffix, a) in [("", q), ("d", qd), ("dd", qdd)] {
-        let name = format!("{what}{suffix}");
-        check_len(&name, a, n)?;
-        check_finite(&name, a)?;
+        // The name is only built for an error: this runs for every gait sample.
+        if a.len() != n || a.iter().any(|v| !v.is_finite()) {
+            let name = format!("{what}{suffix}");
+            check_len(&name, a, n)?;
+            check_finite(&name, a)?;
+        }
     }
     Ok(())
 }

@@ -127,11 +127,18 @@ impl LegGeometry {
                 hi: reach,
             });
         }
+        // Safeguarded Newton on g(t) = |w(t)| - len (Numerical Recipes' `rtsafe`): a
+        // Newton step when it stays inside the bracket and shrinks |g| fast enough, a
+        // bisection otherwise. ~5 leg evaluations instead of bisection's ~50; the
+        // bracket keeps the root on the branch.
         let solve = |lo: f64, hi: f64| -> Result<f64> {
-            let g = |t: f64| self.length(t).map(|l| l - len);
-            let (mut a, mut b) = (lo, hi);
-            let mut ga = g(a)?;
-            let gb = g(b)?;
+            let g = |t: f64| -> Result<(f64, f64)> {
+                let (w, dw, _) = self.hip_to_ankle(t)?;
+                let l = w.norm();
+                Ok((l - len, if l > 0.0 { w.dot(&dw) / l } else { 0.0 }))
+            };
+            let (ga, _) = g(lo)?;
+            let (gb, _) = g(hi)?;
             if ga * gb > 0.0 {
                 return Err(Error::OutOfReach {
                     what: "leg length".into(),
@@ -140,20 +147,42 @@ impl LegGeometry {
                     hi: reach,
                 });
             }
+            if ga == 0.0 {
+                return Ok(lo);
+            }
+            if gb == 0.0 {
+                return Ok(hi);
+            }
+            // Orient the bracket so that g(neg) < 0 < g(pos).
+            let (mut neg, mut pos) = if ga < 0.0 { (lo, hi) } else { (hi, lo) };
+            let mut t = 0.5 * (lo + hi);
+            let (mut dx_old, mut dx) = ((hi - lo).abs(), (hi - lo).abs());
+            let (mut gt, mut dg) = g(t)?;
             for _ in 0..200 {
-                let m = 0.5 * (a + b);
-                let gm = g(m)?;
-                if (gm > 0.0) == (ga > 0.0) {
-                    a = m;
-                    ga = gm;
+                let newton_ok = ((t - pos) * dg - gt) * ((t - neg) * dg - gt) < 0.0
+                    && (2.0 * gt).abs() <= (dx_old * dg).abs();
+                dx_old = dx;
+                if newton_ok {
+                    dx = gt / dg;
+                    t -= dx;
                 } else {
-                    b = m;
+                    dx = 0.5 * (pos - neg);
+                    t = neg + dx;
                 }
-                if (b - a).abs() < 1e-15 {
+                if dx.abs() < 1e-15 || (pos - neg).abs() < 1e-15 {
                     break;
                 }
+                (gt, dg) = g(t)?;
+                if gt == 0.0 {
+                    break;
+                }
+                if gt < 0.0 {
+                    neg = t;
+                } else {
+                    pos = t;
+                }
             }
-            Ok(0.5 * (a + b))
+            Ok(t)
         };
         let (lo, hi) = self.range;
         let extended = || solve(lo, ts);
