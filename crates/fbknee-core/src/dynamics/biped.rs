@@ -437,17 +437,21 @@ impl Biped {
     /// [`Biped::compute`] without argument checks (sizes are `debug_assert`ed).
     pub fn compute_unchecked(&self, x: &[f64], xd: &[f64], data: &mut BipedData) {
         debug_assert_eq!(x.len(), self.n());
+        self.compute_trig(&Trig::new(x), xd, data);
+    }
+
+    /// [`Biped::compute_unchecked`] from the [`Trig`] table of `x`.
+    pub(crate) fn compute_trig(&self, t: &Trig, xd: &[f64], data: &mut BipedData) {
         debug_assert_eq!(xd.len(), self.n());
         let g = self.model.gravity;
         data.mass_matrix.fill(0.0);
         data.bias.fill(0.0);
         data.gravity.fill(0.0);
-        let t = Trig::new(x);
         for b in &self.bodies {
             b.com.add_point_mass(
                 b.mass,
                 g,
-                &t,
+                t,
                 xd,
                 &mut data.mass_matrix,
                 &mut data.bias,
@@ -457,7 +461,7 @@ impl Biped {
                 data.mass_matrix[(k, k)] += b.inertia;
             }
         }
-        self.loops_into_trig(&t, xd, &mut data.loop_jacobian, &mut data.loop_bias);
+        self.loops_into_trig(t, xd, &mut data.loop_jacobian, &mut data.loop_bias);
         self.actuation_into(&mut data.actuation);
     }
 
@@ -472,7 +476,7 @@ impl Biped {
         self.loops_into_trig(&Trig::new(x), xd, jac, jdxd);
     }
 
-    fn loops_into_trig(
+    pub(crate) fn loops_into_trig(
         &self,
         t: &Trig,
         xd: &[f64],
@@ -525,6 +529,8 @@ impl Biped {
     }
 
     /// Writes a contact's Jacobian rows (from `row`) and `J̇ ẋ` entries.
+    ///
+    /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn contact_into(
         &self,
         c: Contact,
@@ -534,9 +540,23 @@ impl Biped {
         jdxd: &mut DVector<f64>,
         row: usize,
     ) {
+        self.assert_len("x", x);
+        self.contact_into_trig(c, &Trig::new(x), xd, jac, jdxd, row);
+    }
+
+    /// [`Biped::contact_into`] from the [`Trig`] table of `x` (the same values).
+    pub(crate) fn contact_into_trig(
+        &self,
+        c: Contact,
+        t: &Trig,
+        xd: &[f64],
+        jac: &mut DMatrix<f64>,
+        jdxd: &mut DVector<f64>,
+        row: usize,
+    ) {
         let (chain, flat) = self.contact_chain(c);
-        chain.jacobian_into(x, jac, row);
-        let jd = chain.jdot_xd(x, xd);
+        chain.jacobian_into_trig(t, jac, row);
+        let jd = chain.jdot_xd_trig(t, xd);
         jdxd[row] = jd.x;
         jdxd[row + 1] = jd.y;
         if flat {
@@ -549,15 +569,28 @@ impl Biped {
     }
 
     /// A contact's Jacobian and `J̇ ẋ` (allocating).
+    ///
+    /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn contact_jacobian(
         &self,
         c: Contact,
         x: &[f64],
         xd: &[f64],
     ) -> (DMatrix<f64>, DVector<f64>) {
+        self.assert_len("x", x);
+        self.contact_jacobian_trig(c, &Trig::new(x), xd)
+    }
+
+    /// [`Biped::contact_jacobian`] from the [`Trig`] table of `x`.
+    pub(crate) fn contact_jacobian_trig(
+        &self,
+        c: Contact,
+        t: &Trig,
+        xd: &[f64],
+    ) -> (DMatrix<f64>, DVector<f64>) {
         let mut j = DMatrix::zeros(c.rows(), self.n());
         let mut jd = DVector::zeros(c.rows());
-        self.contact_into(c, x, xd, &mut j, &mut jd, 0);
+        self.contact_into_trig(c, t, xd, &mut j, &mut jd, 0);
         (j, jd)
     }
 

@@ -7,6 +7,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::biped::{Biped, Contact};
+use super::chain::Trig;
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::kinematics::leg::FlexionBranch;
 use crate::math::Vec2;
@@ -78,14 +79,24 @@ impl Biped {
         xd: &[f64],
         contacts: &[Contact],
     ) -> (DMatrix<f64>, DVector<f64>) {
+        self.constraint_jacobian_trig(&Trig::new(x), xd, contacts)
+    }
+
+    /// [`Biped::constraint_jacobian`] from the [`Trig`] table of `x`.
+    fn constraint_jacobian_trig(
+        &self,
+        t: &Trig,
+        xd: &[f64],
+        contacts: &[Contact],
+    ) -> (DMatrix<f64>, DVector<f64>) {
         let nl = self.n_loop();
         let m = nl + contacts.iter().map(|c| c.rows()).sum::<usize>();
         let mut j = DMatrix::zeros(m, self.n());
         let mut jd = DVector::zeros(m);
-        self.loops_into(x, xd, &mut j, &mut jd);
+        self.loops_into_trig(t, xd, &mut j, &mut jd);
         let mut row = nl;
         for &c in contacts {
-            self.contact_into(c, x, xd, &mut j, &mut jd, row);
+            self.contact_into_trig(c, t, xd, &mut j, &mut jd, row);
             row += c.rows();
         }
         (j, jd)
@@ -106,7 +117,9 @@ impl Biped {
             xd[i] = 0.0;
             xdd[i] = 0.0;
         }
-        let (j, _) = self.constraint_jacobian(x, xd, contacts);
+        // One trig table for both passes (J does not depend on ẋ; J̇ ẋ needs the full ẋ).
+        let t = Trig::new(x);
+        let (j, _) = self.constraint_jacobian_trig(&t, xd, contacts);
         if j.nrows() != dep.len() {
             return Err(Error::DimensionMismatch {
                 what: "dependent coordinates".into(),
@@ -131,7 +144,7 @@ impl Biped {
             xd[i] = sol[k];
         }
         // Acceleration: J ẍ = -J̇ ẋ with the full ẋ.
-        let (_, jd) = self.constraint_jacobian(x, xd, contacts);
+        let (_, jd) = self.constraint_jacobian_trig(&t, xd, contacts);
         let rhs = -(&j * DVector::from_column_slice(xdd)) - jd;
         let sol = lu.solve(&rhs).ok_or_else(singular)?;
         for (k, &i) in dep.iter().enumerate() {

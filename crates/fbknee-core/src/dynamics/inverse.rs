@@ -7,6 +7,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::biped::{Biped, BipedData, Contact};
+use super::chain::Trig;
 use crate::error::{Error, Result};
 
 /// Forces of single support on the flat foot of leg 1.
@@ -75,11 +76,14 @@ impl Biped {
         xdd: &[f64],
         data: &mut BipedData,
     ) -> Result<SingleSupportForces> {
-        self.compute(x, xd, data)?;
+        self.check_state("x", x)?;
+        self.check_state("xd", xd)?;
         self.check_state("xdd", xdd)?;
+        let t = Trig::new(x);
+        self.compute_trig(&t, xd, data);
         let n = self.n();
         let nl = self.n_loop();
-        let (jc, _) = self.contact_jacobian(Contact::Flat(0), x, xd);
+        let (jc, _) = self.contact_jacobian_trig(Contact::Flat(0), &t, xd);
         let mut m = DMatrix::zeros(n, n);
         m.columns_mut(0, 6).copy_from(&data.actuation);
         m.columns_mut(6, nl)
@@ -187,17 +191,20 @@ impl Biped {
         rear_toe_fx: f64,
         data: &mut BipedData,
     ) -> Result<DoubleSupportForces> {
-        self.compute(x, xd, data)?;
+        self.check_state("x", x)?;
+        self.check_state("xd", xd)?;
         self.check_state("xdd", xdd)?;
         if !rear_toe_fx.is_finite() {
             return Err(Error::NotFinite {
                 what: "rear_toe_fx".into(),
             });
         }
+        let t = Trig::new(x);
+        self.compute_trig(&t, xd, data);
         let n = self.n();
         let nl = self.n_loop();
-        let (jh, _) = self.contact_jacobian(Contact::Heel(0), x, xd);
-        let (jt, _) = self.contact_jacobian(Contact::Toe(1), x, xd);
+        let (jh, _) = self.contact_jacobian_trig(Contact::Heel(0), &t, xd);
+        let (jt, _) = self.contact_jacobian_trig(Contact::Toe(1), &t, xd);
         let mut m = DMatrix::zeros(n, n);
         m.columns_mut(0, 6).copy_from(&data.actuation);
         m.columns_mut(6, nl)
