@@ -358,8 +358,11 @@ fn flexion_for_length_inverts_the_leg_length_on_each_branch() {
         let mut checked = 0;
         // -34 to 57 degrees: inside every knee's searched range (the open knee's ends
         // near 1.02 rad)
-        for i in 0..=120 {
-            let th = -0.6 + 1.6 * i as f64 / 120.0;
+        let mut mirrored = 0;
+        for i in 0..120 {
+            // cell midpoints: no sample at exactly 0, where SmallestNonNegative's choice
+            // between a root at +-1e-16 and its mirror is round-off
+            let th = -0.6 + 1.6 * (i as f64 + 0.5) / 120.0;
             if (th - ts).abs() < 0.02 {
                 continue; // the length is flat there: the flexion is ill-conditioned
             }
@@ -393,10 +396,15 @@ fn flexion_for_length_inverts_the_leg_length_on_each_branch() {
                 let (lo, hi) = (th.min(o), th.max(o));
                 let want = if lo >= 0.0 { lo } else { hi };
                 assert!((smallest - want).abs() < 1e-11, "{knee:?} {th}: {smallest}");
+                mirrored += 1;
             }
             checked += 1;
         }
-        assert!(checked > 100);
+        assert!(checked > 100, "{knee:?}: {checked} flexions checked");
+        assert!(
+            mirrored > 40,
+            "{knee:?}: {mirrored} mirror flexions checked"
+        );
         // at full reach: the flexion of maximum reach; beyond: a typed error
         assert!(
             (leg.flexion_for_length(reach, FlexionBranch::Flexed)

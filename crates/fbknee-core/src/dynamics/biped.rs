@@ -417,7 +417,7 @@ impl Biped {
     /// The accessors' precondition: `v` has [`Biped::n`] entries (a clear panic instead of
     /// an index out of bounds deep inside, or a silently ignored tail).
     #[track_caller]
-    fn assert_len(&self, what: &str, v: &[f64]) {
+    pub(crate) fn assert_len(&self, what: &str, v: &[f64]) {
         assert!(
             v.len() == self.n(),
             "Biped: `{what}` has {} entries, expected {}",

@@ -73,12 +73,15 @@ impl Biped {
     }
 
     /// Stacks the loop rows and the contacts' rows: `(J, J̇ ẋ)`.
+    ///
+    /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn constraint_jacobian(
         &self,
         x: &[f64],
         xd: &[f64],
         contacts: &[Contact],
     ) -> (DMatrix<f64>, DVector<f64>) {
+        self.assert_len("x", x);
         self.constraint_jacobian_trig(&Trig::new(x), xd, contacts)
     }
 
@@ -104,6 +107,8 @@ impl Biped {
 
     /// Given `x` and the independent entries of `ẋ`, `ẍ`, solves the constraints of
     /// `contacts` (and the loops) for the dependent entries `dep`.
+    ///
+    /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn complete_rates(
         &self,
         x: &[f64],
@@ -112,6 +117,7 @@ impl Biped {
         xd: &mut [f64],
         xdd: &mut [f64],
     ) -> Result<()> {
+        self.assert_len("x", x);
         let n = self.n();
         for &i in dep {
             xd[i] = 0.0;
