@@ -228,8 +228,8 @@ fn gait2_revolute_ends_feasible() {
     // One start from the built-in point crawls: the filter trades violations swinging over
     // 1e-4..3e-2 at the rear toe's friction rows for progress in C_W (docs/MODEL.md). It
     // has ended after all 300 iterations (then projected and restarted, converging at
-    // 157.93) and, since the QP working set at 0.0002, converged after 291 at 158.50; `run`
-    // checks whichever way it ends.
+    // 157.93) and, since the QP working set at 0.0002 and the Newton leg inverse kinematics
+    // moved its path, converged after 291 at 158.50; `run` checks whichever way it ends.
     run(GaitKind::Two, KneeKind::Revolute, false);
 }
 
