@@ -428,10 +428,22 @@ impl Biped {
 
     /// Fills `data` with `A(x)`, `h(x, ẋ)`, gravity, `D_Gamma`, `J_loop`, `J̇_loop ẋ`.
     pub fn compute(&self, x: &[f64], xd: &[f64], data: &mut BipedData) -> Result<()> {
+        self.compute_with_trig(x, xd, data).map(|_| ())
+    }
+
+    /// [`Biped::compute`], handing back the [`Trig`] table of `x` it used (for the
+    /// contacts of the same state).
+    pub(crate) fn compute_with_trig(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        data: &mut BipedData,
+    ) -> Result<Trig> {
         self.check_state("x", x)?;
         self.check_state("xd", xd)?;
-        self.compute_unchecked(x, xd, data);
-        Ok(())
+        let t = Trig::new(x);
+        self.compute_trig(&t, xd, data);
+        Ok(t)
     }
 
     /// [`Biped::compute`] without argument checks (sizes are `debug_assert`ed).

@@ -7,7 +7,6 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::biped::{Biped, BipedData, Contact};
-use super::chain::Trig;
 use crate::error::{Error, Result};
 
 /// Forces of single support on the flat foot of leg 1.
@@ -76,11 +75,8 @@ impl Biped {
         xdd: &[f64],
         data: &mut BipedData,
     ) -> Result<SingleSupportForces> {
-        self.check_state("x", x)?;
-        self.check_state("xd", xd)?;
+        let t = self.compute_with_trig(x, xd, data)?;
         self.check_state("xdd", xdd)?;
-        let t = Trig::new(x);
-        self.compute_trig(&t, xd, data);
         let n = self.n();
         let nl = self.n_loop();
         let (jc, _) = self.contact_jacobian_trig(Contact::Flat(0), &t, xd);
@@ -191,16 +187,13 @@ impl Biped {
         rear_toe_fx: f64,
         data: &mut BipedData,
     ) -> Result<DoubleSupportForces> {
-        self.check_state("x", x)?;
-        self.check_state("xd", xd)?;
+        let t = self.compute_with_trig(x, xd, data)?;
         self.check_state("xdd", xdd)?;
         if !rear_toe_fx.is_finite() {
             return Err(Error::NotFinite {
                 what: "rear_toe_fx".into(),
             });
         }
-        let t = Trig::new(x);
-        self.compute_trig(&t, xd, data);
         let n = self.n();
         let nl = self.n_loop();
         let (jh, _) = self.contact_jacobian_trig(Contact::Heel(0), &t, xd);
