@@ -8,6 +8,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::biped::{Biped, Contact};
 use super::chain::Trig;
+use super::small_lu::{SmallLu, SMALL};
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::kinematics::leg::FlexionBranch;
 use crate::math::Vec2;
@@ -133,17 +134,26 @@ impl Biped {
                 got: dep.len(),
             });
         }
-        let jdep = DMatrix::from_fn(dep.len(), dep.len(), |r, c| j[(r, dep[c])]);
-        let lu = jdep.lu();
+        let nd = dep.len();
+        let mut lu = SmallLu::zeros(nd).ok_or_else(|| Error::DimensionMismatch {
+            what: format!("dependent coordinates (at most {SMALL})"),
+            expected: SMALL,
+            got: nd,
+        })?;
+        for (c, &k) in dep.iter().enumerate() {
+            for r in 0..nd {
+                lu.set(r, c, j[(r, k)]);
+            }
+        }
+        lu.factor();
         let singular = || Error::Singular {
             what:
                 "constraint Jacobian of the dependent coordinates (a straight leg or aligned bars)"
                     .into(),
         };
         // Velocity: J ẋ = 0 with the dependent part zero so far.
-        let rhs = -(&j * DVector::from_column_slice(xd));
-        let sol = lu.solve(&rhs).ok_or_else(singular)?;
-        if sol.iter().any(|v| !v.is_finite()) {
+        let mut sol = -(&j * DVector::from_column_slice(xd));
+        if !lu.solve(sol.as_mut_slice()) || sol.iter().any(|v| !v.is_finite()) {
             return Err(singular());
         }
         for (k, &i) in dep.iter().enumerate() {
@@ -151,8 +161,10 @@ impl Biped {
         }
         // Acceleration: J ẍ = -J̇ ẋ with the full ẋ.
         let (_, jd) = self.constraint_jacobian_trig(&t, xd, contacts);
-        let rhs = -(&j * DVector::from_column_slice(xdd)) - jd;
-        let sol = lu.solve(&rhs).ok_or_else(singular)?;
+        let mut sol = -(&j * DVector::from_column_slice(xdd)) - jd;
+        if !lu.solve(sol.as_mut_slice()) {
+            return Err(singular());
+        }
         for (k, &i) in dep.iter().enumerate() {
             xdd[i] = sol[k];
         }

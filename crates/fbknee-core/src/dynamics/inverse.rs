@@ -7,6 +7,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::biped::{Biped, BipedData, Contact};
+use super::small_lu::{SmallLu, SMALL};
 use crate::error::{Error, Result};
 
 /// Forces of single support on the flat foot of leg 1.
@@ -54,15 +55,44 @@ pub struct ReducedModel {
     pub phi: DMatrix<f64>,
 }
 
-fn solve_square(m: DMatrix<f64>, rhs: DVector<f64>, what: &str) -> Result<DVector<f64>> {
-    let sol = m
-        .lu()
-        .solve(&rhs)
-        .ok_or_else(|| Error::Singular { what: what.into() })?;
-    if sol.iter().any(|v| !v.is_finite()) {
+/// Solves the `n x n` system whose entries `fill` sets, for `rhs`, on the stack
+/// ([`SmallLu`]: the same factors and rounding as nalgebra's `lu().solve()`, without
+/// its allocations).
+fn solve_square(
+    n: usize,
+    fill: impl FnOnce(&mut SmallLu),
+    mut rhs: DVector<f64>,
+    what: &str,
+) -> Result<DVector<f64>> {
+    let mut lu = SmallLu::zeros(n).ok_or_else(|| Error::DimensionMismatch {
+        what: format!("{what}: unknowns (at most {SMALL})"),
+        expected: SMALL,
+        got: n,
+    })?;
+    fill(&mut lu);
+    lu.factor();
+    if !lu.solve(rhs.as_mut_slice()) || rhs.iter().any(|v| !v.is_finite()) {
         return Err(Error::Singular { what: what.into() });
     }
-    Ok(sol)
+    Ok(rhs)
+}
+
+/// Columns `c0..` of the system are the columns of `m` (all its rows).
+fn set_columns(lu: &mut SmallLu, c0: usize, m: &DMatrix<f64>) {
+    for c in 0..m.ncols() {
+        for r in 0..m.nrows() {
+            lu.set(r, c0 + c, m[(r, c)]);
+        }
+    }
+}
+
+/// Columns `c0..` of the system are the rows of `m` (`m^T`).
+fn set_columns_t(lu: &mut SmallLu, c0: usize, m: &DMatrix<f64>) {
+    for k in 0..m.nrows() {
+        for r in 0..m.ncols() {
+            lu.set(r, c0 + k, m[(k, r)]);
+        }
+    }
 }
 
 impl Biped {
@@ -80,13 +110,13 @@ impl Biped {
         let n = self.n();
         let nl = self.n_loop();
         let (jc, _) = self.contact_jacobian_trig(Contact::Flat(0), &t, xd);
-        let mut m = DMatrix::zeros(n, n);
-        m.columns_mut(0, 6).copy_from(&data.actuation);
-        m.columns_mut(6, nl)
-            .copy_from(&data.loop_jacobian.transpose());
-        m.columns_mut(6 + nl, 3).copy_from(&jc.transpose());
+        let fill = |lu: &mut SmallLu| {
+            set_columns(lu, 0, &data.actuation);
+            set_columns_t(lu, 6, &data.loop_jacobian);
+            set_columns_t(lu, 6 + nl, &jc);
+        };
         let rhs = &data.mass_matrix * DVector::from_column_slice(xdd) + &data.bias;
-        let z = solve_square(m, rhs, "single-support inverse dynamics")?;
+        let z = solve_square(n, fill, rhs, "single-support inverse dynamics")?;
         let torques = [z[0], z[1], z[2], z[3], z[4], z[5]];
         let reaction = [z[6 + nl], z[7 + nl], z[8 + nl]];
         Ok(SingleSupportForces {
@@ -155,13 +185,13 @@ impl Biped {
         let red = self.reduced_model(x, xd, data)?;
         let nr = red.coords.len();
         let nl = self.n_loop();
-        let mut m = DMatrix::zeros(nr, nr);
-        m.columns_mut(0, 6).copy_from(&red.actuation);
-        m.columns_mut(6, nl)
-            .copy_from(&red.loop_jacobian.transpose());
+        let fill = |lu: &mut SmallLu| {
+            set_columns(lu, 0, &red.actuation);
+            set_columns_t(lu, 6, &red.loop_jacobian);
+        };
         let qdd = DVector::from_iterator(nr, red.coords.iter().map(|&i| xdd[i]));
         let rhs = &red.mass_matrix * qdd + &red.bias;
-        let z = solve_square(m, rhs, "reduced single-support inverse dynamics")?;
+        let z = solve_square(nr, fill, rhs, "reduced single-support inverse dynamics")?;
         let torques = [z[0], z[1], z[2], z[3], z[4], z[5]];
         let mass = self.total_mass();
         let g = self.model().gravity;
@@ -198,15 +228,17 @@ impl Biped {
         let nl = self.n_loop();
         let (jh, _) = self.contact_jacobian_trig(Contact::Heel(0), &t, xd);
         let (jt, _) = self.contact_jacobian_trig(Contact::Toe(1), &t, xd);
-        let mut m = DMatrix::zeros(n, n);
-        m.columns_mut(0, 6).copy_from(&data.actuation);
-        m.columns_mut(6, nl)
-            .copy_from(&data.loop_jacobian.transpose());
-        m.columns_mut(6 + nl, 2).copy_from(&jh.transpose());
-        m.column_mut(8 + nl).copy_from(&jt.row(1).transpose());
+        let fill = |lu: &mut SmallLu| {
+            set_columns(lu, 0, &data.actuation);
+            set_columns_t(lu, 6, &data.loop_jacobian);
+            set_columns_t(lu, 6 + nl, &jh);
+            for r in 0..n {
+                lu.set(r, 8 + nl, jt[(1, r)]);
+            }
+        };
         let rhs = &data.mass_matrix * DVector::from_column_slice(xdd) + &data.bias
             - jt.row(0).transpose() * rear_toe_fx;
-        let z = solve_square(m, rhs, "double-support inverse dynamics")?;
+        let z = solve_square(n, fill, rhs, "double-support inverse dynamics")?;
         Ok(DoubleSupportForces {
             torques: [z[0], z[1], z[2], z[3], z[4], z[5]],
             loop_forces: z.rows(6, nl).iter().copied().collect(),
