@@ -136,6 +136,24 @@ def test_optimize_takes_a_start_and_checks_its_input(gait):
         assert info.value.field == "screening"
 
 
+def test_optimize_uses_the_models_knee_and_speed():
+    # knee and speed_kmh default to the model's (they used to default to "crossed" and
+    # 2.2, silently replacing a given model's knee)
+    d = fbknee.Model.default("revolute").to_dict()
+    d["run"]["speed_kmh"] = 3.0
+    m = fbknee.Model.from_dict(d)
+    r = fbknee.optimize(gait=1, model=m, max_iterations=1)
+    g = fbknee.Gait(gait=1, model=m)
+    assert g.knee == "revolute" and g.speed_kmh == pytest.approx(3.0)
+    assert r.evaluation["knee"] == "revolute"
+    assert r.evaluation["speed_kmh"] == pytest.approx(3.0)
+    assert r.evaluation["criterion"] == pytest.approx(g.evaluate(r.params)["criterion"])
+    # an explicit knee or speed still wins over the model's
+    r2 = fbknee.optimize(gait=1, model=m, knee="crossed", speed_kmh=2.2, max_iterations=1)
+    assert r2.evaluation["knee"] == "crossed"
+    assert r2.evaluation["speed_kmh"] == pytest.approx(2.2)
+
+
 def test_screening_does_not_change_the_gait1_optimum():
     # Screening only saves work on gait 1: every row in every QP reaches the same optimum.
     a = fbknee.optimize(gait=1, knee="revolute")

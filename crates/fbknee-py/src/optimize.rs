@@ -230,8 +230,8 @@ impl PyOptimizeResult {
 #[pyo3(
     signature = (
         gait = 2,
-        knee = Some("crossed"),
-        speed_kmh = Some(2.2),
+        knee = None,
+        speed_kmh = None,
         model = None,
         start = None,
         starts = 1,
@@ -239,7 +239,7 @@ impl PyOptimizeResult {
         verbose = false,
         screening = None
     ),
-    text_signature = "(gait=2, knee='crossed', speed_kmh=2.2, model=None, start=None, \
+    text_signature = "(gait=2, knee=None, speed_kmh=None, model=None, start=None, \
                       starts=1, max_iterations=300, verbose=False, screening=None)"
 )]
 #[allow(clippy::too_many_arguments)]

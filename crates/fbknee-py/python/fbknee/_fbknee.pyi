@@ -426,8 +426,8 @@ class OptimizeResult:
 
 def optimize(
     gait: _GaitNumber = 2,
-    knee: Optional[_KneeKind] = "crossed",
-    speed_kmh: Optional[float] = 2.2,
+    knee: Optional[_KneeKind] = None,
+    speed_kmh: Optional[float] = None,
     model: Optional[Model] = None,
     start: Optional[NDArray[np.float64]] = None,
     starts: int = 1,
