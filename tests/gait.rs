@@ -360,3 +360,77 @@ fn double_support_end_is_continuous_through_a_flat_rear_foot() {
         assert!((eb.constraints[row] - after).abs() < 1e-12);
     }
 }
+
+#[test]
+fn at_rest_heel_strike_rows_are_the_landing_heels_velocity() {
+    // run.heel_strike = at_rest replaces gait 2's seven heel-strike rows (impulse friction
+    // and CoP, heel approaching) by +-v_x, +-v_y <= 0 of the landing heel's pre-impact
+    // velocity, in the same place; every other row is unchanged.
+    use fbknee_core::dynamics::Contact;
+    use fbknee_core::HeelStrike;
+    for knee in KneeKind::ALL {
+        let impact = gait(GaitKind::Two, knee);
+        let mut model = Model::with_knee(knee);
+        model.run.heel_strike = HeelStrike::AtRest;
+        let rest = Gait::new(&model, GaitKind::Two, kmh_to_mps(2.2)).unwrap();
+        let p = initial_guess(&impact).unwrap();
+        let ei = impact.evaluate(&p, true).unwrap();
+        let er = rest.evaluate(&p, true).unwrap();
+        assert_eq!(ei.criterion, er.criterion, "{knee}");
+        let ni: Vec<String> = impact
+            .constraint_names(&p)
+            .unwrap()
+            .into_iter()
+            .map(|c| c.name)
+            .collect();
+        let nr: Vec<String> = rest
+            .constraint_names(&p)
+            .unwrap()
+            .into_iter()
+            .map(|c| c.name)
+            .collect();
+        assert_eq!(ni.len(), ei.constraints.len());
+        assert_eq!(nr.len(), er.constraints.len());
+        assert_eq!(ni.len(), nr.len() + 3, "{knee}");
+        let seven = [
+            "flat1_friction+",
+            "flat1_friction-",
+            "flat1_cop_toe",
+            "flat1_cop_heel",
+            "heel2_friction+",
+            "heel2_friction-",
+            "heel2_approaches",
+        ]
+        .map(|s| format!("heel_impact.{s}"));
+        let four = ["heel2_vx+", "heel2_vx-", "heel2_vy+", "heel2_vy-"]
+            .map(|s| format!("heel_impact.{s}"));
+        let at = ni.iter().position(|n| *n == seven[0]).unwrap();
+        assert_eq!(&ni[at..at + 7], &seven[..], "{knee}");
+        assert_eq!(&nr[at..at + 4], &four[..], "{knee}");
+        assert!(!nr.iter().any(|n| seven.contains(n)));
+        // the other rows, before and after, are the same rows with the same values
+        assert_eq!(&ni[..at], &nr[..at]);
+        assert_eq!(&ni[at + 7..], &nr[at + 4..]);
+        assert_eq!(&ei.constraints[..at], &er.constraints[..at]);
+        assert_eq!(&ei.constraints[at + 7..], &er.constraints[at + 4..]);
+        // the four values are the heel's velocity at the heel strike, J_heel2 xd_minus
+        let rec = er.record.as_ref().unwrap();
+        let heel = rec.impacts.iter().find(|i| i.name == "heel").unwrap();
+        let (j, _) = rest
+            .biped()
+            .contact_jacobian(Contact::Heel(1), &heel.x, &heel.xd_minus);
+        let v = &j * nalgebra::DVector::from_column_slice(&heel.xd_minus);
+        let want = [v[0], -v[0], v[1], -v[1]];
+        for (k, w) in want.iter().enumerate() {
+            assert!(
+                (er.constraints[at + k] - w).abs() <= 1e-12,
+                "{knee}: {} vs {w}",
+                er.constraints[at + k]
+            );
+        }
+        // the built-in start lands with a real velocity, so the rows are not trivially 0
+        assert!(v.norm() > 1e-3, "{knee}: {v}");
+        // and the approach row of the impact formulation is that velocity's y
+        assert!((ei.constraints[at + 6] - v[1]).abs() <= 1e-12);
+    }
+}

@@ -8,14 +8,24 @@ use fbknee_core::gait::optimize::{optimize, optimize_chart, OptimizeSettings};
 use fbknee_core::gait::problem::GaitProblem;
 use fbknee_core::gait::{initial::initial_guess, kmh_to_mps, Gait, GaitKind};
 use fbknee_core::optim::{Derivatives, Nlp, Status, Values};
-use fbknee_core::{KneeKind, Model};
+use fbknee_core::{HeelStrike, KneeKind, Model};
 
 /// Optimises at 2.2 km/h from the built-in start (one start) and checks the result.
 /// `converges`: the run must end `Converged`, and a restart from its chart must stop at
 /// once at the same C_W (a converged point is a KKT point, whatever the Hessian model);
 /// otherwise it may also use up its iterations, but must still end feasible.
 fn run(kind: GaitKind, knee: KneeKind, converges: bool) {
-    let g = Gait::new(&Model::with_knee(knee), kind, kmh_to_mps(2.2)).unwrap();
+    run_model(&Model::with_knee(knee), kind, converges);
+}
+
+/// [`run`] on the given model (its knee kind from the model); returns the result.
+fn run_model(
+    model: &Model,
+    kind: GaitKind,
+    converges: bool,
+) -> fbknee_core::gait::optimize::OptimizeResult {
+    let knee = model.knee.kind;
+    let g = Gait::new(model, kind, kmh_to_mps(2.2)).unwrap();
     let r = optimize(&g, None, &OptimizeSettings::default()).unwrap();
     println!(
         "gait {} {knee}: {:?} C_W = {:.3} iterations {} max violation {:.2e} d = {:.4} T = {:.4} ({:.2} s)",
@@ -206,6 +216,7 @@ fn run(kind: GaitKind, knee: KneeKind, converges: bool) {
         }
         assert!(differ >= 1);
     }
+    r
 }
 
 #[test]
@@ -221,6 +232,42 @@ fn gait1_revolute_converges_feasible() {
 #[test]
 fn gait2_crossed_converges_feasible() {
     run(GaitKind::Two, KneeKind::Crossed, true);
+}
+
+#[test]
+fn gait2_crossed_at_rest_heel_strike_converges_to_a_gait_feasible_for_the_impact_rows() {
+    // run.heel_strike = at_rest: the landing heel's velocity is held at zero instead of
+    // SPEC §10's seven impulse rows (docs/MODEL.md). Its optimum must be a feasible gait of
+    // the impact formulation too (at v = 0 every impulse vanishes), at the same C_W.
+    let mut model = Model::with_knee(KneeKind::Crossed);
+    model.run.heel_strike = HeelStrike::AtRest;
+    let r = run_model(&model, GaitKind::Two, true);
+    let g_rest = Gait::new(&model, GaitKind::Two, kmh_to_mps(2.2)).unwrap();
+    let impact = Gait::new(
+        &Model::with_knee(KneeKind::Crossed),
+        GaitKind::Two,
+        kmh_to_mps(2.2),
+    )
+    .unwrap();
+    let p_rest = GaitProblem::new(g_rest).unwrap();
+    let p_imp = GaitProblem::new(impact).unwrap();
+    assert_eq!(p_imp.n_ineq(), p_rest.n_ineq() + 3);
+    let e = p_imp.evaluate_chart(&r.chart, false).unwrap();
+    let worst = e
+        .constraints
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        worst <= 1e-6,
+        "impact rows at the at-rest optimum: {worst:e}"
+    );
+    assert!((e.criterion - r.criterion).abs() <= 1e-12 * r.criterion);
+    // the landing heel is at rest: the impulses of the heel strike vanish
+    let heel = r.record.impacts.iter().find(|i| i.name == "heel").unwrap();
+    for c in &heel.impact.contacts {
+        assert!(c.impulse.iter().all(|v| v.abs() <= 1e-4), "{:?}", c.impulse);
+    }
 }
 
 #[test]

@@ -197,7 +197,7 @@ def extras(log) -> list[str]:
     def ours(g, k, **kw):
         nlp = solvers.make_nlp(g, k)
         t0 = time.perf_counter()
-        o = fbknee.optimize(gait=g, knee=k, speed_kmh=2.2, **kw)
+        o = fbknee.optimize(gait=g, model=solvers.model_for(k), speed_kmh=2.2, **kw)
         dt = time.perf_counter() - t0
         cw, viol = solvers._final(nlp, solvers.ours_point(nlp, o))
         return o, cw, viol, dt
@@ -230,8 +230,14 @@ def main(argv=None) -> int:
                          "our multistart (printed; the notes of RESULTS.md quote them)")
     ap.add_argument("--pin-calls", type=int, default=1000)
     ap.add_argument("--no-write", action="store_true", help="print only, keep RESULTS.md")
+    ap.add_argument("--heel-strike", choices=["impact", "at_rest"], default="impact",
+                    help="gait 2's heel-strike rows for every solver (docs/MODEL.md); "
+                         "RESULTS.md is written only for the default, impact")
     ap.add_argument("--out", type=Path, default=HERE / "RESULTS.md")
     a = ap.parse_args(argv)
+    solvers.HEEL_STRIKE = a.heel_strike
+    if a.heel_strike != "impact" and not a.no_write:
+        ap.error("--heel-strike at_rest needs --no-write (RESULTS.md holds the impact rows)")
 
     def log(s):
         print(s, flush=True)

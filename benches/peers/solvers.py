@@ -63,8 +63,20 @@ class Run:
         return self.max_violation <= FEAS_TOL
 
 
+#: Gait 2's heel-strike rows for every solver (`run.py --heel-strike`): "impact" (SPEC
+#: §10, the default model's) or "at_rest" (docs/MODEL.md).
+HEEL_STRIKE = "impact"
+
+
+def model_for(knee: str) -> fbknee.Model:
+    """The default model of `knee` with `run.heel_strike = HEEL_STRIKE`."""
+    d = fbknee.Model.default(knee).to_dict()
+    d["run"]["heel_strike"] = HEEL_STRIKE
+    return fbknee.Model.from_dict(d)
+
+
 def make_nlp(gait: int, knee: str, speed_kmh: float = 2.2) -> fbknee.GaitNlp:
-    return fbknee.GaitNlp(fbknee.Gait(gait=gait, knee=knee, speed_kmh=speed_kmh))
+    return fbknee.GaitNlp(fbknee.Gait(gait=gait, model=model_for(knee), speed_kmh=speed_kmh))
 
 
 class Counted:
@@ -246,7 +258,7 @@ def ours_point(nlp: fbknee.GaitNlp, r: fbknee.OptimizeResult) -> np.ndarray:
 def run_ours(gait: int, knee: str, speed_kmh: float = 2.2) -> Run:
     nlp = make_nlp(gait, knee, speed_kmh)
     t0 = time.perf_counter()
-    r = fbknee.optimize(gait=gait, knee=knee, speed_kmh=speed_kmh, starts=1)
+    r = fbknee.optimize(gait=gait, model=model_for(knee), speed_kmh=speed_kmh, starts=1)
     wall = time.perf_counter() - t0
     x = ours_point(nlp, r)
     cw, viol = _final(nlp, x)

@@ -242,3 +242,42 @@ def test_pathlike_is_accepted(tmp_path):
 
     fbknee.Model.default().to_file(P())
     assert fbknee.Model.from_file(pathlib.Path(P())) == fbknee.Model.default()
+
+
+def test_heel_strike_defaults_to_impact_and_is_optional_in_files():
+    d = fbknee.Model.default().to_dict()
+    assert d["run"]["heel_strike"] == "impact"
+    del d["run"]["heel_strike"]  # files written before the field existed still load
+    assert fbknee.Model.from_dict(d) == fbknee.Model.default()
+    text = fbknee.Model.default().to_toml()
+    assert 'heel_strike = "impact"' in text
+    old = text.replace('heel_strike = "impact"\n', "")
+    assert fbknee.Model.from_toml(old) == fbknee.Model.default()
+
+
+def test_heel_strike_at_rest_round_trips_and_changes_the_gait_rows(model_dict):
+    model_dict["run"]["heel_strike"] = "at_rest"
+    m = fbknee.Model.from_dict(model_dict)
+    assert fbknee.Model.from_toml(m.to_toml()) == m
+    assert m != fbknee.Model.default()
+    rest = fbknee.Gait(gait=2, model=m)
+    impact = fbknee.Gait(gait=2)
+    names = [n for n, _, _ in rest.constraint_names(rest.initial_guess())]
+    assert "heel_impact.heel2_vx+" in names and "heel_impact.heel2_vy-" in names
+    assert not any(n.startswith("heel_impact.flat1") for n in names)
+    assert impact.n_constraints == rest.n_constraints + 3
+    # gait 1 has no heel strike: the setting changes nothing there
+    assert fbknee.Gait(gait=1, model=m).n_constraints == fbknee.Gait(gait=1).n_constraints
+
+
+@pytest.mark.parametrize("fmt", ["toml", "dict"])
+def test_unknown_heel_strike_is_a_parse_error(model_dict, fmt):
+    with pytest.raises(fbknee.ParseError, match="bogus") as e:
+        if fmt == "toml":
+            fbknee.Model.from_toml(
+                fbknee.Model.default().to_toml().replace('"impact"', '"bogus"')
+            )
+        else:
+            model_dict["run"]["heel_strike"] = "bogus"
+            fbknee.Model.from_dict(model_dict)
+    assert "at_rest" in str(e.value)

@@ -136,7 +136,7 @@ def test_optimize_takes_a_start_and_checks_its_input(gait):
         assert info.value.field == "screening"
 
 
-def test_optimize_uses_the_models_knee_and_speed():
+def test_optimize_uses_the_models_knee_speed_and_heel_strike():
     # knee and speed_kmh default to the model's (they used to default to "crossed" and
     # 2.2, silently replacing a given model's knee)
     d = fbknee.Model.default("revolute").to_dict()
@@ -152,6 +152,12 @@ def test_optimize_uses_the_models_knee_and_speed():
     r2 = fbknee.optimize(gait=1, model=m, knee="crossed", speed_kmh=2.2, max_iterations=1)
     assert r2.evaluation["knee"] == "crossed"
     assert r2.evaluation["speed_kmh"] == pytest.approx(2.2)
+    # the model's run.heel_strike reaches gait 2's rows
+    d["run"]["heel_strike"] = "at_rest"
+    r3 = fbknee.optimize(gait=2, model=fbknee.Model.from_dict(d), max_iterations=1)
+    rest = fbknee.Gait(gait=2, model=fbknee.Model.from_dict(d))
+    assert len(r3.evaluation["constraints"]) == rest.n_constraints
+    assert rest.n_constraints == fbknee.Gait(gait=2, knee="revolute").n_constraints - 3
 
 
 def test_screening_does_not_change_the_gait1_optimum():

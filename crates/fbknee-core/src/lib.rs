@@ -29,4 +29,4 @@ pub use kinematics::fourbar::{
     FourBar, FourBarKind, FourBarPose, Grashof, Singularity, SingularityKind,
 };
 pub use kinematics::knee::{Knee, KneeState};
-pub use model::{KneeKind, Model, MotorPlace};
+pub use model::{HeelStrike, KneeKind, Model, MotorPlace};

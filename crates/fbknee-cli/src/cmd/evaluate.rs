@@ -15,10 +15,12 @@ use fbknee_core::gait::paper::{paper_gait2_params, PAPER_GAIT1, PAPER_GAIT2, PAP
 use fbknee_core::gait::problem::GaitProblem;
 use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind, GaitRecord};
 use fbknee_core::model::write_atomic;
-use fbknee_core::{KneeKind, Model};
+use fbknee_core::{HeelStrike, KneeKind, Model};
 use serde::Serialize;
 
-use super::{knee_parser, override_knee, InputError, ModelFlag};
+use super::{
+    heel_strike_parser, knee_parser, override_heel_strike, override_knee, InputError, ModelFlag,
+};
 use crate::output::{self, cell};
 use crate::speed::{speed_parser, Speed};
 
@@ -50,6 +52,12 @@ pub struct EvaluateArgs {
     /// Knee kind, overriding the model's.
     #[arg(long, value_parser = knee_parser(&KneeKind::ALL))]
     pub knee: Option<KneeKind>,
+
+    /// Gait 2's heel-strike constraints, overriding the model's run.heel_strike: `impact`
+    /// (SPEC §10's impulse rows, the default) or `at-rest` (the landing heel's velocity held
+    /// at zero; docs/MODEL.md).
+    #[arg(long, value_parser = heel_strike_parser())]
+    pub heel_strike: Option<HeelStrike>,
 
     /// `--model FILE`.
     #[command(flatten)]
@@ -266,7 +274,10 @@ fn failure(what: &str, e: &fbknee_core::Error) -> anyhow::Error {
 impl EvaluateArgs {
     /// Runs the subcommand.
     pub fn run(self, out: &mut dyn Write) -> anyhow::Result<()> {
-        let model = override_knee(self.model.load()?, self.knee)?;
+        let model = override_heel_strike(
+            override_knee(self.model.load()?, self.knee)?,
+            self.heel_strike,
+        );
         let speed = match self.speed {
             Some(v) => v,
             None => Speed::from_kmh(model.run.speed_kmh)

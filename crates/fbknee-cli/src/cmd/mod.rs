@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use fbknee_core::model::Format as ModelFormat;
-use fbknee_core::{KneeKind, Model, MotorPlace};
+use fbknee_core::{HeelStrike, KneeKind, Model, MotorPlace};
 
 /// The subcommands of `fbknee`.
 #[derive(Debug, clap::Subcommand)]
@@ -149,6 +149,19 @@ pub fn override_knee(mut model: Model, knee: Option<KneeKind>) -> anyhow::Result
 pub fn knee_parser(kinds: &[KneeKind]) -> impl TypedValueParser<Value = KneeKind> {
     let names: Vec<&'static str> = kinds.iter().map(|k| k.name()).collect();
     PossibleValuesParser::new(names).try_map(|s| s.parse::<KneeKind>())
+}
+
+/// Parser of gait 2's heel-strike formulation (`impact`, `at-rest`).
+pub fn heel_strike_parser() -> impl TypedValueParser<Value = HeelStrike> {
+    PossibleValuesParser::new(["impact", "at-rest"]).try_map(|s| s.parse::<HeelStrike>())
+}
+
+/// The model with its `run.heel_strike` replaced when `heel` is given.
+pub fn override_heel_strike(mut model: Model, heel: Option<HeelStrike>) -> Model {
+    if let Some(h) = heel {
+        model.run.heel_strike = h;
+    }
+    model
 }
 
 /// Parser of a motor place, using the core's names.

@@ -11,13 +11,15 @@ use anyhow::anyhow;
 use fbknee_core::gait::optimize::{optimize, optimize_chart, OptimizeResult, OptimizeSettings};
 use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind};
 use fbknee_core::model::write_atomic;
-use fbknee_core::{KneeKind, Model};
+use fbknee_core::{HeelStrike, KneeKind, Model};
 use serde::Serialize;
 
 use super::evaluate::{
     criterion_text, double_support_samples, duration_text, gait_parser, read_params,
 };
-use super::{knee_parser, override_knee, InputError, ModelFlag};
+use super::{
+    heel_strike_parser, knee_parser, override_heel_strike, override_knee, InputError, ModelFlag,
+};
 use crate::output::{self, cell};
 use crate::speed::{speed_parser, Speed};
 
@@ -38,6 +40,12 @@ pub struct OptimizeArgs {
     /// Knee kind, overriding the model's.
     #[arg(long, value_parser = knee_parser(&KneeKind::ALL))]
     pub knee: Option<KneeKind>,
+
+    /// Gait 2's heel-strike constraints, overriding the model's run.heel_strike: `impact`
+    /// (SPEC §10's impulse rows, the default) or `at-rest` (the landing heel's velocity held
+    /// at zero; docs/MODEL.md).
+    #[arg(long, value_parser = heel_strike_parser())]
+    pub heel_strike: Option<HeelStrike>,
 
     /// `--model FILE`.
     #[command(flatten)]
@@ -110,7 +118,10 @@ pub struct ResultFile<'a> {
 impl OptimizeArgs {
     /// Runs the subcommand.
     pub fn run(self, out: &mut dyn Write) -> anyhow::Result<()> {
-        let model = override_knee(self.model.load()?, self.knee)?;
+        let model = override_heel_strike(
+            override_knee(self.model.load()?, self.knee)?,
+            self.heel_strike,
+        );
         let speed = match self.speed {
             Some(v) => v,
             None => Speed::from_kmh(model.run.speed_kmh)

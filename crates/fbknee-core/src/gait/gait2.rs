@@ -17,6 +17,7 @@ use crate::dynamics::Contact;
 use crate::error::{Error, Result};
 use crate::kinematics::leg::FlexionBranch;
 use crate::math::Vec2;
+use crate::model::HeelStrike;
 
 /// Parameter names of gait 2.
 pub const PARAM_NAMES: [&str; 30] = [
@@ -399,30 +400,44 @@ pub fn evaluate_config(
     let (integral_ss, _) = single_support_phase(
         &mut ctx, t_ds, t_ss, &ss_start, &cfg.mid, &ss_end, &ss_v0, ss_vn,
     )?;
-    // Heel impact constraints: the stance foot's flat impulse and the heel's impulse.
-    flat_impulse_constraints(
-        &mut ctx,
-        "heel_impact",
-        dur,
-        "flat1",
-        &heel.contacts[0].impulse,
-    );
-    let m = b.model();
-    let mu = m.run.friction;
-    let hi = &heel.contacts[1].impulse;
-    let scale = b.total_mass();
-    ctx.sink
-        .push((hi[0] - mu * hi[1]) / scale, "heel_impact", dur, || {
-            "heel_impact.heel2_friction+".into()
-        });
-    ctx.sink
-        .push((-hi[0] - mu * hi[1]) / scale, "heel_impact", dur, || {
-            "heel_impact.heel2_friction-".into()
-        });
-    let approach = b.leg_points(1).heel.velocity(&pre_heel.x, &pre_heel.xd).y;
-    ctx.sink.push(approach, "heel_impact", dur, || {
-        "heel_impact.heel2_approaches".into()
-    });
+    match b.model().run.heel_strike {
+        HeelStrike::Impact => {
+            // Heel impact constraints: the stance foot's flat impulse and the heel's impulse.
+            flat_impulse_constraints(
+                &mut ctx,
+                "heel_impact",
+                dur,
+                "flat1",
+                &heel.contacts[0].impulse,
+            );
+            let m = b.model();
+            let mu = m.run.friction;
+            let hi = &heel.contacts[1].impulse;
+            let scale = b.total_mass();
+            ctx.sink
+                .push((hi[0] - mu * hi[1]) / scale, "heel_impact", dur, || {
+                    "heel_impact.heel2_friction+".into()
+                });
+            ctx.sink
+                .push((-hi[0] - mu * hi[1]) / scale, "heel_impact", dur, || {
+                    "heel_impact.heel2_friction-".into()
+                });
+            let approach = b.leg_points(1).heel.velocity(&pre_heel.x, &pre_heel.xd).y;
+            ctx.sink.push(approach, "heel_impact", dur, || {
+                "heel_impact.heel2_approaches".into()
+            });
+        }
+        HeelStrike::AtRest => {
+            // The landing heel at rest (docs/MODEL.md): the impulses then vanish and the
+            // seven rows above hold with equality.
+            let v = b.leg_points(1).heel.velocity(&pre_heel.x, &pre_heel.xd);
+            let sink = &mut ctx.sink;
+            sink.push(v.x, "heel_impact", dur, || "heel_impact.heel2_vx+".into());
+            sink.push(-v.x, "heel_impact", dur, || "heel_impact.heel2_vx-".into());
+            sink.push(v.y, "heel_impact", dur, || "heel_impact.heel2_vy+".into());
+            sink.push(-v.y, "heel_impact", dur, || "heel_impact.heel2_vy-".into());
+        }
+    }
     ctx.sink
         .push(MIN_T_DS - t_ds, "gait", 0.0, || "gait.T_DS_min".into());
     ctx.sink

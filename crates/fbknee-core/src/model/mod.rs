@@ -206,6 +206,58 @@ pub struct TorqueTemplate {
     pub k_w: f64,
 }
 
+/// How gait 2's heel strike enters the constraints (docs/MODEL.md, "Gait 2's heel strike").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum HeelStrike {
+    /// SPEC §10's seven rows: the stance foot's flat impulse in its friction cone with its
+    /// CoP under the foot, the landing heel's impulse in its cone, the heel approaching the
+    /// ground (`heel_impact.*`). The default.
+    #[default]
+    Impact,
+    /// The landing heel at rest instead: its pre-impact velocity `v` (m/s) held at zero by
+    /// the four rows `±v_x <= 0`, `±v_y <= 0` (`heel_impact.heel2_v{x,y}{+,-}`). A
+    /// restriction of `Impact` (at `v = 0` every impulse is zero and its seven rows hold
+    /// with equality), equivalent to it near any gait where they admit no other landing
+    /// velocity, as at every default-model optimum we checked; there the seven rows are a
+    /// degenerate description of `v = 0` (unbounded multipliers) and this one is not.
+    AtRest,
+}
+
+impl HeelStrike {
+    /// Both kinds, in a fixed order.
+    pub const ALL: [HeelStrike; 2] = [HeelStrike::Impact, HeelStrike::AtRest];
+
+    /// The name used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            HeelStrike::Impact => "impact",
+            HeelStrike::AtRest => "at_rest",
+        }
+    }
+}
+
+impl std::fmt::Display for HeelStrike {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for HeelStrike {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        let t = s.trim().to_ascii_lowercase().replace('-', "_");
+        HeelStrike::ALL
+            .into_iter()
+            .find(|k| k.name() == t)
+            .ok_or_else(|| Error::UnknownOption {
+                what: "heel strike".into(),
+                value: s.into(),
+                expected: "impact, at_rest".into(),
+            })
+    }
+}
+
 /// Run defaults (SPEC §9–§10): everything a gait evaluation or optimisation needs besides
 /// the robot itself. Every field is printed with results.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -227,6 +279,9 @@ pub struct RunDefaults {
     pub limits: JointLimits,
     /// Motor template.
     pub torque: TorqueTemplate,
+    /// Gait 2's heel-strike constraints. Default `impact` (SPEC §10); optional in files.
+    #[serde(default)]
+    pub heel_strike: HeelStrike,
 }
 
 /// The whole model: gravity, bodies, knee, run defaults. See the module docs.
@@ -310,6 +365,7 @@ impl Default for Model {
                     gamma_max: 150.0,
                     k_w: 10.0,
                 },
+                heel_strike: HeelStrike::Impact,
             },
         }
     }
