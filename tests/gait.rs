@@ -12,6 +12,15 @@ fn gait(kind: GaitKind, knee: KneeKind) -> Gait {
     Gait::new(&Model::with_knee(knee), kind, kmh_to_mps(2.2)).unwrap()
 }
 
+/// The names of a gait's constraint rows at `p`.
+fn row_names(g: &Gait, p: &[f64]) -> Vec<String> {
+    g.constraint_names(p)
+        .unwrap()
+        .into_iter()
+        .map(|c| c.name)
+        .collect()
+}
+
 /// Random parameter vectors near the built-in start that assemble.
 fn random_params(g: &Gait, rng: &mut Rng, count: usize) -> Vec<Vec<f64>> {
     let p0 = initial_guess(g).unwrap();
@@ -377,18 +386,8 @@ fn at_rest_heel_strike_rows_are_the_landing_heels_velocity() {
         let ei = impact.evaluate(&p, true).unwrap();
         let er = rest.evaluate(&p, true).unwrap();
         assert_eq!(ei.criterion, er.criterion, "{knee}");
-        let ni: Vec<String> = impact
-            .constraint_names(&p)
-            .unwrap()
-            .into_iter()
-            .map(|c| c.name)
-            .collect();
-        let nr: Vec<String> = rest
-            .constraint_names(&p)
-            .unwrap()
-            .into_iter()
-            .map(|c| c.name)
-            .collect();
+        let ni = row_names(&impact, &p);
+        let nr = row_names(&rest, &p);
         assert_eq!(ni.len(), ei.constraints.len());
         assert_eq!(nr.len(), er.constraints.len());
         assert_eq!(ni.len(), nr.len() + 3, "{knee}");
@@ -432,5 +431,72 @@ fn at_rest_heel_strike_rows_are_the_landing_heels_velocity() {
         assert!(v.norm() > 1e-3, "{knee}: {v}");
         // and the approach row of the impact formulation is that velocity's y
         assert!((ei.constraints[at + 6] - v[1]).abs() <= 1e-12);
+    }
+}
+
+#[test]
+fn heel_strike_cone_matches_the_impact_rows() {
+    // The record's cone of gait 2: the impulses are linear in the landing heel's velocity
+    // (impulse_response), and each impact row has the sign of its normal against that
+    // velocity. At the built-in start (landing at ~1.5 m/s) the default model's rows admit
+    // no landing velocity but zero, even with a friction coefficient of 5 (docs/MODEL.md).
+    use fbknee_core::dynamics::Contact;
+    for (knee, friction) in [
+        (KneeKind::Crossed, 0.7),
+        (KneeKind::Revolute, 0.7),
+        (KneeKind::Crossed, 5.0),
+        (KneeKind::Open, 5.0),
+    ] {
+        let mut model = Model::with_knee(knee);
+        model.run.friction = friction;
+        let g = Gait::new(&model, GaitKind::Two, kmh_to_mps(2.2)).unwrap();
+        let p = initial_guess(&g).unwrap();
+        let e = g.evaluate(&p, true).unwrap();
+        let rec = e.record.as_ref().unwrap();
+        let cone = rec.heel_strike_cone.as_ref().unwrap();
+        let heel = rec.impacts.iter().find(|i| i.name == "heel").unwrap();
+        let b = g.biped();
+        let mut data = b.data();
+        let after = [Contact::Flat(0), Contact::Heel(1)];
+        let k = b.impulse_response(&heel.x, &after, 1, &mut data).unwrap();
+        let v = nalgebra::Vector2::from(cone.heel_velocity);
+        let i = &k * v;
+        let got: Vec<f64> = heel
+            .impact
+            .contacts
+            .iter()
+            .flat_map(|c| c.impulse.clone())
+            .collect();
+        for (a, w) in i.iter().zip(&got) {
+            assert!(
+                (a - w).abs() <= 1e-9 * (1.0 + w.abs()),
+                "{knee}: K v {a} vs {w}"
+            );
+        }
+        let names = row_names(&g, &p);
+        let at = names
+            .iter()
+            .position(|n| n == "heel_impact.flat1_friction+")
+            .unwrap();
+        let phi = v.y.atan2(v.x);
+        for kk in 0..7 {
+            let row = e.constraints[at + kk];
+            let c = (cone.normal_directions_deg[kk].to_radians() - phi).cos();
+            if row.abs() > 1e-9 && c.abs() > 1e-6 {
+                assert_eq!(
+                    row > 0.0,
+                    c > 0.0,
+                    "{knee}: row {} = {row}, cos {c}",
+                    names[at + kk]
+                );
+            }
+        }
+        assert_eq!(cone.only_at_rest, cone.largest_gap_deg < 180.0);
+        // the default model (any friction up to 5 here) admits only a landing at rest
+        assert!(
+            cone.only_at_rest,
+            "{knee}: f = {friction}: gap {}",
+            cone.largest_gap_deg
+        );
     }
 }

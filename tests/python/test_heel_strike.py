@@ -53,3 +53,18 @@ def test_the_gait_rows_are_the_cone_half_planes(strike):
         assert got == pytest.approx(want, rel=1e-9, abs=1e-12), row
     # and each is the normal applied to the landing velocity
     assert np.allclose(cone.normals @ cone.v, cone.row_values, rtol=1e-9, atol=1e-12)
+
+
+def test_the_records_cone_agrees_with_the_scripts(strike):
+    # Rust (the impact's KKT system solved for unit heel velocities) against this script
+    # (two velocity perturbations through Biped.impact)
+    g, p, r, _, _, cone = strike
+    c = r["heel_strike_cone"]
+    np.testing.assert_allclose(c["heel_velocity"], cone.v, rtol=1e-12, atol=1e-14)
+    want = np.degrees(np.arctan2(cone.normals[:, 1], cone.normals[:, 0]))
+    diff = (np.asarray(c["normal_directions_deg"]) - want + 180.0) % 360.0 - 180.0
+    assert np.abs(diff).max() < 1e-6
+    assert c["only_at_rest"] == (cone.admissible_fraction() == 0.0)
+    assert c["only_at_rest"] == (c["largest_gap_deg"] < 180.0)
+    assert "heel_strike_cone" not in fbknee.Gait(gait=1, knee=g.knee).evaluate(
+        fbknee.Gait(gait=1, knee=g.knee).initial_guess())

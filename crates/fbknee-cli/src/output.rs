@@ -110,6 +110,23 @@ pub fn write_summary(out: &mut dyn Write, lines: &[(String, String)]) -> anyhow:
     Ok(())
 }
 
+/// One line on gait 2's heel strike as a cone of landing velocities (docs/MODEL.md).
+pub fn heel_strike_text(c: &fbknee_core::gait::HeelStrikeCone) -> String {
+    let v = c.heel_velocity[0].hypot(c.heel_velocity[1]);
+    if c.only_at_rest {
+        format!(
+            "lands at {v:.2e} m/s; the impact rows admit only a landing at rest (largest gap \
+             between their normals {:.1} deg < 180)",
+            c.largest_gap_deg
+        )
+    } else {
+        format!(
+            "lands at {v:.2e} m/s; the impact rows admit landing directions over {:.1} deg",
+            c.largest_gap_deg - 180.0
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -165,4 +165,56 @@ impl Biped {
             validity,
         })
     }
+
+    /// The contact impulses of an impact per unit pre-impact velocity of the rows of
+    /// `after[contact]`: column `k` holds every contact impulse of `after` (stacked in
+    /// order, as in [`Impact::contacts`]) for a pre-impact velocity whose constraint rows
+    /// (loops and `after`) are all zero but row `k` of that contact, which is one. The
+    /// impact is linear in those rows (the system of [`Biped::impact`] with
+    /// `ẋ⁺ = ẋ⁻ + δ`: `A δ = J^T i`, `J δ = -J ẋ⁻`), so the impulses of a pre-impact
+    /// velocity that keeps the loops and the other contacts closed are this matrix times
+    /// that contact's velocity (gait 2's heel strike: docs/MODEL.md).
+    pub fn impulse_response(
+        &self,
+        x: &[f64],
+        after: &[Contact],
+        contact: usize,
+        data: &mut BipedData,
+    ) -> Result<DMatrix<f64>> {
+        let n = self.n();
+        if contact >= after.len() {
+            return Err(Error::DimensionMismatch {
+                what: "impulse_response: contact index".into(),
+                expected: after.len(),
+                got: contact,
+            });
+        }
+        let zero = vec![0.0; n];
+        self.compute(x, &zero, data)?;
+        let (j, _) = self.constraint_jacobian(x, &zero, after);
+        let m = j.nrows();
+        let nl = self.n_loop();
+        let mut k = DMatrix::zeros(n + m, n + m);
+        k.view_mut((0, 0), (n, n)).copy_from(&data.mass_matrix);
+        k.view_mut((0, n), (n, m)).copy_from(&(-j.transpose()));
+        k.view_mut((n, 0), (m, n)).copy_from(&j);
+        let lu = k.lu();
+        let first = nl + after[..contact].iter().map(|c| c.rows()).sum::<usize>();
+        let rows = after[contact].rows();
+        let mut out = DMatrix::zeros(m - nl, rows);
+        for r in 0..rows {
+            let mut rhs = DVector::zeros(n + m);
+            rhs[n + first + r] = -1.0;
+            let sol = lu.solve(&rhs).ok_or_else(|| Error::Singular {
+                what: "impact KKT matrix".into(),
+            })?;
+            if sol.iter().any(|v| !v.is_finite()) {
+                return Err(Error::Singular {
+                    what: "impact KKT matrix".into(),
+                });
+            }
+            out.column_mut(r).copy_from(&sol.rows(n + nl, m - nl));
+        }
+        Ok(out)
+    }
 }

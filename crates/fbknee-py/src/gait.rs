@@ -136,6 +136,17 @@ pub fn record_dict<'py>(py: Python<'py>, r: &GaitRecord) -> PyResult<Bound<'py, 
         impacts.append(impact_dict(py, i)?)?;
     }
     d.set_item("impacts", impacts)?;
+    if let Some(c) = &r.heel_strike_cone {
+        let h = PyDict::new(py);
+        h.set_item("heel_velocity", PyArray1::from_slice(py, &c.heel_velocity))?;
+        h.set_item(
+            "normal_directions_deg",
+            PyArray1::from_slice(py, &c.normal_directions_deg),
+        )?;
+        h.set_item("largest_gap_deg", c.largest_gap_deg)?;
+        h.set_item("only_at_rest", c.only_at_rest)?;
+        d.set_item("heel_strike_cone", h)?;
+    }
     d.set_item("params", PyArray1::from_slice(py, &r.params))?;
     d.set_item("param_names", r.param_names.clone())?;
     Ok(d)
@@ -369,7 +380,11 @@ impl PyGait {
     ///   `criterion_ss`, `gait`, `knee`, `speed_kmh`, `params`, `param_names`;
     /// - `impacts`: list of dicts `name` (`"flat"`, `"toe"`, `"heel"`), `t`, `x`,
     ///   `xd_minus`, `xd_plus`, `contacts` (kind, leg, impulse, cop_x), `kinetic`
-    ///   (before, after) and `validity` (dict of bools).
+    ///   (before, after) and `validity` (dict of bools);
+    /// - gait 2 only, `heel_strike_cone`: its heel strike as a cone of landing velocities
+    ///   (docs/MODEL.md): `heel_velocity` (2,), `normal_directions_deg` (7,) of the seven
+    ///   impact rows, `largest_gap_deg` and `only_at_rest` (no nonzero landing velocity
+    ///   satisfies them).
     ///
     /// Raises DimensionError (wrong length or not a float64 array), NotFiniteError (NaN),
     /// and CannotAssembleError, OutOfReachError, InvalidParameterError, ... for parameters

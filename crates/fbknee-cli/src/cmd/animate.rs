@@ -395,6 +395,7 @@ pub fn read_result(path: &Path) -> anyhow::Result<GaitResult> {
         max_violation: rec.max_violation,
         max_violation_fine: rec.max_violation_fine.unwrap_or(f64::INFINITY),
         fine_grid_error: rec.fine_grid_error,
+        heel_strike_cone: None,
     };
     Ok(GaitResult {
         gait,

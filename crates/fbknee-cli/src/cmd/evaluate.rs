@@ -442,6 +442,9 @@ fn write_report(
             Some(e) => format!("the step cannot be assembled on a grid 4x finer: {e}"),
         },
     ));
+    if let Some(c) = &r.heel_strike_cone {
+        lines.push(("heel strike".to_string(), output::heel_strike_text(c)));
+    }
     if let Some(p) = &args.out {
         lines.push(("record".to_string(), format!("written to {}", p.display())));
     }

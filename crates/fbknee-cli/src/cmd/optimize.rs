@@ -274,6 +274,15 @@ fn write_summary(
             format!("written to {}", path.display()),
         ),
     ];
+    if let Some(c) = &rec.heel_strike_cone {
+        lines.insert(
+            lines.len() - 2,
+            (
+                "heel strike".to_string(),
+                crate::output::heel_strike_text(c),
+            ),
+        );
+    }
     if !r.params_reproduce {
         lines.push((
             "note".to_string(),

@@ -347,6 +347,7 @@ pub fn evaluate_config(
             max_violation,
             max_violation_fine,
             fine_grid_error,
+            heel_strike_cone: None,
         })
     } else {
         None

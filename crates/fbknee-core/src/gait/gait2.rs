@@ -12,8 +12,11 @@
 
 use super::gait1::{flat_impulse_constraints, single_support_phase};
 use super::spline::{simpson_weights, CubicSpline};
-use super::{ds_coords, relabel, ss_coords, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecord};
-use crate::dynamics::Contact;
+use super::{
+    ds_coords, relabel, ss_coords, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecord,
+    HeelStrikeCone,
+};
+use crate::dynamics::{Biped, BipedData, Contact, State};
 use crate::error::{Error, Result};
 use crate::kinematics::leg::FlexionBranch;
 use crate::math::Vec2;
@@ -451,6 +454,7 @@ pub fn evaluate_config(
         let max_violation = super::max_value(&constraints);
         let (max_violation_fine, fine_grid_error) =
             super::fine_grid(evaluate_config(&gait.refined(4)?, cfg, Vec::new(), false));
+        let heel_strike_cone = Some(heel_strike_cone(b, &pre_heel, &mut ctx.data)?);
         Some(GaitRecord {
             gait: 2,
             knee: b.knee().kind().to_string(),
@@ -486,6 +490,7 @@ pub fn evaluate_config(
             max_violation,
             max_violation_fine,
             fine_grid_error,
+            heel_strike_cone,
         })
     } else {
         None
@@ -561,4 +566,81 @@ pub fn ds_end_from_chart(
     });
     let q_foot2 = if q_b.abs() < q_a.abs() { q_b } else { q_a };
     Ok([q_foot2, q_shin1, q_shin1 + theta1, q_trunk])
+}
+
+/// Gait 2's heel strike at the pre-impact state `pre` (stance foot 1 flat, heel 2 landing)
+/// as a cone of landing velocities: the impulses are `K v` ([`Biped::impulse_response`]),
+/// so each of the seven rows of `HeelStrike::Impact` is `b_k . v <= 0` up to its positive
+/// scale; only `v = 0` satisfies them all when the normals leave no gap of 180 degrees.
+pub fn heel_strike_cone(b: &Biped, pre: &State, data: &mut BipedData) -> Result<HeelStrikeCone> {
+    let after = [Contact::Flat(0), Contact::Heel(1)];
+    let k = b.impulse_response(&pre.x, &after, 1, data)?;
+    let (jh, _) = b.contact_jacobian(Contact::Heel(1), &pre.x, &pre.xd);
+    let v = &jh * nalgebra::DVector::from_column_slice(&pre.xd);
+    let m = b.model();
+    let mu = m.run.friction;
+    let (toe, heel) = (m.foot.length - m.foot.heel_to_ankle, m.foot.heel_to_ankle);
+    // rows on the impulses (ix1, iy1, c1, ix2, iy2), as pushed for HeelStrike::Impact
+    let rows: [[f64; 5]; 6] = [
+        [1.0, -mu, 0.0, 0.0, 0.0],
+        [-1.0, -mu, 0.0, 0.0, 0.0],
+        [0.0, -toe, 1.0, 0.0, 0.0],
+        [0.0, -heel, -1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, -mu],
+        [0.0, 0.0, 0.0, -1.0, -mu],
+    ];
+    let mut dirs = [0.0; 7];
+    for (d, a) in dirs.iter_mut().zip(&rows) {
+        let (bx, by) = (0..5).fold((0.0, 0.0), |(x, y), i| {
+            (x + a[i] * k[(i, 0)], y + a[i] * k[(i, 1)])
+        });
+        *d = by.atan2(bx).to_degrees();
+    }
+    dirs[6] = 90.0; // heel2_approaches: v_y <= 0
+    let largest_gap_deg = largest_gap_deg(&dirs);
+    Ok(HeelStrikeCone {
+        heel_velocity: [v[0], v[1]],
+        normal_directions_deg: dirs,
+        largest_gap_deg,
+        only_at_rest: largest_gap_deg < 180.0,
+    })
+}
+
+/// The largest angle (deg) between neighbouring directions (deg) around the circle: the
+/// half-planes with these normals meet only at the origin when it is below 180.
+fn largest_gap_deg(dirs: &[f64]) -> f64 {
+    let mut sorted = dirs.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let (first, last) = (sorted[0], sorted[sorted.len() - 1]);
+    sorted
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(first + 360.0 - last, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::largest_gap_deg;
+
+    #[test]
+    fn largest_gap_around_the_circle() {
+        // one cluster: the gap is the rest of the circle
+        assert_eq!(
+            largest_gap_deg(&[0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0]),
+            300.0
+        );
+        // four directions a quarter apart (the rows admit only the origin)
+        assert_eq!(
+            largest_gap_deg(&[-90.0, 0.0, 90.0, 180.0, 0.0, 90.0, -90.0]),
+            90.0
+        );
+        // the gap across +-180 counts
+        assert_eq!(
+            largest_gap_deg(&[170.0, -170.0, 175.0, -175.0, 180.0, 172.0, -172.0]),
+            340.0
+        );
+        // the default model's heel strike (crossed optimum at 2.2 km/h): only at rest
+        let g = largest_gap_deg(&[-113.01, -113.16, -113.14, -113.07, -178.11, 37.05, 90.0]);
+        assert!((g - 150.06).abs() < 1e-9 && g < 180.0, "{g}");
+    }
 }

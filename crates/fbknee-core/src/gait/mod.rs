@@ -107,6 +107,24 @@ impl ConstraintSink {
     }
 }
 
+/// Gait 2's heel strike as a cone of landing velocities (docs/MODEL.md, "Gait 2's heel
+/// strike"): its seven impact rows are half-planes `b_k . v <= 0` of the landing heel's
+/// pre-impact velocity `v`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HeelStrikeCone {
+    /// The landing heel's pre-impact velocity `v` (m/s).
+    pub heel_velocity: [f64; 2],
+    /// Directions (deg, in (-180, 180]) of the normals `b_k` of the rows
+    /// `flat1_friction+`, `flat1_friction-`, `flat1_cop_toe`, `flat1_cop_heel`,
+    /// `heel2_friction+`, `heel2_friction-`, `heel2_approaches`.
+    pub normal_directions_deg: [f64; 7],
+    /// The largest angle (deg) between neighbouring normal directions around the circle.
+    pub largest_gap_deg: f64,
+    /// No nonzero `v` satisfies the seven rows (`largest_gap_deg < 180`): near this gait the
+    /// impact rows mean `v = 0`, and `run.heel_strike = "at_rest"` describes the same gaits.
+    pub only_at_rest: bool,
+}
+
 /// One sample of a gait's time series.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Sample {
@@ -200,6 +218,9 @@ pub struct GaitRecord {
     /// Why the finer grid could not be evaluated, if it could not.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fine_grid_error: Option<String>,
+    /// Gait 2: its heel strike as a cone of landing velocities (whatever `run.heel_strike`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heel_strike_cone: Option<HeelStrikeCone>,
 }
 
 impl GaitRecord {

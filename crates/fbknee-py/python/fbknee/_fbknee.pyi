@@ -2,7 +2,7 @@
 # against the module both ways (names, methods, properties, static methods, signatures).
 # Names starting with `_` are typing helpers that exist only here.
 import os
-from typing import Any, Literal, Optional, Sequence, TypedDict, Union, final
+from typing import Any, Literal, NotRequired, Optional, Sequence, TypedDict, Union, final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -114,6 +114,12 @@ class _GaitImpact(TypedDict):
     kinetic: tuple[float, float]
     validity: _ImpactValidity
 
+class _HeelStrikeCone(TypedDict):
+    heel_velocity: NDArray[np.float64]
+    normal_directions_deg: NDArray[np.float64]
+    largest_gap_deg: float
+    only_at_rest: bool
+
 class _GaitEvaluation(TypedDict):
     gait: _GaitNumber
     knee: _KneeKind
@@ -143,6 +149,7 @@ class _GaitEvaluation(TypedDict):
     criterion_ds: float
     criterion_ss: float
     impacts: list[_GaitImpact]
+    heel_strike_cone: NotRequired[_HeelStrikeCone]  # gait 2 only
     params: NDArray[np.float64]
     param_names: list[str]
 
