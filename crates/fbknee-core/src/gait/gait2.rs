@@ -454,7 +454,9 @@ pub fn evaluate_config(
         let max_violation = super::max_value(&constraints);
         let (max_violation_fine, fine_grid_error) =
             super::fine_grid(evaluate_config(&gait.refined(4)?, cfg, Vec::new(), false));
-        let heel_strike_cone = Some(heel_strike_cone(b, &pre_heel, &mut ctx.data)?);
+        // (the same KKT matrix as the impact above, so it solves wherever that did; a
+        // record without a cone rather than a failed evaluation otherwise)
+        let heel_strike_cone = heel_strike_cone(b, &pre_heel, &mut ctx.data).ok();
         Some(GaitRecord {
             gait: 2,
             knee: b.knee().kind().to_string(),

@@ -218,7 +218,8 @@ pub struct GaitRecord {
     /// Why the finer grid could not be evaluated, if it could not.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fine_grid_error: Option<String>,
-    /// Gait 2: its heel strike as a cone of landing velocities (whatever `run.heel_strike`).
+    /// Gait 2: its heel strike as a cone of landing velocities (whatever `run.heel_strike`;
+    /// `None` for gait 1, or if its impact system could not be solved).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub heel_strike_cone: Option<HeelStrikeCone>,
 }
