@@ -84,14 +84,9 @@ impl Biped {
         leaving: &[Contact],
         data: &mut BipedData,
     ) -> Result<Impact> {
-        self.compute(x, xd_minus, data)?;
+        let (k, jd) = self.kkt_matrix(x, xd_minus, after, data)?;
+        let m = jd.len();
         let n = self.n();
-        let (j, _) = self.constraint_jacobian(x, xd_minus, after);
-        let m = j.nrows();
-        let mut k = DMatrix::zeros(n + m, n + m);
-        k.view_mut((0, 0), (n, n)).copy_from(&data.mass_matrix);
-        k.view_mut((0, n), (n, m)).copy_from(&(-j.transpose()));
-        k.view_mut((n, 0), (m, n)).copy_from(&j);
         let mut rhs = DVector::zeros(n + m);
         let p = &data.mass_matrix * DVector::from_column_slice(xd_minus);
         rhs.rows_mut(0, n).copy_from(&p);
@@ -189,15 +184,9 @@ impl Biped {
                 got: contact,
             });
         }
-        let zero = vec![0.0; n];
-        self.compute(x, &zero, data)?;
-        let (j, _) = self.constraint_jacobian(x, &zero, after);
-        let m = j.nrows();
+        let (k, jd) = self.kkt_matrix(x, &vec![0.0; n], after, data)?;
+        let m = jd.len();
         let nl = self.n_loop();
-        let mut k = DMatrix::zeros(n + m, n + m);
-        k.view_mut((0, 0), (n, n)).copy_from(&data.mass_matrix);
-        k.view_mut((0, n), (n, m)).copy_from(&(-j.transpose()));
-        k.view_mut((n, 0), (m, n)).copy_from(&j);
         let lu = k.lu();
         let first = nl + after[..contact].iter().map(|c| c.rows()).sum::<usize>();
         let rows = after[contact].rows();

@@ -275,13 +275,13 @@ fn write_summary(
         ),
     ];
     if let Some(c) = &rec.heel_strike_cone {
-        lines.insert(
-            lines.len() - 2,
-            (
-                "heel strike".to_string(),
-                crate::output::heel_strike_text(c),
-            ),
-        );
+        // after the constraint lines, before "time"
+        let at = lines
+            .iter()
+            .position(|(k, _)| k == "time")
+            .unwrap_or(lines.len());
+        let line = ("heel strike".to_string(), output::heel_strike_text(c));
+        lines.insert(at, line);
     }
     if !r.params_reproduce {
         lines.push((

@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::biped::{Biped, Contact};
 use super::chain::Trig;
-use super::small_lu::{SmallLu, SMALL};
+use super::small_lu::SmallLu;
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::kinematics::leg::FlexionBranch;
 use crate::math::Vec2;
@@ -135,11 +135,7 @@ impl Biped {
             });
         }
         let nd = dep.len();
-        let mut lu = SmallLu::zeros(nd).ok_or_else(|| Error::DimensionMismatch {
-            what: format!("dependent coordinates (at most {SMALL})"),
-            expected: SMALL,
-            got: nd,
-        })?;
+        let mut lu = SmallLu::for_system(nd, "dependent coordinates")?;
         for (c, &k) in dep.iter().enumerate() {
             for r in 0..nd {
                 lu.set(r, c, j[(r, k)]);

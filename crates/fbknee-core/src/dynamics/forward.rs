@@ -28,14 +28,9 @@ impl Biped {
     ) -> Result<ForwardDynamics> {
         check_len("torques", torques, 6)?;
         check_finite("torques", torques)?;
-        self.compute(x, xd, data)?;
+        let (k, jd) = self.kkt_matrix(x, xd, contacts, data)?;
         let n = self.n();
-        let (j, jd) = self.constraint_jacobian(x, xd, contacts);
-        let m = j.nrows();
-        let mut k = DMatrix::zeros(n + m, n + m);
-        k.view_mut((0, 0), (n, n)).copy_from(&data.mass_matrix);
-        k.view_mut((0, n), (n, m)).copy_from(&(-j.transpose()));
-        k.view_mut((n, 0), (m, n)).copy_from(&j);
+        let m = jd.len();
         let mut rhs = DVector::zeros(n + m);
         let tau = &data.actuation * DVector::from_column_slice(torques) - &data.bias;
         rhs.rows_mut(0, n).copy_from(&tau);
@@ -47,5 +42,26 @@ impl Biped {
             xdd: sol.rows(0, n).iter().copied().collect(),
             multipliers: sol.rows(n, m).iter().copied().collect(),
         })
+    }
+
+    /// The constrained system's KKT matrix `[A -J^T; J 0]` at `(x, ẋ)` (`J` the loops' and
+    /// `contacts`' rows; `data` filled at `(x, ẋ)`) and `J̇ ẋ`, shared by the forward
+    /// dynamics and the impacts (whose matrix does not depend on `ẋ`).
+    pub(crate) fn kkt_matrix(
+        &self,
+        x: &[f64],
+        xd: &[f64],
+        contacts: &[Contact],
+        data: &mut BipedData,
+    ) -> Result<(DMatrix<f64>, DVector<f64>)> {
+        self.compute(x, xd, data)?;
+        let n = self.n();
+        let (j, jd) = self.constraint_jacobian(x, xd, contacts);
+        let m = j.nrows();
+        let mut k = DMatrix::zeros(n + m, n + m);
+        k.view_mut((0, 0), (n, n)).copy_from(&data.mass_matrix);
+        k.view_mut((0, n), (n, m)).copy_from(&(-j.transpose()));
+        k.view_mut((n, 0), (m, n)).copy_from(&j);
+        Ok((k, jd))
     }
 }

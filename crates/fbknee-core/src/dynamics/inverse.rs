@@ -7,7 +7,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::biped::{Biped, BipedData, Contact};
-use super::small_lu::{SmallLu, SMALL};
+use super::small_lu::SmallLu;
 use crate::error::{Error, Result};
 
 /// Forces of single support on the flat foot of leg 1.
@@ -64,11 +64,7 @@ fn solve_square(
     mut rhs: DVector<f64>,
     what: &str,
 ) -> Result<DVector<f64>> {
-    let mut lu = SmallLu::zeros(n).ok_or_else(|| Error::DimensionMismatch {
-        what: format!("{what}: unknowns (at most {SMALL})"),
-        expected: SMALL,
-        got: n,
-    })?;
+    let mut lu = SmallLu::for_system(n, what)?;
     fill(&mut lu);
     lu.factor();
     if !lu.solve(rhs.as_mut_slice()) || rhs.iter().any(|v| !v.is_finite()) {

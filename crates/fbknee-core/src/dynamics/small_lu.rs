@@ -12,6 +12,8 @@
 //! in IEEE arithmetic), so the results are
 //! bit-for-bit those of `DMatrix::lu().solve()`: a test below checks it.
 
+use crate::error::{Error, Result};
+
 /// Largest system size handled on the stack.
 pub(crate) const SMALL: usize = 16;
 
@@ -30,6 +32,16 @@ impl SmallLu {
             n,
             a: [0.0; SMALL * SMALL],
             swap: [0; SMALL],
+        })
+    }
+
+    /// [`SmallLu::zeros`], with a dimension error naming `what` (the unknowns of which
+    /// system) when `n > SMALL`.
+    pub(crate) fn for_system(n: usize, what: &str) -> Result<Self> {
+        Self::zeros(n).ok_or_else(|| Error::DimensionMismatch {
+            what: format!("{what} (at most {SMALL} unknowns)"),
+            expected: SMALL,
+            got: n,
         })
     }
 

@@ -11,7 +11,7 @@
 
 use super::spline::{simpson_weights, CubicSpline};
 use super::{relabel, ss_coords, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecord};
-use crate::dynamics::{Contact, State};
+use crate::dynamics::{Biped, Contact, State};
 use crate::error::{Error, Result};
 use crate::kinematics::leg::FlexionBranch;
 use crate::math::Vec2;
@@ -153,32 +153,29 @@ pub(crate) fn flat_impulse_constraints(
     tag: &str,
     imp: &[f64],
 ) {
-    let b = ctx.gait.biped();
+    let [fp, fm, toe, heel] = flat_impulse_rows(ctx.gait.biped(), imp);
+    let sink = &mut ctx.sink;
+    sink.push(fp, phase, t, || format!("{phase}.{tag}_friction+"));
+    sink.push(fm, phase, t, || format!("{phase}.{tag}_friction-"));
+    sink.push(toe, phase, t, || format!("{phase}.{tag}_cop_toe"));
+    sink.push(heel, phase, t, || format!("{phase}.{tag}_cop_heel"));
+}
+
+/// The rows of a flat-foot impulse `(ix, iy, c)`, each `<= 0`: friction `+`, `-`, CoP
+/// behind the toe, CoP ahead of the heel (impulses scaled by `m * (1 m/s)`, the CoP rows
+/// also by the foot's length). Linear in the impulse.
+pub(crate) fn flat_impulse_rows(b: &Biped, imp: &[f64]) -> [f64; 4] {
     let m = b.model();
     let f = &m.foot;
     let mu = m.run.friction;
-    // Impulses scaled by m * (1 m/s).
     let scale = b.total_mass();
     let (ix, iy, c) = (imp[0], imp[1], imp[2]);
-    let sink = &mut ctx.sink;
-    sink.push((ix - mu * iy) / scale, phase, t, || {
-        format!("{phase}.{tag}_friction+")
-    });
-    sink.push((-ix - mu * iy) / scale, phase, t, || {
-        format!("{phase}.{tag}_friction-")
-    });
-    sink.push(
+    [
+        (ix - mu * iy) / scale,
+        (-ix - mu * iy) / scale,
         (c - (f.length - f.heel_to_ankle) * iy) / (scale * f.length),
-        phase,
-        t,
-        || format!("{phase}.{tag}_cop_toe"),
-    );
-    sink.push(
         (-f.heel_to_ankle * iy - c) / (scale * f.length),
-        phase,
-        t,
-        || format!("{phase}.{tag}_cop_heel"),
-    );
+    ]
 }
 
 /// A gait-1 step in configuration form: the end configuration (both feet flat), step

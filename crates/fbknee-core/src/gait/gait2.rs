@@ -10,7 +10,7 @@
 //! middle configuration (6), single-support end configuration at heel strike (`x_h, y_h,
 //! q_trunk, d, q_foot2`), single-support end velocity (6).
 
-use super::gait1::{flat_impulse_constraints, single_support_phase};
+use super::gait1::{flat_impulse_constraints, flat_impulse_rows, single_support_phase};
 use super::spline::{simpson_weights, CubicSpline};
 use super::{
     ds_coords, relabel, ss_coords, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecord,
@@ -413,18 +413,13 @@ pub fn evaluate_config(
                 "flat1",
                 &heel.contacts[0].impulse,
             );
-            let m = b.model();
-            let mu = m.run.friction;
-            let hi = &heel.contacts[1].impulse;
-            let scale = b.total_mass();
-            ctx.sink
-                .push((hi[0] - mu * hi[1]) / scale, "heel_impact", dur, || {
-                    "heel_impact.heel2_friction+".into()
-                });
-            ctx.sink
-                .push((-hi[0] - mu * hi[1]) / scale, "heel_impact", dur, || {
-                    "heel_impact.heel2_friction-".into()
-                });
+            let [fp, fm] = pivot_impulse_rows(b, &heel.contacts[1].impulse);
+            ctx.sink.push(fp, "heel_impact", dur, || {
+                "heel_impact.heel2_friction+".into()
+            });
+            ctx.sink.push(fm, "heel_impact", dur, || {
+                "heel_impact.heel2_friction-".into()
+            });
             let approach = b.leg_points(1).heel.velocity(&pre_heel.x, &pre_heel.xd).y;
             ctx.sink.push(approach, "heel_impact", dur, || {
                 "heel_impact.heel2_approaches".into()
@@ -579,26 +574,20 @@ pub fn heel_strike_cone(b: &Biped, pre: &State, data: &mut BipedData) -> Result<
     let k = b.impulse_response(&pre.x, &after, 1, data)?;
     let (jh, _) = b.contact_jacobian(Contact::Heel(1), &pre.x, &pre.xd);
     let v = &jh * nalgebra::DVector::from_column_slice(&pre.xd);
-    let m = b.model();
-    let mu = m.run.friction;
-    let (toe, heel) = (m.foot.length - m.foot.heel_to_ankle, m.foot.heel_to_ankle);
-    // rows on the impulses (ix1, iy1, c1, ix2, iy2), as pushed for HeelStrike::Impact
-    let rows: [[f64; 5]; 6] = [
-        [1.0, -mu, 0.0, 0.0, 0.0],
-        [-1.0, -mu, 0.0, 0.0, 0.0],
-        [0.0, -toe, 1.0, 0.0, 0.0],
-        [0.0, -heel, -1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0, -mu],
-        [0.0, 0.0, 0.0, -1.0, -mu],
-    ];
-    let mut dirs = [0.0; 7];
-    for (d, a) in dirs.iter_mut().zip(&rows) {
-        let (bx, by) = (0..5).fold((0.0, 0.0), |(x, y), i| {
-            (x + a[i] * k[(i, 0)], y + a[i] * k[(i, 1)])
-        });
-        *d = by.atan2(bx).to_degrees();
+    // The six impulse rows, linear in the impulses (ix1, iy1, c1, ix2, iy2) = K v, at the
+    // columns of K: the components of their normals b_k along v_x and v_y.
+    let rows_at = |c: usize| {
+        let col = &k.as_slice()[k.nrows() * c..k.nrows() * (c + 1)];
+        let mut r = [0.0; 6];
+        r[..4].copy_from_slice(&flat_impulse_rows(b, &col[..3]));
+        r[4..].copy_from_slice(&pivot_impulse_rows(b, &col[3..]));
+        r
+    };
+    let (bx, by) = (rows_at(0), rows_at(1));
+    let mut dirs = [90.0; 7]; // the last, heel2_approaches, is v_y <= 0
+    for (i, d) in dirs.iter_mut().take(6).enumerate() {
+        *d = by[i].atan2(bx[i]).to_degrees();
     }
-    dirs[6] = 90.0; // heel2_approaches: v_y <= 0
     let largest_gap_deg = largest_gap_deg(&dirs);
     Ok(HeelStrikeCone {
         heel_velocity: [v[0], v[1]],
@@ -606,6 +595,17 @@ pub fn heel_strike_cone(b: &Biped, pre: &State, data: &mut BipedData) -> Result<
         largest_gap_deg,
         only_at_rest: largest_gap_deg < 180.0,
     })
+}
+
+/// The friction rows of a pivot's impulse `(ix, iy)`, `+` and `-`, each `<= 0` (scaled by
+/// `m * (1 m/s)`). Linear in the impulse.
+fn pivot_impulse_rows(b: &Biped, imp: &[f64]) -> [f64; 2] {
+    let mu = b.model().run.friction;
+    let scale = b.total_mass();
+    [
+        (imp[0] - mu * imp[1]) / scale,
+        (-imp[0] - mu * imp[1]) / scale,
+    ]
 }
 
 /// The largest angle (deg) between neighbouring directions (deg) around the circle: the
