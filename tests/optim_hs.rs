@@ -76,15 +76,18 @@ fn assert_solves(p: &Fixture, settings: &SqpSettings) -> SqpSolution {
 }
 
 /// Analytic and finite-difference derivatives, each with the filter (default)
-/// and the ℓ1-merit line search.
+/// and the ℓ1-merit line search, and with least-norm multipliers under both.
 fn both(p: Fixture) {
     for line_search in [LineSearchMode::Filter, LineSearchMode::Merit] {
-        let s = SqpSettings {
-            line_search,
-            ..SqpSettings::default()
-        };
-        assert_solves(&p, &s);
-        assert_solves(&p.clone().with_fd(), &s);
+        for least_norm_multipliers in [false, true] {
+            let s = SqpSettings {
+                line_search,
+                least_norm_multipliers,
+                ..SqpSettings::default()
+            };
+            assert_solves(&p, &s);
+            assert_solves(&p.clone().with_fd(), &s);
+        }
     }
 }
 
@@ -221,6 +224,66 @@ fn infeasible_problems_are_reported() {
         assert!(sol.best_feasible.is_none());
         assert!(sol.least_violation.is_some());
         assert!(sol.most_violated.is_some());
+    }
+}
+
+// ------------------------------------------------------------ dependent active rows
+
+/// `min (x0 - 2)^2 + (x1 - 1)^2` with `x0 = 1` written as the opposite pair
+/// `x0 - 1 <= 0`, `1 - x0 <= 0`, the first row twice, and a scaled copy of it: the
+/// active gradients are dependent, the multipliers form the unbounded set
+/// `{l >= 0 : l0 - l1 + l2 + 2 l3 = 2}`, and the least-norm one is `(1, 0, 1, 2) / 3`.
+struct DependentRows;
+
+impl Nlp for DependentRows {
+    fn n(&self) -> usize {
+        2
+    }
+    fn n_eq(&self) -> usize {
+        0
+    }
+    fn n_ineq(&self) -> usize {
+        4
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (vec![-10.0; 2], vec![10.0; 2])
+    }
+    fn evaluate(&self, x: &[f64], out: &mut Values) -> Result<(), EvalError> {
+        out.f = (x[0] - 2.0).powi(2) + (x[1] - 1.0).powi(2);
+        let c = x[0] - 1.0;
+        out.ineq.copy_from_slice(&[c, -c, c, 2.0 * c]);
+        Ok(())
+    }
+}
+
+#[test]
+fn least_norm_multipliers_on_dependent_rows() {
+    let lnm = SqpSettings {
+        least_norm_multipliers: true,
+        ..SqpSettings::default()
+    };
+    for s in [SqpSettings::default(), lnm] {
+        let sol = Solver::solve(&DependentRows, &[0.0, 0.0], &s).unwrap();
+        assert_eq!(
+            sol.status,
+            Status::Converged,
+            "{:?}",
+            s.least_norm_multipliers
+        );
+        assert!((sol.x[0] - 1.0).abs() < 1e-8 && (sol.x[1] - 1.0).abs() < 1e-6);
+        let l = &sol.multipliers_ineq;
+        // every multiplier returned satisfies stationarity: d/dx0 of f is -2 at x0 = 1
+        let net = l[0] - l[1] + l[2] + 2.0 * l[3];
+        assert!((net - 2.0).abs() < 1e-5, "{l:?}: net {net}");
+        assert!(l.iter().all(|v| *v >= 0.0));
+        if s.least_norm_multipliers {
+            let want = [1.0 / 3.0, 0.0, 1.0 / 3.0, 2.0 / 3.0];
+            for (a, b) in l.iter().zip(want) {
+                assert!((a - b).abs() < 1e-5, "{l:?} vs {want:?}");
+            }
+            // the merit penalty follows the least-norm multipliers
+            assert!(sol.log.iter().all(|r| r.penalty < 10.0), "{:?}", sol.log);
+        }
     }
 }
 

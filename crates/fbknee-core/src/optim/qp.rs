@@ -589,6 +589,200 @@ impl QpWorkspace {
     }
 }
 
+/// Replaces the multipliers of a solved (non-elastic) subproblem by the least-norm ones
+/// among those that keep its KKT conditions: `min 1/2 |z|^2` over the multipliers of the
+/// rows and bounds active at the step (or carrying a multiplier above 1e-6 of the
+/// largest), with `z >= 0` on inequalities and the stationarity `sum z_i grad c_i` kept
+/// within `delta = 1e-8 max(1, |g|_inf)` (per component) of the one the solve returned;
+/// multipliers of the other rows stay. Where the active gradients are (nearly) linearly
+/// dependent, the set of multipliers is unbounded (or huge) and an interior-point solve
+/// returns a point deep inside it: gait 2's heel strike at rest is a pair of opposite rows
+/// per velocity component, on which Clarabel returns two equal multipliers of ~1.5e5 whose
+/// difference, the only part that enters `grad L`, is ~1e-2. The ℓ1 merit's penalty
+/// (`mu > |lambda|_inf`) and the scaled KKT test must not see those. Returns false (and
+/// leaves `res` alone) when the small QP does not solve.
+pub(crate) fn least_norm_multipliers(qp: &QpProblem, res: &mut QpResult, tolerance: f64) -> bool {
+    let n = res.p.len();
+    let m_eq = qp.c_eq.len();
+    let p = &res.p;
+    let act_tol = |c: f64| 10.0 * tolerance * c.abs().max(1.0);
+    // variables: (kind, index, column)
+    #[derive(Clone, Copy)]
+    enum Var {
+        Eq(usize),
+        Ineq(usize),
+        Upper(usize),
+        Lower(usize),
+        Fixed(usize),
+    }
+    let mut vars: Vec<Var> = (0..m_eq).map(Var::Eq).collect();
+    let lam_big = 1e-6 * res.lam_ineq.amax().max(1.0);
+    for &r in qp.rows {
+        let v = qp.c_ineq[r] + row_dot(qp.jac_ineq, r, p);
+        if v >= -act_tol(qp.c_ineq[r]) || res.lam_ineq[r] > lam_big {
+            vars.push(Var::Ineq(r));
+        }
+    }
+    for j in 0..n {
+        if qp.lower[j] == qp.upper[j] {
+            vars.push(Var::Fixed(j));
+        } else {
+            if qp.upper[j] < INF_BOUND
+                && (p[j] >= qp.upper[j] - act_tol(qp.upper[j]) || res.mu_bounds[j] > 0.0)
+            {
+                vars.push(Var::Upper(j));
+            }
+            if qp.lower[j] > -INF_BOUND
+                && (p[j] <= qp.lower[j] + act_tol(qp.lower[j]) || res.mu_bounds[j] < 0.0)
+            {
+                vars.push(Var::Lower(j));
+            }
+        }
+    }
+    let nz = vars.len();
+    if nz == 0 {
+        return false;
+    }
+    let col = |v: Var, out: &mut [f64]| {
+        out.iter_mut().for_each(|o| *o = 0.0);
+        match v {
+            Var::Eq(i) => out
+                .iter_mut()
+                .enumerate()
+                .for_each(|(j, o)| *o = qp.jac_eq[(i, j)]),
+            Var::Ineq(r) => out
+                .iter_mut()
+                .enumerate()
+                .for_each(|(j, o)| *o = qp.jac_ineq[(r, j)]),
+            Var::Upper(j) | Var::Fixed(j) => out[j] = 1.0,
+            Var::Lower(j) => out[j] = -1.0,
+        }
+    };
+    // the stationarity contribution of every multiplier the solve returned, and of
+    // those that stay (rows not active at the step)
+    let mut target = vec![0.0; n];
+    for i in 0..m_eq {
+        for (j, t) in target.iter_mut().enumerate() {
+            *t += res.lam_eq[i] * qp.jac_eq[(i, j)];
+        }
+    }
+    for &r in qp.rows {
+        let l = res.lam_ineq[r];
+        if l != 0.0 {
+            for (j, t) in target.iter_mut().enumerate() {
+                *t += l * qp.jac_ineq[(r, j)];
+            }
+        }
+    }
+    for (j, t) in target.iter_mut().enumerate() {
+        *t += res.mu_bounds[j];
+    }
+    let mut is_var_row = vec![false; qp.c_ineq.len()];
+    let mut bound_var = vec![false; n];
+    for v in &vars {
+        match *v {
+            Var::Ineq(r) => is_var_row[r] = true,
+            Var::Upper(j) | Var::Lower(j) | Var::Fixed(j) => bound_var[j] = true,
+            Var::Eq(_) => {}
+        }
+    }
+    for &r in qp.rows {
+        let l = res.lam_ineq[r];
+        if l != 0.0 && !is_var_row[r] {
+            for (j, t) in target.iter_mut().enumerate() {
+                *t -= l * qp.jac_ineq[(r, j)];
+            }
+        }
+    }
+    for j in 0..n {
+        if !bound_var[j] {
+            target[j] -= res.mu_bounds[j];
+        }
+    }
+    let gnorm = qp.g.map_or(0.0, |g| g.amax());
+    let delta = 1e-8 * gnorm.max(1.0);
+    // A: rows 0..n: M z <= target + delta; n..2n: -M z <= -target + delta; then -z <= 0
+    let n_sign = vars
+        .iter()
+        .filter(|v| !matches!(v, Var::Eq(_) | Var::Fixed(_)))
+        .count();
+    let m_rows = 2 * n + n_sign;
+    let mut colptr = vec![0usize];
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    let mut c = vec![0.0; n];
+    let mut sign_row = 2 * n;
+    for v in &vars {
+        col(*v, &mut c);
+        for (j, &a) in c.iter().enumerate() {
+            if a != 0.0 {
+                rowval.push(j);
+                nzval.push(a);
+            }
+        }
+        for (j, &a) in c.iter().enumerate() {
+            if a != 0.0 {
+                rowval.push(n + j);
+                nzval.push(-a);
+            }
+        }
+        if !matches!(v, Var::Eq(_) | Var::Fixed(_)) {
+            rowval.push(sign_row);
+            nzval.push(-1.0);
+            sign_row += 1;
+        }
+        colptr.push(rowval.len());
+    }
+    let a_mat = CscMatrix::new(m_rows, nz, colptr, rowval, nzval);
+    let p_mat = CscMatrix::new(nz, nz, (0..=nz).collect(), (0..nz).collect(), vec![1.0; nz]);
+    let q = vec![0.0; nz];
+    let mut b = Vec::with_capacity(m_rows);
+    b.extend(target.iter().map(|t| t + delta));
+    b.extend(target.iter().map(|t| -t + delta));
+    b.extend(std::iter::repeat_n(0.0, n_sign));
+    let cones = [SupportedConeT::NonnegativeConeT(m_rows)];
+    let settings = DefaultSettings::<f64> {
+        verbose: false,
+        max_iter: 100,
+        tol_gap_abs: tolerance,
+        tol_gap_rel: tolerance,
+        tol_feas: tolerance,
+        presolve_enable: false,
+        ..DefaultSettings::default()
+    };
+    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let mut solver = DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, settings).ok()?;
+        solver.solve();
+        let st = solver.solution.status;
+        matches!(st, SolverStatus::Solved | SolverStatus::AlmostSolved)
+            .then(|| solver.solution.x.clone())
+    }));
+    let Ok(Some(z)) = run else {
+        return false;
+    };
+    if z.len() != nz || !z.iter().all(|v| v.is_finite()) {
+        return false;
+    }
+    for (m, _) in res
+        .mu_bounds
+        .iter_mut()
+        .zip(&bound_var)
+        .filter(|(_, b)| **b)
+    {
+        *m = 0.0;
+    }
+    for (v, &zk) in vars.iter().zip(&z) {
+        match *v {
+            Var::Eq(i) => res.lam_eq[i] = zk,
+            Var::Ineq(r) => res.lam_ineq[r] = zk.max(0.0),
+            Var::Upper(j) => res.mu_bounds[j] += zk.max(0.0),
+            Var::Lower(j) => res.mu_bounds[j] -= zk.max(0.0),
+            Var::Fixed(j) => res.mu_bounds[j] = zk,
+        }
+    }
+    true
+}
+
 /// ℓ1 violation of the linearised QP rows at step `p`.
 pub(crate) fn lin_violation(qp: &QpProblem, p: &DVector<f64>) -> f64 {
     let mut v = 0.0;

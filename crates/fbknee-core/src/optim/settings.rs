@@ -49,7 +49,12 @@ pub enum LineSearchMode {
 pub struct SqpSettings {
     /// Maximum number of SQP iterations (steps). Default: 200.
     pub max_iterations: usize,
-    /// Tolerance on `|grad L|_inf / max(1, |multipliers|_inf)`. Default: 1e-6.
+    /// Tolerance on `|grad L|_inf / max(1, |multipliers|_inf)`. With
+    /// `least_norm_multipliers` the test also passes when the QP step's first-order change
+    /// of the objective is that small, `|g'p| <= tol_stationarity * max(1, |f|)` (SLSQP's
+    /// test): the least-norm multipliers no longer inflate the scale, and `grad L = -H p`
+    /// can stay well above the tolerance through a large Hessian model at a point that no
+    /// step improves. Default: 1e-6.
     pub tol_stationarity: f64,
     /// Tolerance on the largest constraint violation (absolute). Default: 1e-6.
     pub tol_feasibility: f64,
@@ -101,6 +106,14 @@ pub struct SqpSettings {
     pub fd_parallel: bool,
     /// Keep finite-difference points inside the bounds (one-sided at a bound). Default: false.
     pub fd_respect_bounds: bool,
+    /// Replace each QP's multipliers by the least-norm ones that keep its KKT conditions
+    /// (a second, small Clarabel solve per iteration): where the active constraint
+    /// gradients are linearly dependent the interior-point multipliers are arbitrary and
+    /// may be huge, and the merit penalty and the scaled KKT test inherit them. On the
+    /// gait problems it finds slightly lower optima in more iterations (gait 2, 16 rows,
+    /// four starts, the heel landing at rest: -0.5% geometric-mean `C_W` for +41% time;
+    /// docs/MODEL.md), so it is off by default. Default: false.
+    pub least_norm_multipliers: bool,
     /// Tolerance handed to Clarabel (gap and feasibility). Default: 1e-9.
     pub qp_tolerance: f64,
     /// Maximum number of Clarabel iterations per QP. Default: 200.
@@ -135,6 +148,7 @@ impl Default for SqpSettings {
             fd_step: DEFAULT_FD_STEP,
             fd_parallel: true,
             fd_respect_bounds: false,
+            least_norm_multipliers: false,
             qp_tolerance: 1e-9,
             qp_max_iterations: 200,
             verbose: false,

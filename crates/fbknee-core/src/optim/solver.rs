@@ -9,7 +9,10 @@ use super::bfgs::{BfgsUpdate, DampedBfgs, HessianApprox};
 use super::error::{EvalError, SqpError};
 use super::merit::{armijo_ok, directional_derivative, merit, update_penalty};
 use super::problem::{ConstraintKind, Derivatives, FdOptions, Nlp, Values};
-use super::qp::{row_dot, QpOutcome, QpProblem, QpResult, QpStatus, QpWorkspace, INF_BOUND};
+use super::qp::{
+    least_norm_multipliers, row_dot, QpOutcome, QpProblem, QpResult, QpStatus, QpWorkspace,
+    INF_BOUND,
+};
 use super::settings::{HessianMode, LineSearchMode, SqpSettings};
 use super::solution::{
     BestPoint, ConstraintViolation, IterationRecord, KktResiduals, SqpSolution, Status,
@@ -613,13 +616,18 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             self.mu_b.copy_from(&step.qp.mu_bounds);
             let kkt = self.kkt();
             // The scaled residuals alone are not enough: with multipliers of 1e5-1e6 (gait
-            // 2's degenerate friction and impact rows) they pass at |grad L| ~ 0.1-3 while
-            // the QP still steps 0.02-0.7 (docs/MODEL.md). At a KKT point the QP step
-            // vanishes, so it must be small too.
+            // 2's degenerate friction and impact rows, when the interior-point ones are
+            // kept) they pass at |grad L| ~ 0.1-3 while the QP still steps 0.02-0.7
+            // (docs/MODEL.md). At a KKT point the QP step vanishes, so it must be small too.
             let step_small =
                 inf_norm(&step.qp.p) <= self.s.tol_step * inf_norm(&self.cur.x).max(1.0);
+            // SLSQP's test, once the multipliers no longer inflate the scale: no
+            // first-order decrease left along the step
+            let flat = self.s.least_norm_multipliers
+                && self.cur.d.grad.dot(&step.qp.p).abs()
+                    <= self.s.tol_stationarity * self.cur.v.f.abs().max(1.0);
             if step_small
-                && kkt.stationarity <= self.s.tol_stationarity
+                && (kkt.stationarity <= self.s.tol_stationarity || flat)
                 && kkt.feasibility <= self.s.tol_feasibility
                 && kkt.complementarity <= self.s.tol_complementarity
             {
@@ -751,7 +759,14 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
 
     /// QP step; elastic QP if the linearisation is inconsistent (or the QP fails).
     fn compute_step(&mut self) -> Option<Step> {
-        let normal = self.working_set_solve(None);
+        let mut normal = self.working_set_solve(None);
+        if self.s.least_norm_multipliers
+            && matches!(normal.outcome, QpOutcome::Solved | QpOutcome::Inaccurate)
+        {
+            self.qp.solves += 1;
+            let qp = self.problem(&self.cur.v.eq, &self.cur.v.ineq, None);
+            least_norm_multipliers(&qp, &mut normal, self.s.qp_tolerance);
+        }
         match normal.outcome {
             QpOutcome::Solved => {
                 return Some(Step {
