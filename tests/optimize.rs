@@ -4,7 +4,7 @@
 //! evaluation next to any optimum; finite-difference derivatives of the gait NLP agree
 //! with an independent stencil.
 
-use fbknee_core::gait::optimize::{optimize, optimize_chart, OptimizeSettings};
+use fbknee_core::gait::optimize::{optimize, optimize_chart, AtRestFirst, OptimizeSettings};
 use fbknee_core::gait::problem::GaitProblem;
 use fbknee_core::gait::{initial::initial_guess, kmh_to_mps, Gait, GaitKind};
 use fbknee_core::optim::{Derivatives, Nlp, Status, Values};
@@ -243,21 +243,11 @@ fn gait2_crossed_at_rest_heel_strike_converges_to_a_gait_feasible_for_the_impact
     model.run.heel_strike = HeelStrike::AtRest;
     let r = run_model(&model, GaitKind::Two, true);
     let g_rest = Gait::new(&model, GaitKind::Two, kmh_to_mps(2.2)).unwrap();
-    let impact = Gait::new(
-        &Model::with_knee(KneeKind::Crossed),
-        GaitKind::Two,
-        kmh_to_mps(2.2),
-    )
-    .unwrap();
+    let impact = crossed_gait2_on_spec_rows();
     let p_rest = GaitProblem::new(g_rest).unwrap();
     let p_imp = GaitProblem::new(impact).unwrap();
     assert_eq!(p_imp.n_ineq(), p_rest.n_ineq() + 3);
-    let e = p_imp.evaluate_chart(&r.chart, false).unwrap();
-    let worst = e
-        .constraints
-        .iter()
-        .copied()
-        .fold(f64::NEG_INFINITY, f64::max);
+    let (e, worst) = worst_at(&p_imp, &r.chart);
     assert!(
         worst <= 1e-6,
         "impact rows at the at-rest optimum: {worst:e}"
@@ -268,6 +258,95 @@ fn gait2_crossed_at_rest_heel_strike_converges_to_a_gait_feasible_for_the_impact
     for c in &heel.impact.contacts {
         assert!(c.impulse.iter().all(|v| v.abs() <= 1e-4), "{:?}", c.impulse);
     }
+}
+
+/// The evaluation of `chart` on `prob` and its largest constraint value.
+fn worst_at(prob: &GaitProblem, chart: &[f64]) -> (fbknee_core::gait::GaitEvaluation, f64) {
+    let e = prob.evaluate_chart(chart, false).unwrap();
+    let worst = e
+        .constraints
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    (e, worst)
+}
+
+/// Gait 2, crossed knees, 2.2 km/h, with SPEC's heel-strike rows (the default model).
+fn crossed_gait2_on_spec_rows() -> Gait {
+    let g = Gait::new(
+        &Model::with_knee(KneeKind::Crossed),
+        GaitKind::Two,
+        kmh_to_mps(2.2),
+    )
+    .unwrap();
+    assert_eq!(g.biped().model().run.heel_strike, HeelStrike::Impact);
+    g
+}
+
+#[test]
+fn gait2_at_rest_first_keeps_the_at_rest_optimum_judged_on_the_impact_rows() {
+    // OptimizeSettings::at_rest_first (the default) on SPEC's rows: the at-rest run, then its
+    // optimum judged on the impact rows. At 2.2 km/h (crossed) the impact rows admit only
+    // a landing at rest there, so the at-rest optimum is kept, unchanged, and every number
+    // of the record is the impact rows'.
+    let impact = crossed_gait2_on_spec_rows();
+    let settings = OptimizeSettings::default();
+    assert!(settings.at_rest_first);
+    let r = optimize(&impact, None, &settings).unwrap();
+    assert_eq!(r.at_rest_first, Some(AtRestFirst::Certified));
+    assert!(r.success && r.feasible, "{:?}", r.status);
+    let rest = impact.with_heel_strike(HeelStrike::AtRest).unwrap();
+    let direct = optimize(&rest, None, &OptimizeSettings::default()).unwrap();
+    assert_eq!(direct.at_rest_first, None);
+    assert_eq!(r.chart, direct.chart);
+    assert_eq!(r.iterations, direct.iterations);
+    assert!((r.criterion - direct.criterion).abs() <= 1e-9 * direct.criterion);
+    // the record is the impact rows': their names, their values, all satisfied
+    let names = impact.constraint_names(&r.params).unwrap();
+    let p_imp = GaitProblem::new(impact.clone()).unwrap();
+    assert_eq!(names.len(), p_imp.n_ineq());
+    assert!(names
+        .iter()
+        .any(|c| c.name == "heel_impact.flat1_friction+"));
+    assert!(!names
+        .iter()
+        .any(|c| c.name.starts_with("heel_impact.heel2_v")));
+    let (_, worst) = worst_at(&p_imp, &r.chart);
+    assert!(
+        worst <= 1e-6 && r.record.max_violation == worst,
+        "{worst:e}"
+    );
+    let cone = r.record.heel_strike_cone.as_ref().unwrap();
+    assert!(
+        cone.only_at_rest && cone.largest_gap_deg < 180.0,
+        "{cone:?}"
+    );
+    // gait 1 and the at-rest model ignore the setting
+    let g1 = Gait::new(&Model::default(), GaitKind::One, kmh_to_mps(2.2)).unwrap();
+    assert_eq!(optimize(&g1, None, &settings).unwrap().at_rest_first, None);
+}
+
+#[test]
+fn gait2_at_rest_first_continues_on_the_impact_rows_from_a_point_they_reject() {
+    // One iteration leaves the at-rest run short of a landing at rest: its point violates
+    // the impact rows, and the result is the impact SQP continued from it.
+    let impact = crossed_gait2_on_spec_rows();
+    let mut settings = OptimizeSettings::default();
+    settings.sqp.max_iterations = 1;
+    let r = optimize(&impact, None, &settings).unwrap();
+    assert_eq!(r.at_rest_first, Some(AtRestFirst::Continued));
+    let plain = OptimizeSettings {
+        at_rest_first: false,
+        ..settings.clone()
+    };
+    let rest = impact.with_heel_strike(HeelStrike::AtRest).unwrap();
+    let at_rest = optimize(&rest, None, &plain).unwrap();
+    let (_, worst) = worst_at(&GaitProblem::new(impact.clone()).unwrap(), &at_rest.chart);
+    assert!(worst > 1e-6, "{worst:e}");
+    let cont = optimize_chart(&impact, &at_rest.chart, &plain).unwrap();
+    assert_eq!(r.chart, cont.chart);
+    assert_eq!(r.criterion, cont.criterion);
+    assert_eq!(r.evaluations, at_rest.evaluations + cont.evaluations);
 }
 
 #[test]

@@ -197,7 +197,9 @@ def extras(log) -> list[str]:
     def ours(g, k, **kw):
         nlp = solvers.make_nlp(g, k)
         t0 = time.perf_counter()
-        o = fbknee.optimize(gait=g, model=solvers.model_for(k), speed_kmh=2.2, **kw)
+        o = fbknee.optimize(
+            gait=g, model=solvers.model_for(k), speed_kmh=2.2, at_rest_first=False, **kw
+        )
         dt = time.perf_counter() - t0
         cw, viol = solvers._final(nlp, solvers.ours_point(nlp, o))
         return o, cw, viol, dt
@@ -291,7 +293,8 @@ def main(argv=None) -> int:
         "differences computed in Rust, in parallel: the same derivatives our SQP uses. "
         "SLSQP: `maxiter` 500, `ftol` 1e-10. IPOPT: `tol` 1e-6, `constr_viol_tol` 1e-6, "
         "`max_iter` 1000, `hessian_approximation` limited-memory. Ours: "
-        "`fbknee.optimize(gait, knee, speed_kmh=2.2, starts=1)`. `f evals` and "
+        "`fbknee.optimize(gait, knee, speed_kmh=2.2, starts=1, at_rest_first=False)` (the "
+        "SQP on this NLP throughout). `f evals` and "
         "`derivative evals` count distinct points for the peers (the wrapper's count); for "
         "ours `f evals` is the result's `evaluations` (line-search gait evaluations) and "
         "derivative evals ≈ iterations + 1 (one finite-difference pass per accepted "

@@ -9,7 +9,9 @@ every solver gets the same first-order information at the same price.
 
 - `run_slsqp`: `scipy.optimize.minimize(method="SLSQP")`, `ineq` constraints `-g >= 0`.
 - `run_ipopt`: IPOPT through cyipopt, limited-memory (L-BFGS) Hessian.
-- `run_ours`: `fbknee.optimize(..., starts=1)`, whose internal problem is the same NLP.
+- `run_ours`: `fbknee.optimize(..., starts=1, at_rest_first=False)`, whose internal
+  problem is the same NLP (its default `at_rest_first=True` would first solve gait 2 with
+  the heel landing at rest: a different constraint set on the way, docs/MODEL.md).
 
 Each returns a `Run` with the wall time of the solve, the evaluation counts the wrapper
 saw (or the solver reported), the final `C_W`, the worst constraint `max(g(x))` and a
@@ -258,7 +260,9 @@ def ours_point(nlp: fbknee.GaitNlp, r: fbknee.OptimizeResult) -> np.ndarray:
 def run_ours(gait: int, knee: str, speed_kmh: float = 2.2) -> Run:
     nlp = make_nlp(gait, knee, speed_kmh)
     t0 = time.perf_counter()
-    r = fbknee.optimize(gait=gait, model=model_for(knee), speed_kmh=speed_kmh, starts=1)
+    r = fbknee.optimize(
+        gait=gait, model=model_for(knee), speed_kmh=speed_kmh, starts=1, at_rest_first=False
+    )
     wall = time.perf_counter() - t0
     x = ours_point(nlp, r)
     cw, viol = _final(nlp, x)

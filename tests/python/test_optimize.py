@@ -160,6 +160,28 @@ def test_optimize_uses_the_models_knee_speed_and_heel_strike():
     assert rest.n_constraints == fbknee.Gait(gait=2, knee="revolute").n_constraints - 3
 
 
+def test_at_rest_first_is_judged_on_the_impact_rows():
+    # gait 2 crossed at 2.2 km/h: the at-rest optimum is kept, its evaluation is the
+    # impact rows' (their count, all satisfied, a landing at rest the only admissible one)
+    r = fbknee.optimize(gait=2, knee="crossed")  # at_rest_first=True by default
+    g = fbknee.Gait(gait=2, knee="crossed")
+    assert r.at_rest_first == "certified" and r.success and r.feasible
+    ev = r.evaluation
+    assert len(ev["constraints"]) == g.n_constraints
+    assert ev["max_violation"] <= 1e-6
+    assert ev["heel_strike_cone"]["only_at_rest"]
+    assert ev["criterion"] == pytest.approx(g.evaluate_chart(r.chart)["criterion"], rel=1e-12)
+    names = [n for n, _, _ in g.constraint_names(r.params)]
+    assert "heel_impact.flat1_friction+" in names
+    # cut short, the at-rest point violates the impact rows: continued on them
+    short = fbknee.optimize(gait=2, knee="crossed", max_iterations=1)
+    assert short.at_rest_first == "continued"
+    # switched off, or gait 1: None
+    off = fbknee.optimize(gait=2, knee="crossed", max_iterations=1, at_rest_first=False)
+    assert off.at_rest_first is None
+    assert fbknee.optimize(gait=1, max_iterations=1).at_rest_first is None
+
+
 def test_screening_does_not_change_the_gait1_optimum():
     # Screening only saves work on gait 1: every row in every QP reaches the same optimum.
     a = fbknee.optimize(gait=1, knee="revolute")

@@ -54,6 +54,23 @@ def test_native_call_gives_the_same_rows(local):
     assert_same_rows(rows, local)
 
 
+def test_at_rest_first_reaches_the_gait2_cases():
+    # cut short (one iteration), gait 2 with and without the at-rest first stage differs,
+    # and each row is the matching `optimize` call's
+    rows = {}
+    for flag in (True, False):
+        (row,) = fbknee.sweep(
+            gaits=(2,), knees=("crossed",), speeds_kmh=(2.2,), max_iterations=1,
+            at_rest_first=flag,
+        )
+        r = fbknee.optimize(
+            gait=2, knee="crossed", speed_kmh=2.2, max_iterations=1, at_rest_first=flag
+        )
+        assert row["criterion"] == r.criterion and row["params"].tobytes() == r.params.tobytes()
+        rows[flag] = row
+    assert rows[True]["criterion"] != rows[False]["criterion"]
+
+
 def test_as_array(local):
     a = fbknee.sweep_to_array(local)
     assert a.dtype.names[:4] == ("gait", "knee", "speed_kmh", "status")

@@ -1101,6 +1101,45 @@ fn optimize_that_fails_still_saves_its_best_point() {
 }
 
 #[test]
+fn optimize_gait2_reports_how_at_rest_first_ended() {
+    // cut short, the at-rest run's point violates the impact rows: continued on them; the
+    // summary says so and the file records it; --no-at-rest-first leaves it out
+    let dir = scratch("optimize_at_rest_first");
+    for (flag, want) in [(None, "continued"), (Some("--no-at-rest-first"), "")] {
+        let out = dir.join("g2.json");
+        let mut args = vec![
+            "optimize",
+            "--gait",
+            "2",
+            "--starts",
+            "1",
+            "--max-iterations",
+            "1",
+            "--out",
+            path_str(&out),
+        ];
+        args.extend(flag);
+        let o = fbknee(&args);
+        assert_eq!(o.status.code(), Some(1), "{}", stdout(&o));
+        let text = stdout(&o);
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        if want.is_empty() {
+            assert!(!text.contains("at rest first:"), "{text}");
+            assert!(v["result"]["at_rest_first"].is_null());
+            assert_eq!(v["settings"]["at_rest_first"], false);
+        } else {
+            assert!(
+                text.contains("at rest first:") && text.contains("continued"),
+                "{text}"
+            );
+            assert_eq!(v["result"]["at_rest_first"], want);
+            assert_eq!(v["settings"]["at_rest_first"], true);
+        }
+    }
+}
+
+#[test]
 fn optimize_bad_flags_are_usage_errors() {
     assert_usage_error(&fbknee(&["optimize", "--gait", "3"]), &["gait"]);
     let o = fbknee(&["optimize", "--gait", "1", "--starts", "0"]);

@@ -140,6 +140,16 @@ impl PyOptimizeResult {
         self.inner.elapsed_s
     }
 
+    /// With `at_rest_first` on gait 2's impact rows: `"certified"` (the at-rest optimum
+    /// was kept: it satisfies the impact rows, which admit only a landing at rest there;
+    /// `evaluation` and `criterion` are judged on the impact rows, `log` and `starts` are
+    /// the at-rest runs') or `"continued"` (the SQP continued on the impact rows from it);
+    /// None otherwise.
+    #[getter]
+    fn at_rest_first(&self) -> Option<&'static str> {
+        self.inner.at_rest_first.map(|a| a.name())
+    }
+
     /// One dict per start: `start` (index), `status`, `criterion` (`C_W` at its returned
     /// point), `max_violation`, `iterations`.
     #[getter]
@@ -221,7 +231,11 @@ impl PyOptimizeResult {
 /// - `max_iterations`: SQP iterations per start; `verbose`: print the SQP's iteration log
 ///   to the process's stderr;
 /// - `screening`: constraint screening threshold of the QPs for both gaits (`inf`: every
-///   constraint in every QP; None: the defaults, 0.05 for gait 1 and 0.5 for gait 2).
+///   constraint in every QP; None: the defaults, 0.05 for gait 1 and 0.5 for gait 2);
+/// - `at_rest_first`: gait 2 with the impact heel-strike rows: optimise with the heel
+///   landing at rest first and keep that optimum where the impact rows admit only such a
+///   landing, else continue on the impact rows from it (see
+///   `OptimizeResult.at_rest_first`); False: the SQP on the impact rows from the start.
 ///
 /// Returns an `OptimizeResult` whatever the outcome (see its `status`). Raises the typed
 /// errors for bad input (UnknownOptionError, InvalidParameterError, DimensionError, ...)
@@ -237,10 +251,12 @@ impl PyOptimizeResult {
         starts = 1,
         max_iterations = 300,
         verbose = false,
-        screening = None
+        screening = None,
+        at_rest_first = true
     ),
     text_signature = "(gait=2, knee=None, speed_kmh=None, model=None, start=None, \
-                      starts=1, max_iterations=300, verbose=False, screening=None)"
+                      starts=1, max_iterations=300, verbose=False, screening=None, \
+                      at_rest_first=True)"
 )]
 #[allow(clippy::too_many_arguments)]
 fn optimize(
@@ -254,6 +270,7 @@ fn optimize(
     max_iterations: i64,
     verbose: bool,
     screening: Option<f64>,
+    at_rest_first: bool,
 ) -> PyResult<PyOptimizeResult> {
     let m = resolve_model(model.as_deref(), knee).map_err(to_pyerr)?;
     let start = start.map(|s| array1_f64(s, "start")).transpose()?;
@@ -264,6 +281,7 @@ fn optimize(
     settings.sqp.max_iterations =
         at_least_one("max_iterations", max_iterations).map_err(to_pyerr)?;
     settings.sqp.verbose = verbose;
+    settings.at_rest_first = at_rest_first;
     if let Some(t) = screening {
         settings = settings.with_screening(t).map_err(to_pyerr)?;
     }

@@ -68,6 +68,8 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
 /// - `model`: a `Model` (default built-in); `starts`: starts per case (`starts_gait2`
 ///   for gait-2 cases when given); `max_iterations`: SQP iterations per start;
 /// - `warm_start`: start each speed from the previous speed's optimum when feasible;
+/// - `at_rest_first`: gait 2 with the impact heel-strike rows: optimise each case with the
+///   heel landing at rest first (as `optimize`'s `at_rest_first`);
 /// - `jobs`: threads (default: every core). The rows do not depend on it.
 ///
 /// Returns one dict per case, sorted by (gait, knee in the order crossed/open/revolute,
@@ -87,10 +89,11 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
         starts_gait2 = None,
         max_iterations = 300,
         warm_start = true,
-        jobs = None
+        jobs = None,
+        at_rest_first = true
     ),
     text_signature = "(gaits, knees, speeds_kmh, model=None, starts=1, starts_gait2=None, \
-                      max_iterations=300, warm_start=True, jobs=None)"
+                      max_iterations=300, warm_start=True, jobs=None, at_rest_first=True)"
 )]
 #[allow(clippy::too_many_arguments)]
 fn run_sweep_cases<'py>(
@@ -104,6 +107,7 @@ fn run_sweep_cases<'py>(
     max_iterations: i64,
     warm_start: bool,
     jobs: Option<i64>,
+    at_rest_first: bool,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let spec = (|| -> fbknee_core::Result<(SweepSpec, usize)> {
         let model = resolve_model(model.as_deref(), None)?;
@@ -120,6 +124,7 @@ fn run_sweep_cases<'py>(
             ..OptimizeSettings::default()
         };
         settings.sqp.max_iterations = count("max_iterations", max_iterations)?;
+        settings.at_rest_first = at_rest_first;
         let starts_gait2 = starts_gait2.map(|n| count("starts_gait2", n)).transpose()?;
         let jobs = match jobs {
             Some(n) => count("jobs", n)?,

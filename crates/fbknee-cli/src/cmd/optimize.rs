@@ -8,7 +8,9 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::anyhow;
-use fbknee_core::gait::optimize::{optimize, optimize_chart, OptimizeResult, OptimizeSettings};
+use fbknee_core::gait::optimize::{
+    optimize, optimize_chart, AtRestFirst, OptimizeResult, OptimizeSettings,
+};
 use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind};
 use fbknee_core::model::write_atomic;
 use fbknee_core::{HeelStrike, KneeKind, Model};
@@ -29,7 +31,7 @@ use crate::speed::{speed_parser, Speed};
     after_help = "Exit code 0 when the SQP converged to a feasible gait (every \
     constraint within 1e-6); 1 otherwise (the best point is still written to --out); 2 for bad \
     input.\n\nExamples:\n  fbknee optimize --gait 2\n  fbknee optimize --gait 1 --knee revolute \
-    --speed 3km/h --out g1.json --verbose\n  fbknee optimize --gait 2 --start g2.json --starts 8"
+    --speed 3km/h --out g1.json --verbose\n  fbknee optimize --gait 2 --start g2.json --starts 8\n  fbknee optimize --gait 2 --no-at-rest-first"
 )]
 pub struct OptimizeArgs {
     /// Which gait: 1 (single support, flat-foot impact) or 2 (double support, toe impact,
@@ -46,6 +48,14 @@ pub struct OptimizeArgs {
     /// at zero; docs/MODEL.md).
     #[arg(long, value_parser = heel_strike_parser())]
     pub heel_strike: Option<HeelStrike>,
+
+    /// Gait 2 with the `impact` rows: run the SQP on the impact rows from the start.
+    /// Without it the SQP first optimises with the heel landing at rest and keeps that
+    /// optimum if it satisfies the impact rows and they admit only a landing at rest there
+    /// (else it continues on the impact rows from it); either way the result is reported
+    /// on the impact rows (docs/MODEL.md).
+    #[arg(long)]
+    pub no_at_rest_first: bool,
 
     /// `--model FILE`.
     #[command(flatten)]
@@ -172,6 +182,7 @@ impl OptimizeArgs {
         }
         settings.sqp.max_iterations = self.max_iterations;
         settings.sqp.verbose = self.verbose;
+        settings.at_rest_first = !self.no_at_rest_first;
         let knee = model.knee.kind.name();
         // A result file's chart is the gait itself (its public parameters may mean the
         // mirror knee flexion, SPEC §9).
@@ -282,6 +293,22 @@ fn write_summary(
             .unwrap_or(lines.len());
         let line = ("heel strike".to_string(), output::heel_strike_text(c));
         lines.insert(at, line);
+    }
+    if let Some(a) = r.at_rest_first {
+        let at = lines
+            .iter()
+            .position(|(k, _)| k == "time")
+            .unwrap_or(lines.len());
+        let text = match a {
+            AtRestFirst::Certified => {
+                "optimised with the heel landing at rest; kept: the impact rows admit only that \
+                 landing here (the log is the at-rest run's)"
+            }
+            AtRestFirst::Continued => {
+                "the at-rest optimum does not hold on the impact rows: continued on them from it"
+            }
+        };
+        lines.insert(at, ("at rest first".to_string(), text.to_string()));
     }
     if !r.params_reproduce {
         lines.push((

@@ -93,6 +93,11 @@ pub struct SweepArgs {
     #[arg(long)]
     pub no_warm_start: bool,
 
+    /// Gait 2 with the `impact` rows: run the SQP on the impact rows from the start, not
+    /// with the heel landing at rest first (as `optimize --no-at-rest-first`).
+    #[arg(long)]
+    pub no_at_rest_first: bool,
+
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -171,6 +176,7 @@ impl SweepArgs {
             ..OptimizeSettings::default()
         };
         settings.sqp.max_iterations = self.max_iterations;
+        settings.at_rest_first = !self.no_at_rest_first;
         let spec = SweepSpec {
             gaits: self.gait.clone(),
             knees: self.knee.clone(),

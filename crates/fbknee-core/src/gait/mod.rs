@@ -336,6 +336,14 @@ impl Gait {
         &self.leg
     }
 
+    /// The same gait (speed, samples) with gait 2's heel strike constrained by `h`.
+    pub fn with_heel_strike(&self, h: crate::model::HeelStrike) -> Result<Gait> {
+        let mut model = self.biped.model().clone();
+        model.run.heel_strike = h;
+        Gait::new(&model, self.kind, self.settings.speed)?
+            .with_samples(self.settings.samples_ss, self.settings.samples_ds)
+    }
+
     /// The same gait on a grid `factor` times finer.
     pub fn refined(&self, factor: usize) -> Result<Gait> {
         self.clone().with_samples(

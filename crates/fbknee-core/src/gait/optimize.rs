@@ -4,13 +4,16 @@
 //! returns its best point, status and worst constraints. A run that did not converge has
 //! its nearly feasible last iterate projected onto the constraints first (its best point
 //! may be that projection), and the SQP restarted from the projection (kept if it
-//! converges no worse or finds a lower feasible point).
+//! converges no worse or finds a lower feasible point). Gait 2 on SPEC's heel-strike rows
+//! is optimised with the heel landing at rest first and judged on SPEC's rows
+//! ([`OptimizeSettings::at_rest_first`]).
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::problem::GaitProblem;
 use super::{initial::initial_guess, Gait, GaitKind, GaitRecord};
+use crate::model::HeelStrike;
 use nalgebra::DMatrix;
 
 use crate::error::{Error, Result};
@@ -38,6 +41,42 @@ pub struct OptimizeSettings {
     /// the wider 0.5, with which its multistart finds better optima.
     #[serde(default = "default_screening_gait1")]
     pub screening_gait1: Option<f64>,
+    /// Gait 2 with SPEC's heel-strike rows (`run.heel_strike = "impact"`): optimise first
+    /// with the heel landing at rest (`"at_rest"`, whose four rows describe `v = 0` without
+    /// the degeneracy of SPEC's seven; docs/MODEL.md), then judge that optimum on SPEC's
+    /// rows. It is kept when it satisfies them and their cone of admissible landing
+    /// velocities there is `{0}` ([`super::HeelStrikeCone::only_at_rest`]): near such a
+    /// point both sets of rows admit the same gaits, so a local optimum of one is a local
+    /// optimum of the other. Otherwise the SQP continues on SPEC's rows from it (one
+    /// start). See [`OptimizeResult::at_rest_first`]. No effect on gait 1 or with
+    /// `"at_rest"`. Default true: on the 16 gait-2 rows of docs/MODEL.md every optimum was
+    /// kept, and with four starts each row's C_W is lower than the SQP's on SPEC's rows
+    /// alone (geometric mean 213.5 instead of 226.0). Settings files without the field
+    /// (written before it existed, when the SQP ran on SPEC's rows only) read as false.
+    #[serde(default)]
+    pub at_rest_first: bool,
+}
+
+/// How [`OptimizeSettings::at_rest_first`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AtRestFirst {
+    /// The at-rest optimum was kept: it satisfies SPEC's heel-strike rows, which admit only
+    /// a landing at rest there.
+    Certified,
+    /// It was not (it violates SPEC's rows, or their cone admits a moving landing): the
+    /// result is the SQP's continuation on SPEC's rows from it.
+    Continued,
+}
+
+impl AtRestFirst {
+    /// `certified` or `continued`.
+    pub fn name(self) -> &'static str {
+        match self {
+            AtRestFirst::Certified => "certified",
+            AtRestFirst::Continued => "continued",
+        }
+    }
 }
 
 fn default_screening_gait1() -> Option<f64> {
@@ -73,6 +112,7 @@ impl Default for OptimizeSettings {
                 ..SqpSettings::default()
             },
             screening_gait1: default_screening_gait1(),
+            at_rest_first: true,
         }
     }
 }
@@ -135,6 +175,12 @@ pub struct OptimizeResult {
     pub evaluations: usize,
     /// Wall time (s).
     pub elapsed_s: f64,
+    /// With [`OptimizeSettings::at_rest_first`] on gait 2's SPEC rows: whether the at-rest
+    /// optimum was kept. `Certified`: `record`, `criterion`, `feasible` and `success` are
+    /// judged on SPEC's rows at it, while `log`, `starts`, `status` and the counts are the
+    /// at-rest runs'. `Continued`: everything is the continuation's, `evaluations` and
+    /// `elapsed_s` include the at-rest runs. None otherwise.
+    pub at_rest_first: Option<AtRestFirst>,
 }
 
 fn xorshift(state: &mut u64) -> f64 {
@@ -335,7 +381,7 @@ pub fn optimize(
         None => initial_guess(gait)?,
     };
     let z0 = prob.chart_from_params(&p0)?;
-    run_starts(gait, prob, &z0, &sqp, settings, t0)
+    run_gait(gait, &z0, &sqp, settings, t0)
 }
 
 /// Optimises a gait from a start in the joint-space chart (an
@@ -348,8 +394,7 @@ pub fn optimize_chart(
 ) -> Result<OptimizeResult> {
     let sqp = sqp_settings(gait, settings)?;
     let t0 = std::time::Instant::now();
-    let prob = GaitProblem::new(gait.clone())?;
-    run_starts(gait, prob, start_chart, &sqp, settings, t0)
+    run_gait(gait, start_chart, &sqp, settings, t0)
 }
 
 /// The SQP settings for `gait` (gait-1 screening applied), validated with the start count.
@@ -493,5 +538,81 @@ fn run_starts(
         starts,
         evaluations,
         elapsed_s: t0.elapsed().as_secs_f64(),
+        at_rest_first: None,
     })
+}
+
+/// The multistart on `gait` from `start_chart`, first with the heel landing at rest if
+/// [`OptimizeSettings::at_rest_first`] applies.
+fn run_gait(
+    gait: &Gait,
+    start_chart: &[f64],
+    sqp: &SqpSettings,
+    settings: &OptimizeSettings,
+    t0: std::time::Instant,
+) -> Result<OptimizeResult> {
+    let spec_rows =
+        gait.kind() == GaitKind::Two && gait.biped().model().run.heel_strike == HeelStrike::Impact;
+    if !(settings.at_rest_first && spec_rows) {
+        let prob = GaitProblem::new(gait.clone())?;
+        return run_starts(gait, prob, start_chart, sqp, settings, t0);
+    }
+    let rest = gait.with_heel_strike(HeelStrike::AtRest)?;
+    let at_rest = run_starts(
+        &rest,
+        GaitProblem::new(rest.clone())?,
+        start_chart,
+        sqp,
+        settings,
+        t0,
+    )?;
+    let prob = GaitProblem::new(gait.clone())?;
+    match judge_on_spec_rows(&prob, at_rest, settings)? {
+        Ok(kept) => Ok(OptimizeResult {
+            elapsed_s: t0.elapsed().as_secs_f64(),
+            ..kept
+        }),
+        Err(at_rest) => {
+            let one = OptimizeSettings {
+                starts: 1,
+                ..settings.clone()
+            };
+            let mut r = run_starts(gait, prob, &at_rest.chart, sqp, &one, t0)?;
+            r.evaluations += at_rest.evaluations;
+            r.at_rest_first = Some(AtRestFirst::Continued);
+            Ok(r)
+        }
+    }
+}
+
+/// An at-rest optimum judged on SPEC's heel-strike rows (`prob`): `Ok` with the record,
+/// criterion and feasibility of SPEC's rows if it satisfies them and their landing cone
+/// is `{0}` there, else `Err` with the at-rest result unchanged.
+fn judge_on_spec_rows(
+    prob: &GaitProblem,
+    at_rest: OptimizeResult,
+    settings: &OptimizeSettings,
+) -> Result<std::result::Result<OptimizeResult, OptimizeResult>> {
+    let eval = prob.evaluate_chart(&at_rest.chart, true)?;
+    let record = eval
+        .record
+        .ok_or_else(|| Error::invalid("record", 0.0, "missing"))?;
+    let viol = eval.constraints.iter().fold(0.0_f64, |m, v| m.max(*v));
+    let feasible = viol <= settings.feasibility_tolerance && eval.criterion.is_finite();
+    let only_at_rest = record
+        .heel_strike_cone
+        .as_ref()
+        .is_some_and(|c| c.only_at_rest);
+    if !(feasible && only_at_rest) {
+        return Ok(Err(at_rest));
+    }
+    Ok(Ok(OptimizeResult {
+        success: at_rest.status == Status::Converged,
+        feasible,
+        criterion: eval.criterion,
+        params: eval.params,
+        record,
+        at_rest_first: Some(AtRestFirst::Certified),
+        ..at_rest
+    }))
 }

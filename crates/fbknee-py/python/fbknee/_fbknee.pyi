@@ -422,6 +422,8 @@ class OptimizeResult:
     @property
     def elapsed_s(self) -> float: ...
     @property
+    def at_rest_first(self) -> Optional[Literal["certified", "continued"]]: ...
+    @property
     def starts(self) -> list[_StartSummary]: ...
     @property
     def log(self) -> list[_IterationRecord]: ...
@@ -441,6 +443,7 @@ def optimize(
     max_iterations: int = 300,
     verbose: bool = False,
     screening: Optional[float] = None,
+    at_rest_first: bool = True,
 ) -> OptimizeResult: ...
 
 class _SweepRow(TypedDict):
@@ -472,6 +475,7 @@ def run_sweep_cases(
     max_iterations: int = 300,
     warm_start: bool = True,
     jobs: Optional[int] = None,
+    at_rest_first: bool = True,
 ) -> list[_SweepRow]: ...
 
 @final

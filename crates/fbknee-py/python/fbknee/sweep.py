@@ -110,6 +110,7 @@ def sweep(
     starts_gait2=None,
     max_iterations=300,
     warm_start=True,
+    at_rest_first=True,
 ):
     """Optimises a gait at every (gait, knee, speed) (the data of Figs. 13 and 18).
 
@@ -119,7 +120,9 @@ def sweep(
     - ``model``: a ``Model`` (default built-in), its knee kind replaced by each of
       ``knees``; ``starts``: starts per case (``starts_gait2`` for gait 2 when given);
       ``max_iterations``: SQP iterations per start; ``warm_start``: start each speed from
-      the previous speed's optimum when feasible;
+      the previous speed's optimum when feasible; ``at_rest_first``: gait 2 with the
+      impact heel-strike rows, optimise with the heel landing at rest first (as
+      ``optimize``'s);
     - ``jobs``: local threads (default every core; ignored with a client);
     - ``client``: a ``dask.distributed.Client``: one task per (gait, knee) series, each run
       on a worker by ``fbknee._fbknee.run_sweep_cases`` (the model is sent as JSON);
@@ -137,6 +140,7 @@ def sweep(
         starts_gait2=starts_gait2,
         max_iterations=max_iterations,
         warm_start=warm_start,
+        at_rest_first=bool(at_rest_first),
     )
     if client is None:
         rows = _fbknee.run_sweep_cases(

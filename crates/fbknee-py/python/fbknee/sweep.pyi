@@ -45,5 +45,6 @@ def sweep(
     starts_gait2: Optional[int] = None,
     max_iterations: int = 300,
     warm_start: bool = True,
+    at_rest_first: bool = True,
 ) -> Any:
     """Optimises a gait at every (gait, knee, speed); see ``fbknee.sweep.sweep``."""
