@@ -1280,6 +1280,57 @@ fn fake_row(knee: &str, speed_kmh: f64, success: bool) -> String {
 }
 
 #[test]
+fn sweep_folders_of_earlier_versions_resume_with_the_flags_they_ran_with() {
+    // A sweep.json written before `at_rest_first`, `sqp.least_norm_multipliers` and
+    // `run.heel_strike` existed: those fields read as their serde defaults, which describe
+    // how it ran (SPEC's heel-strike rows throughout), so `--no-at-rest-first` resumes it
+    // and the new default does not.
+    let dir = scratch("sweep_old_folder");
+    let out = path_str(&dir);
+    let args = [
+        "sweep",
+        "--gait",
+        "1",
+        "--knee",
+        "crossed",
+        "--speeds",
+        "2.2km/h",
+        "--max-iterations",
+        "1",
+        "--quiet",
+        "--out",
+        out,
+    ];
+    let o = fbknee(&args);
+    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+    let spec_path = dir.join("sweep.json");
+    let mut spec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&spec_path).unwrap()).unwrap();
+    assert_eq!(spec["settings"]["at_rest_first"], true);
+    let settings = spec["settings"].as_object_mut().unwrap();
+    settings.remove("at_rest_first");
+    settings["sqp"]
+        .as_object_mut()
+        .unwrap()
+        .remove("least_norm_multipliers");
+    spec["model"]["run"]
+        .as_object_mut()
+        .unwrap()
+        .remove("heel_strike");
+    std::fs::write(&spec_path, serde_json::to_string(&spec).unwrap()).unwrap();
+    let resume = |extra: &[&str]| fbknee(&[&args[..], &["--resume"], extra].concat());
+    let o = resume(&["--no-at-rest-first"]);
+    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("1 already done, 0 run now"),
+        "{}",
+        stdout(&o)
+    );
+    let o = resume(&[]);
+    assert_clean_error(&o, 2, &["settings"]);
+}
+
+#[test]
 fn sweep_resume_of_a_complete_folder_does_nothing() {
     let dir = scratch("sweep_complete");
     let jsonl = dir.join("results.jsonl");

@@ -410,7 +410,7 @@ fn check_same_sweep(path: &Path, spec: &SweepSpec) -> anyhow::Result<()> {
         .map_err(|e| InputError::new(format!("{}: not valid JSON: {e}", path.display())))?;
     let new = serde_json::to_value(spec)?;
     for field in ["model", "settings", "starts_gait2", "warm_start"] {
-        let (mut a, mut b) = (old[field].clone(), new[field].clone());
+        let (mut a, mut b) = (with_defaults(field, &old[field]), new[field].clone());
         if field == "model" {
             // The knee kind is overridden by each of the sweep's knees.
             for v in [&mut a, &mut b] {
@@ -433,6 +433,23 @@ fn check_same_sweep(path: &Path, spec: &SweepSpec) -> anyhow::Result<()> {
 
 /// JSON equality, numbers equal to 1e-12 relative (a float read back may differ in its
 /// last bit).
+/// A folder's `model` or `settings` read as this version reads them and written back: a
+/// field added since with a serde default (`run.heel_strike`, `at_rest_first`,
+/// `sqp.least_norm_multipliers`) takes the value that describes how the folder's sweep
+/// ran, instead of making every older folder differ. Other fields (and JSON these types
+/// do not read) are compared as they are.
+fn with_defaults(field: &str, v: &Value) -> Value {
+    fn round_trip<T: serde::de::DeserializeOwned + Serialize>(v: &Value) -> Option<Value> {
+        serde_json::to_value(serde_json::from_value::<T>(v.clone()).ok()?).ok()
+    }
+    match field {
+        "model" => round_trip::<fbknee_core::Model>(v),
+        "settings" => round_trip::<OptimizeSettings>(v),
+        _ => None,
+    }
+    .unwrap_or_else(|| v.clone())
+}
+
 fn same_json(a: &Value, b: &Value) -> bool {
     match (a, b) {
         (Value::Number(x), Value::Number(y)) => match (x.as_f64(), y.as_f64()) {
