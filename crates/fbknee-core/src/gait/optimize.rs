@@ -567,36 +567,38 @@ fn run_gait(
         t0,
     )?;
     let prob = GaitProblem::new(gait.clone())?;
-    match judge_on_spec_rows(&prob, at_rest, settings)? {
-        Ok(kept) => Ok(OptimizeResult {
+    let (judged, kept) = judge_on_spec_rows(&prob, at_rest, settings);
+    if kept {
+        return Ok(OptimizeResult {
             elapsed_s: t0.elapsed().as_secs_f64(),
-            ..kept
-        }),
-        Err(at_rest) => {
-            let one = OptimizeSettings {
-                starts: 1,
-                ..settings.clone()
-            };
-            let mut r = run_starts(gait, prob, &at_rest.chart, sqp, &one, t0)?;
-            r.evaluations += at_rest.evaluations;
-            r.at_rest_first = Some(AtRestFirst::Continued);
-            Ok(r)
-        }
+            ..judged
+        });
     }
+    let one = OptimizeSettings {
+        starts: 1,
+        ..settings.clone()
+    };
+    let mut r = run_starts(gait, prob, &judged.chart, sqp, &one, t0)?;
+    r.evaluations += judged.evaluations;
+    r.at_rest_first = Some(AtRestFirst::Continued);
+    Ok(r)
 }
 
-/// An at-rest optimum judged on SPEC's heel-strike rows (`prob`): `Ok` with the record,
-/// criterion and feasibility of SPEC's rows if it satisfies them and their landing cone
-/// is `{0}` there, else `Err` with the at-rest result unchanged.
+/// An at-rest optimum judged on SPEC's heel-strike rows (`prob`): `(result, true)` with
+/// the record, criterion and feasibility of SPEC's rows if it satisfies them and their
+/// landing cone is `{0}` there, else `(at_rest, false)` unchanged (also when SPEC's rows
+/// cannot be evaluated there: the continuation then reports why).
 fn judge_on_spec_rows(
     prob: &GaitProblem,
     at_rest: OptimizeResult,
     settings: &OptimizeSettings,
-) -> Result<std::result::Result<OptimizeResult, OptimizeResult>> {
-    let eval = prob.evaluate_chart(&at_rest.chart, true)?;
-    let record = eval
-        .record
-        .ok_or_else(|| Error::invalid("record", 0.0, "missing"))?;
+) -> (OptimizeResult, bool) {
+    let Ok(eval) = prob.evaluate_chart(&at_rest.chart, true) else {
+        return (at_rest, false);
+    };
+    let Some(record) = eval.record else {
+        return (at_rest, false);
+    };
     let viol = eval.constraints.iter().fold(0.0_f64, |m, v| m.max(*v));
     let feasible = viol <= settings.feasibility_tolerance && eval.criterion.is_finite();
     let only_at_rest = record
@@ -604,9 +606,9 @@ fn judge_on_spec_rows(
         .as_ref()
         .is_some_and(|c| c.only_at_rest);
     if !(feasible && only_at_rest) {
-        return Ok(Err(at_rest));
+        return (at_rest, false);
     }
-    Ok(Ok(OptimizeResult {
+    let kept = OptimizeResult {
         success: at_rest.status == Status::Converged,
         feasible,
         criterion: eval.criterion,
@@ -614,5 +616,6 @@ fn judge_on_spec_rows(
         record,
         at_rest_first: Some(AtRestFirst::Certified),
         ..at_rest
-    }))
+    };
+    (kept, true)
 }
