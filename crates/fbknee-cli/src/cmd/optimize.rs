@@ -285,20 +285,12 @@ fn write_summary(
             format!("written to {}", path.display()),
         ),
     ];
+    // after the constraint lines, before "time"
+    let mut extra = Vec::new();
     if let Some(c) = &rec.heel_strike_cone {
-        // after the constraint lines, before "time"
-        let at = lines
-            .iter()
-            .position(|(k, _)| k == "time")
-            .unwrap_or(lines.len());
-        let line = ("heel strike".to_string(), output::heel_strike_text(c));
-        lines.insert(at, line);
+        extra.push(("heel strike".to_string(), output::heel_strike_text(c)));
     }
     if let Some(a) = r.at_rest_first {
-        let at = lines
-            .iter()
-            .position(|(k, _)| k == "time")
-            .unwrap_or(lines.len());
         let text = match a {
             AtRestFirst::Certified => {
                 "optimised with the heel landing at rest; kept: the impact rows admit only that \
@@ -308,8 +300,13 @@ fn write_summary(
                 "the at-rest optimum does not hold on the impact rows: continued on them from it"
             }
         };
-        lines.insert(at, ("at rest first".to_string(), text.to_string()));
+        extra.push(("at rest first".to_string(), text.to_string()));
     }
+    let at = lines
+        .iter()
+        .position(|(k, _)| k == "time")
+        .unwrap_or(lines.len());
+    lines.splice(at..at, extra);
     if !r.params_reproduce {
         lines.push((
             "note".to_string(),

@@ -431,8 +431,6 @@ fn check_same_sweep(path: &Path, spec: &SweepSpec) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// JSON equality, numbers equal to 1e-12 relative (a float read back may differ in its
-/// last bit).
 /// A folder's `model` or `settings` read as this version reads them and written back: a
 /// field added since with a serde default (`run.heel_strike`, `at_rest_first`,
 /// `sqp.least_norm_multipliers`) takes the value that describes how the folder's sweep
@@ -450,6 +448,8 @@ fn with_defaults(field: &str, v: &Value) -> Value {
     .unwrap_or_else(|| v.clone())
 }
 
+/// JSON equality, numbers equal to 1e-12 relative (a float read back may differ in its
+/// last bit).
 fn same_json(a: &Value, b: &Value) -> bool {
     match (a, b) {
         (Value::Number(x), Value::Number(y)) => match (x.as_f64(), y.as_f64()) {

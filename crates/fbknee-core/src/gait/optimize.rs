@@ -381,7 +381,7 @@ pub fn optimize(
         None => initial_guess(gait)?,
     };
     let z0 = prob.chart_from_params(&p0)?;
-    run_gait(gait, &z0, &sqp, settings, t0)
+    run_gait(gait, prob, &z0, &sqp, settings, t0)
 }
 
 /// Optimises a gait from a start in the joint-space chart (an
@@ -394,7 +394,8 @@ pub fn optimize_chart(
 ) -> Result<OptimizeResult> {
     let sqp = sqp_settings(gait, settings)?;
     let t0 = std::time::Instant::now();
-    run_gait(gait, start_chart, &sqp, settings, t0)
+    let prob = GaitProblem::new(gait.clone())?;
+    run_gait(gait, prob, start_chart, &sqp, settings, t0)
 }
 
 /// The SQP settings for `gait` (gait-1 screening applied), validated with the start count.
@@ -542,10 +543,11 @@ fn run_starts(
     })
 }
 
-/// The multistart on `gait` from `start_chart`, first with the heel landing at rest if
-/// [`OptimizeSettings::at_rest_first`] applies.
+/// The multistart on `gait` (its problem `prob`) from `start_chart`, first with the heel
+/// landing at rest if [`OptimizeSettings::at_rest_first`] applies.
 fn run_gait(
     gait: &Gait,
+    prob: GaitProblem,
     start_chart: &[f64],
     sqp: &SqpSettings,
     settings: &OptimizeSettings,
@@ -554,7 +556,6 @@ fn run_gait(
     let spec_rows =
         gait.kind() == GaitKind::Two && gait.biped().model().run.heel_strike == HeelStrike::Impact;
     if !(settings.at_rest_first && spec_rows) {
-        let prob = GaitProblem::new(gait.clone())?;
         return run_starts(gait, prob, start_chart, sqp, settings, t0);
     }
     let rest = gait.with_heel_strike(HeelStrike::AtRest)?;
@@ -566,7 +567,6 @@ fn run_gait(
         settings,
         t0,
     )?;
-    let prob = GaitProblem::new(gait.clone())?;
     let (judged, kept) = judge_on_spec_rows(&prob, at_rest, settings);
     if kept {
         return Ok(OptimizeResult {
@@ -599,8 +599,8 @@ fn judge_on_spec_rows(
     let Some(record) = eval.record else {
         return (at_rest, false);
     };
-    let viol = eval.constraints.iter().fold(0.0_f64, |m, v| m.max(*v));
-    let feasible = viol <= settings.feasibility_tolerance && eval.criterion.is_finite();
+    let feasible =
+        record.max_violation <= settings.feasibility_tolerance && eval.criterion.is_finite();
     let only_at_rest = record
         .heel_strike_cone
         .as_ref()
