@@ -72,6 +72,13 @@ fn run_model(
     } else {
         assert_eq!(r.status, Status::MaxIterations, "{kind:?} {knee}");
     }
+    // Every iterate of every start, and each start point, had its derivative pass.
+    let iterates: usize = r.starts.iter().map(|s| s.iterations + 1).sum();
+    assert!(
+        r.derivative_evaluations >= iterates,
+        "{} derivative passes for {iterates} iterates",
+        r.derivative_evaluations
+    );
     // The start's summary describes the returned point (its best one if not converged).
     let kept = &r.starts[r.kept_start];
     assert!((kept.criterion - r.criterion).abs() <= 1e-9 * r.criterion);
@@ -347,6 +354,10 @@ fn gait2_at_rest_first_continues_on_the_impact_rows_from_a_point_they_reject() {
     assert_eq!(r.chart, cont.chart);
     assert_eq!(r.criterion, cont.criterion);
     assert_eq!(r.evaluations, at_rest.evaluations + cont.evaluations);
+    assert_eq!(
+        r.derivative_evaluations,
+        at_rest.derivative_evaluations + cont.derivative_evaluations
+    );
 }
 
 #[test]
@@ -458,5 +469,6 @@ fn multistart_is_deterministic_whatever_the_thread_count() {
     assert_eq!(a.kept_start, b.kept_start);
     assert_eq!(a.starts, b.starts);
     assert_eq!(a.evaluations, b.evaluations);
+    assert_eq!(a.derivative_evaluations, b.derivative_evaluations);
     assert_eq!(a.starts.len(), 3);
 }

@@ -86,9 +86,13 @@ def run_row(gait: int, knee: str, names: list[str], repeats: int, log) -> list[s
         runs = []
         for i in range(repeats):
             r = solvers.SOLVERS[name](gait, knee)
+            if r is None:  # not applicable to this row
+                break
             log(f"  gait {gait} {knee:8s} {r.solver:10s} run {i + 1}: {r.wall_s:8.3f} s  "
                 f"C_W {r.criterion:.6f}  max g {r.max_violation:.2e}  {r.status}")
             runs.append(r)
+        if not runs:
+            continue
         first = runs[0]
         spread = max(abs(r.criterion - first.criterion) for r in runs)
         if spread > 1e-9 * max(1.0, abs(first.criterion)):
@@ -99,16 +103,19 @@ def run_row(gait: int, knee: str, names: list[str], repeats: int, log) -> list[s
     return out
 
 
-def verdict(rows: list[solvers.Run]) -> tuple[str, list[str]]:
-    """The goal of a row: ours >= 5x faster than each peer, to the same or a lower C_W,
-    every constraint satisfied."""
-    ours = next(r for r in rows if r.solver == "fbknee SQP")
+#: Our solver's rows: the SQP on the NLP throughout, and `fbknee.optimize`'s default.
+OURS = ("fbknee SQP", "fbknee SQP, at rest first")
+
+
+def verdict(rows: list[solvers.Run], ours: solvers.Run) -> tuple[str, list[str]]:
+    """The goal of a row for one of our runs: >= 5x faster than each peer, to the same
+    or a lower C_W, every constraint satisfied."""
     reasons = []
     ok = ours.feasible
     if not ours.feasible:
         reasons.append(f"ours infeasible (max g {ours.max_violation:.1e})")
     for p in rows:
-        if p is ours:
+        if p.solver in OURS:
             continue
         ratio = p.wall_s / ours.wall_s
         if ratio < SPEEDUP:
@@ -141,7 +148,7 @@ def time_to_target_lines(results: list[list[solvers.Run]]) -> list[str]:
         if ours is None or ours.trace is None:
             continue
         for p in rows:
-            if p is ours or not np.isfinite(p.criterion):
+            if p.solver in OURS or not np.isfinite(p.criterion):
                 continue
             hits = [solvers.time_to(r.trace, p.criterion, SAME_CW_RTOL)
                     for r in (ours.runs or [ours])]
@@ -167,7 +174,7 @@ def table(results: list[list[solvers.Run]]) -> list[str]:
              "|---|---|---|---:|---:|---:|---:|---:|---:|---|"]
     for rows in results:
         for r in rows:
-            d = fmt_int(r.d_evals) + (" ≈" if r.solver == "fbknee SQP" else "")
+            d = fmt_int(r.d_evals)
             fail = f" ({r.failed_evals} failed)" if r.failed_evals else ""
             lines.append(
                 f"| {r.gait} | {r.knee} | {r.solver} | {r.wall_s:.3f} | {fmt_int(r.f_evals)}{fail}"
@@ -177,12 +184,14 @@ def table(results: list[list[solvers.Run]]) -> list[str]:
 
 
 def verdict_lines(results: list[list[solvers.Run]]) -> list[str]:
-    lines = ["| gait | knee | goal met | why |", "|---|---|---|---|"]
+    lines = ["| gait | knee | ours | goal met | why |", "|---|---|---|---|---|"]
     for rows in results:
-        if not any(r.solver == "fbknee SQP" for r in rows) or len(rows) < 2:
+        if not any(r.solver not in OURS for r in rows):
             continue
-        v, why = verdict(rows)
-        lines.append(f"| {rows[0].gait} | {rows[0].knee} | **{v}** | {'; '.join(why)} |")
+        for ours in (r for r in rows if r.solver in OURS):
+            v, why = verdict(rows, ours)
+            lines.append(f"| {rows[0].gait} | {rows[0].knee} | {ours.solver} | **{v}** "
+                         f"| {'; '.join(why)} |")
     return lines
 
 
@@ -225,7 +234,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--rows", nargs="*", default=["1:crossed", "1:revolute", "2:crossed",
                                                    "2:revolute"])
-    ap.add_argument("--solvers", nargs="*", default=["slsqp", "ipopt", "ours"])
+    ap.add_argument("--solvers", nargs="*", default=["slsqp", "ipopt", "ours", "ours-default"],
+                    choices=sorted(solvers.SOLVERS))
     ap.add_argument("--no-pinocchio", action="store_true")
     ap.add_argument("--extras", action="store_true",
                     help="also polish the peers' gait-2 end points with our SQP and run "
@@ -294,11 +304,15 @@ def main(argv=None) -> int:
         "SLSQP: `maxiter` 500, `ftol` 1e-10. IPOPT: `tol` 1e-6, `constr_viol_tol` 1e-6, "
         "`max_iter` 1000, `hessian_approximation` limited-memory. Ours: "
         "`fbknee.optimize(gait, knee, speed_kmh=2.2, starts=1, at_rest_first=False)` (the "
-        "SQP on this NLP throughout). `f evals` and "
+        "SQP on this NLP throughout), and on gait 2 also `fbknee.optimize`'s default, "
+        "`at_rest_first=True` (\"fbknee SQP, at rest first\": the SQP first solves the "
+        "problem with the heel landing at rest, keeps that optimum where it is one of this "
+        "NLP (status `certified`), else goes on on this NLP (`continued`); its point is "
+        "judged on this NLP like the others). `f evals` and "
         "`derivative evals` count distinct points for the peers (the wrapper's count); for "
         "ours `f evals` is the result's `evaluations` (line-search gait evaluations) and "
-        "derivative evals ≈ iterations + 1 (one finite-difference pass per accepted "
-        "iterate; the exact count is not exposed to Python). `max g(x)` is "
+        "`derivative evals` its `derivative_evaluations` (finite-difference passes: "
+        "gradient and Jacobian at one point). `max g(x)` is "
         "`max(nlp.constraints(x))` at the returned point (<= 0 is feasible; we call "
         f"<= {solvers.FEAS_TOL:g} feasible).",
         "",

@@ -10,8 +10,11 @@ every solver gets the same first-order information at the same price.
 - `run_slsqp`: `scipy.optimize.minimize(method="SLSQP")`, `ineq` constraints `-g >= 0`.
 - `run_ipopt`: IPOPT through cyipopt, limited-memory (L-BFGS) Hessian.
 - `run_ours`: `fbknee.optimize(..., starts=1, at_rest_first=False)`, whose internal
-  problem is the same NLP (its default `at_rest_first=True` would first solve gait 2 with
-  the heel landing at rest: a different constraint set on the way, docs/MODEL.md).
+  problem is the same NLP throughout.
+- `run_ours_default`: gait 2 only, `fbknee.optimize(..., starts=1)` with its default
+  `at_rest_first=True`: the SQP first solves gait 2 with the heel landing at rest (a
+  different constraint set on the way, docs/MODEL.md) and keeps that optimum where it is
+  one of this NLP too; the returned point is judged on this NLP like every other.
 
 Each returns a `Run` with the wall time of the solve, the evaluation counts the wrapper
 saw (or the solver reported), the final `C_W`, the worst constraint `max(g(x))` and a
@@ -257,23 +260,41 @@ def ours_point(nlp: fbknee.GaitNlp, r: fbknee.OptimizeResult) -> np.ndarray:
     return x
 
 
-def run_ours(gait: int, knee: str, speed_kmh: float = 2.2) -> Run:
+def run_ours(gait: int, knee: str, speed_kmh: float = 2.2,
+             at_rest_first: bool = False) -> Run:
     nlp = make_nlp(gait, knee, speed_kmh)
     t0 = time.perf_counter()
     r = fbknee.optimize(
-        gait=gait, model=model_for(knee), speed_kmh=speed_kmh, starts=1, at_rest_first=False
+        gait=gait, model=model_for(knee), speed_kmh=speed_kmh, starts=1,
+        at_rest_first=at_rest_first,
     )
     wall = time.perf_counter() - t0
     x = ours_point(nlp, r)
     cw, viol = _final(nlp, x)
-    log = r.log
-    t_last = log[-1]["elapsed_s"]
-    trace = [(wall - (t_last - it["elapsed_s"]), it["objective"] * nlp.criterion_scale,
-              it["max_violation"]) for it in log]
-    # `evaluations` are the SQP's gait evaluations (line searches); it computes one
-    # finite-difference derivative pass per iteration, plus one at the start.
-    return Run("fbknee SQP", gait, knee, r.status, bool(r.success), wall, int(r.evaluations),
-               int(r.iterations) + 1, int(r.iterations), cw, viol, x, trace=trace)
+    trace = None
+    if r.at_rest_first is None:
+        # The log's iterates are this NLP's (with at rest first they are the at-rest
+        # problem's, whose violations are not this NLP's: no trace then).
+        log = r.log
+        t_last = log[-1]["elapsed_s"]
+        trace = [(wall - (t_last - it["elapsed_s"]), it["objective"] * nlp.criterion_scale,
+                  it["max_violation"]) for it in log]
+    name = "fbknee SQP" if not at_rest_first else "fbknee SQP, at rest first"
+    status = r.status if r.at_rest_first is None else f"{r.status} ({r.at_rest_first})"
+    # `evaluations` are the SQP's gait evaluations (line searches); the derivative passes
+    # (gradient and Jacobian at one point) are counted apart.
+    return Run(name, gait, knee, status, bool(r.success), wall, int(r.evaluations),
+               int(r.derivative_evaluations), int(r.iterations), cw, viol, x, trace=trace)
 
 
-SOLVERS = {"slsqp": run_slsqp, "ipopt": run_ipopt, "ours": run_ours}
+def run_ours_default(gait: int, knee: str, speed_kmh: float = 2.2) -> Optional[Run]:
+    """`fbknee.optimize`'s default on gait 2 (at rest first); None for gait 1, where it is
+    `run_ours`."""
+    if gait != 2:
+        return None
+    return run_ours(gait, knee, speed_kmh, at_rest_first=True)
+
+
+SOLVERS: dict[str, Callable[..., Optional[Run]]] = {
+    "slsqp": run_slsqp, "ipopt": run_ipopt, "ours": run_ours, "ours-default": run_ours_default,
+}

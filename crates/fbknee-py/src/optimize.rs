@@ -134,6 +134,14 @@ impl PyOptimizeResult {
         self.inner.evaluations
     }
 
+    /// Finite-difference derivative passes over all starts (the objective's gradient and
+    /// the constraints' Jacobian at one point each: `2 n` gait evaluations, `n` the
+    /// parameter count; not counted in `evaluations`).
+    #[getter]
+    fn derivative_evaluations(&self) -> usize {
+        self.inner.derivative_evaluations
+    }
+
     /// Wall time of the whole optimisation (s).
     #[getter]
     fn elapsed_s(&self) -> f64 {

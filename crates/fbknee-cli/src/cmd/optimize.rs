@@ -278,7 +278,10 @@ fn write_summary(
         ),
         (
             "time".to_string(),
-            format!("{:.2} s ({} gait evaluations)", r.elapsed_s, r.evaluations),
+            format!(
+                "{:.2} s ({} gait evaluations, {} finite-difference derivative passes)",
+                r.elapsed_s, r.evaluations, r.derivative_evaluations
+            ),
         ),
         (
             "result".to_string(),

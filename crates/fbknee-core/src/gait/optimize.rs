@@ -173,13 +173,17 @@ pub struct OptimizeResult {
     pub starts: Vec<StartSummary>,
     /// Gait evaluations over all starts (line searches; finite differences not counted).
     pub evaluations: usize,
+    /// Finite-difference derivative passes over all starts (each is the objective's
+    /// gradient and the constraints' Jacobian at one point, `2 n` gait evaluations with
+    /// central differences; `n` the parameter count).
+    pub derivative_evaluations: usize,
     /// Wall time (s).
     pub elapsed_s: f64,
     /// With [`OptimizeSettings::at_rest_first`] on gait 2's SPEC rows: whether the at-rest
     /// optimum was kept. `Certified`: `record`, `criterion`, `feasible` and `success` are
     /// judged on SPEC's rows at it, while `log`, `starts`, `status` and the counts are the
-    /// at-rest runs'. `Continued`: everything is the continuation's, `evaluations` and
-    /// `elapsed_s` include the at-rest runs. None otherwise.
+    /// at-rest runs'. `Continued`: everything is the continuation's, `evaluations`,
+    /// `derivative_evaluations` and `elapsed_s` include the at-rest runs. None otherwise.
     pub at_rest_first: Option<AtRestFirst>,
 }
 
@@ -438,6 +442,7 @@ fn run_starts(
     let mut kept_start = 0;
     let mut starts = Vec::new();
     let mut evaluations = 0;
+    let mut derivative_evaluations = 0;
     // One start: its own problem (each has its own residual cache), the same arithmetic
     // whichever thread runs it, so the outcome does not depend on the thread count.
     let run_start = |k: usize| -> Result<StartRun> {
@@ -487,6 +492,7 @@ fn run_starts(
         let run = run?;
         let sol = &run.0;
         evaluations += sol.evaluations;
+        derivative_evaluations += sol.derivative_evaluations;
         let (_, f, viol) = returned_point(sol);
         let feasible = viol <= settings.feasibility_tolerance && f.is_finite();
         starts.push(StartSummary {
@@ -538,6 +544,7 @@ fn run_starts(
         log: sol.log,
         starts,
         evaluations,
+        derivative_evaluations,
         elapsed_s: t0.elapsed().as_secs_f64(),
         at_rest_first: None,
     })
@@ -580,6 +587,7 @@ fn run_gait(
     };
     let mut r = run_starts(gait, prob, &judged.chart, sqp, &one, t0)?;
     r.evaluations += judged.evaluations;
+    r.derivative_evaluations += judged.derivative_evaluations;
     r.at_rest_first = Some(AtRestFirst::Continued);
     Ok(r)
 }
