@@ -291,6 +291,62 @@ fn bad_parameter_vectors_are_errors() {
     ));
     assert!(Gait::new(&Model::default(), GaitKind::One, 0.0).is_err());
     assert!(Gait::new(&Model::default(), GaitKind::One, f64::NAN).is_err());
+}
+
+#[test]
+fn speeds_and_sample_counts_outside_what_a_gait_can_hold_are_refused() {
+    let m = Model::default();
+    let speed_error = |v: f64| match Gait::new(&m, GaitKind::One, v) {
+        Err(Error::InvalidParameter { field, reason, .. }) => {
+            assert_eq!(field, "speed");
+            reason
+        }
+        other => panic!("{v}: {other:?}"),
+    };
+    // Slower than 1 mm/s, or faster than any step of two legs' reach lasting 0.05 s.
+    assert!(speed_error(1e-300).contains("overflows"));
+    let reach = Gait::new(&m, GaitKind::One, 1.0)
+        .unwrap()
+        .leg()
+        .max_reach()
+        .1;
+    let max = 2.0 * reach / fbknee_core::gait::gait2::MIN_T_SS;
+    assert!(speed_error(max * 1.001).contains("at most"));
+    assert!(Gait::new(&m, GaitKind::One, max * 0.999).is_ok());
+    assert!(Gait::new(&m, GaitKind::One, fbknee_core::gait::MIN_SPEED).is_ok());
+    // Messages print huge and tiny values in exponent form, not hundreds of digits.
+    assert!(speed_error(1e300).len() < 200);
+    let msg = Gait::new(&m, GaitKind::One, 1e-300)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("2.7777777777777777e-301") || msg.contains("1e-300"),
+        "{msg}"
+    );
+    // Where the start heuristic cannot build a step, the error names the speed.
+    let fast = Gait::new(&m, GaitKind::Two, kmh_to_mps(100.0)).unwrap();
+    match initial_guess(&fast) {
+        Err(Error::InvalidParameter { field, reason, .. }) => {
+            assert_eq!(field, "speed");
+            assert!(reason.contains("100.00 km/h"), "{reason}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // Sample counts: the model's and a gait's, at most MAX_SAMPLES.
+    let max_n = fbknee_core::gait::MAX_SAMPLES;
+    let g = Gait::new(&m, GaitKind::One, 1.0).unwrap();
+    assert!(g.clone().with_samples(max_n, 8).is_ok());
+    assert!(g.clone().with_samples(max_n + 4, 8).is_err());
+    assert!(g.with_samples(32, max_n + 2).is_err());
+    let mut big = Model::default();
+    big.run.samples_single_support = 1 << 40;
+    assert!(matches!(
+        big.validate(),
+        Err(Error::InvalidParameter { field, .. }) if field == "run.samples_single_support"
+    ));
+    big.run.samples_single_support = 32;
+    big.run.samples_double_support = 1 << 40;
+    assert!(big.validate().is_err());
     let g2 = gait(GaitKind::Two, KneeKind::Crossed);
     let mut p2 = initial_guess(&g2).unwrap();
     p2[9] = 10.0; // T_DS longer than the step

@@ -81,6 +81,32 @@ fn reference_impacts_reproduced() {
 }
 
 #[test]
+fn contradictory_contact_lists_are_refused() {
+    let b = Biped::default_with(KneeKind::Crossed);
+    let mut d = b.data();
+    let s = b
+        .complete_single_support(&[0.0; 6], &[0.0; 6], &[0.0; 6])
+        .unwrap();
+    let xd = vec![0.0; s.x.len()];
+    for (after, leaving) in [
+        (vec![Contact::Flat(0)], vec![Contact::Flat(0)]),
+        (
+            vec![Contact::Flat(1)],
+            vec![Contact::Toe(0), Contact::Toe(0)],
+        ),
+    ] {
+        match b.impact(&s.x, &xd, &after, &leaving, &mut d) {
+            Err(fbknee_core::Error::InvalidParameter { field, .. }) => assert_eq!(field, "leaving"),
+            other => panic!("{other:?}"),
+        }
+    }
+    // The paper's impacts stay allowed: a toe leaving while the other foot lands flat.
+    assert!(b
+        .impact(&s.x, &xd, &[Contact::Flat(1)], &[Contact::Toe(0)], &mut d)
+        .is_ok());
+}
+
+#[test]
 fn impact_invariants_random_states() {
     let mut rng = Rng(99);
     for knee in KneeKind::ALL {

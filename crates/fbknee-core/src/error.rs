@@ -10,7 +10,7 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum Error {
     /// A model or run parameter is out of its physical range (non-positive mass, NaN, ...).
-    #[error("invalid parameter `{field}` = {value}: {reason}")]
+    #[error("invalid parameter `{field}` = {}: {reason}", Num(*.value))]
     InvalidParameter {
         /// Dotted path of the field in the model file (e.g. `shin.mass`).
         field: String,
@@ -36,7 +36,7 @@ pub enum Error {
         message: String,
     },
     /// The four-bar knee cannot be assembled at this flexion on its branch.
-    #[error("{what} cannot be assembled at flexion {theta_deg:.4}° ({theta} rad)")]
+    #[error("{what} cannot be assembled at flexion {theta_deg:.4}° ({} rad)", Num(*.theta))]
     CannotAssemble {
         /// What cannot be assembled (names the model fields when it comes from a model).
         what: String,
@@ -46,7 +46,10 @@ pub enum Error {
         theta_deg: f64,
     },
     /// A motor angle (or other target) is outside what the mechanism can reach.
-    #[error("{what} = {value} is out of reach (reachable: {lo} ... {hi})")]
+    #[error(
+        "{what} = {} is out of reach (reachable: {} ... {})",
+        Num(*.value), Num(*.lo), Num(*.hi)
+    )]
     OutOfReach {
         /// What was asked for.
         what: String,
@@ -99,6 +102,22 @@ pub enum Error {
         /// The allowed values.
         expected: String,
     },
+}
+
+/// A number for a message: as Rust prints it (shortest round trip) when that is short,
+/// in exponent form when it is huge or tiny (`1e300`, not 301 digits).
+#[derive(Debug, Clone, Copy)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = self.0;
+        if x == 0.0 || !x.is_finite() || (1e-4..1e15).contains(&x.abs()) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
+    }
 }
 
 impl Error {

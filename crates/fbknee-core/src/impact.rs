@@ -71,11 +71,20 @@ pub struct Impact {
     pub validity: ImpactValidity,
 }
 
+fn contact_kind(c: Contact) -> &'static str {
+    match c {
+        Contact::Flat(_) => "flat",
+        Contact::Heel(_) => "heel",
+        Contact::Toe(_) => "toe",
+    }
+}
+
 impl Biped {
     /// The impact at configuration `x` with velocities `xd_minus`, the contacts in `after`
     /// constrained (and impulsive) afterwards. `leaving` names the contacts that were active
     /// before and end here (the taking-off foot): their points (heel and toe of a flat
-    /// contact, the pivot otherwise) must move upwards after the impact.
+    /// contact, the pivot otherwise) must move upwards after the impact. A contact both in
+    /// `after` and in `leaving`, or twice in `leaving`, is an `InvalidParameter`.
     pub fn impact(
         &self,
         x: &[f64],
@@ -84,6 +93,22 @@ impl Biped {
         leaving: &[Contact],
         data: &mut BipedData,
     ) -> Result<Impact> {
+        for (i, c) in leaving.iter().enumerate() {
+            let clash = if after.contains(c) {
+                Some("both stays (`after`) and leaves")
+            } else if leaving[..i].contains(c) {
+                Some("is listed twice in `leaving`")
+            } else {
+                None
+            };
+            if let Some(why) = clash {
+                return Err(Error::invalid(
+                    "leaving",
+                    f64::NAN,
+                    format!("contact {}{} {why}", contact_kind(*c), c.leg() + 1),
+                ));
+            }
+        }
         let (k, jd) = self.kkt_matrix(x, xd_minus, after, data)?;
         let m = jd.len();
         let n = self.n();

@@ -13,6 +13,7 @@
 use std::path::PathBuf;
 
 use fbknee_core::dynamics::{Biped, BipedData, Contact, TORQUE_NAMES};
+use fbknee_core::error::Num;
 use fbknee_core::impact::Impact;
 use fbknee_core::kinematics::leg::FlexionBranch;
 use fbknee_core::math::Vec2;
@@ -215,6 +216,12 @@ fn impact_dict<'py>(py: Python<'py>, imp: Impact) -> PyResult<Bound<'py, PyDict>
 
 #[pymethods]
 impl PyBiped {
+    /// Pickle (and `copy`) support: rebuilt from its model.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (PyModel,))> {
+        let from_model = py.get_type::<PyBiped>().getattr("from_model")?;
+        Ok((from_model, (self.model(),)))
+    }
+
     /// The biped of the built-in model (paper Table 1, SPEC defaults) with the given knee
     /// kind: `"crossed"` (the paper's design), `"open"` or `"revolute"`.
     ///
@@ -719,7 +726,7 @@ impl PyBiped {
             self.knee_kind(),
             self.n(),
             self.n_loop(),
-            self.total_mass()
+            Num(self.total_mass())
         )
     }
 }

@@ -36,7 +36,7 @@ create_exception!(
     fbknee,
     CannotAssembleError,
     FbkneeError,
-    "The four-bar knee cannot be assembled at this flexion. Attributes: theta (rad), theta_deg."
+    "The four-bar knee cannot be assembled at this flexion. Attributes: what, theta (rad), theta_deg."
 );
 create_exception!(
     fbknee,

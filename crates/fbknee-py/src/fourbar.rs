@@ -4,8 +4,9 @@
 //! Everything is in the shin frame (origin K_s, axes `u(q_shin)`, `v(q_shin)`), angles in
 //! rad; see SPEC §3.
 
+use fbknee_core::error::Num;
 use fbknee_core::kinematics::fourbar::{FourBar, FourBarKind, Grashof, SingularityKind};
-use fbknee_core::{error::check_finite, KneeKind, Model, MotorPlace};
+use fbknee_core::{error::check_finite, Error, KneeKind, Model, MotorPlace};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -107,6 +108,14 @@ fn singularity_name(kind: SingularityKind) -> &'static str {
 
 #[pymethods]
 impl PyFourBar {
+    /// Pickle (and `copy`) support: rebuilt from its lengths, kind, motor and branch.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let rebuild = py.import("fbknee._fbknee")?.getattr("_fourbar_from_json")?;
+        let text = serde_json::to_string(&self.inner)
+            .map_err(|e| to_pyerr(Error::invalid("four-bar", f64::NAN, e.to_string())))?;
+        Ok((rebuild, (text,)))
+    }
+
     /// The Table 1 linkage (a, b, c, d = 0.029, 0.035, 0.015, 0.025 m) of the given kind,
     /// `"crossed"` or `"open"`, with the motor at `motor`: `"shin_b"` (default),
     /// `"shin_a"`, `"thigh_c"`, `"thigh_d"` or `"flexion"`.
@@ -293,10 +302,10 @@ impl PyFourBar {
             "FourBar(kind='{}', motor='{}', a={}, b={}, c={}, d={}, branch={})",
             self.kind(),
             self.motor(),
-            f.a,
-            f.b,
-            f.c,
-            f.d,
+            Num(f.a),
+            Num(f.b),
+            Num(f.c),
+            Num(f.d),
             f.branch
         )
     }
@@ -309,9 +318,21 @@ impl PyFourBar {
     }
 }
 
+/// Unpickles a `FourBar` (see `FourBar.__reduce__`): validated again by the core's
+/// constructor, then given the pickled branch.
+#[pyfunction]
+fn _fourbar_from_json(text: &str) -> PyResult<PyFourBar> {
+    let f: FourBar = serde_json::from_str(text)
+        .map_err(|e| to_pyerr(Error::invalid("four-bar", f64::NAN, e.to_string())))?;
+    let mut inner = FourBar::new(f.a, f.b, f.c, f.d, f.kind, f.motor).map_err(to_pyerr)?;
+    inner.branch = f.branch;
+    Ok(PyFourBar { inner })
+}
+
 /// Adds the classes of this file to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyFourBar>()
+    m.add_class::<PyFourBar>()?;
+    m.add_function(wrap_pyfunction!(_fourbar_from_json, m)?)
 }
 
 #[cfg(test)]

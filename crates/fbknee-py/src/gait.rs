@@ -8,6 +8,7 @@
 
 use std::sync::OnceLock;
 
+use fbknee_core::error::Num;
 use fbknee_core::gait::initial::initial_guess;
 use fbknee_core::gait::paper::{paper_gait2_params, PAPER_GAIT1, PAPER_GAIT2};
 use fbknee_core::gait::problem::GaitProblem;
@@ -247,7 +248,7 @@ fn record_of(e: GaitEvaluation) -> Result<GaitRecord, Error> {
 }
 
 impl PyGait {
-    pub(crate) fn new(inner: Gait) -> Self {
+    pub fn new(inner: Gait) -> Self {
         PyGait {
             inner,
             n_constraints: OnceLock::new(),
@@ -266,6 +267,28 @@ impl PyGait {
 
 #[pymethods]
 impl PyGait {
+    /// Pickle (and `copy`) support: rebuilt from its model, kind, speed (m/s, exactly)
+    /// and samples.
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, (u8, PyModel, f64, usize, usize))> {
+        let rebuild = py.import("fbknee._fbknee")?.getattr("_gait_from_state")?;
+        let g = &self.inner;
+        let s = g.settings();
+        Ok((
+            rebuild,
+            (
+                g.kind().number(),
+                PyModel::from(g.biped().model().clone()),
+                s.speed,
+                s.samples_ss,
+                s.samples_ds,
+            ),
+        ))
+    }
+
     #[new]
     #[pyo3(signature = (gait, model = None, knee = None, speed_kmh = None, samples = None))]
     fn py_new(
@@ -452,7 +475,7 @@ impl PyGait {
             "Gait(gait={}, knee='{}', speed_kmh={}, samples={})",
             self.gait(),
             self.knee(),
-            self.speed_kmh(),
+            Num(self.speed_kmh()),
             self.samples()
         )
     }
@@ -460,7 +483,26 @@ impl PyGait {
 
 /// Adds the classes of this file to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyGait>()
+    m.add_class::<PyGait>()?;
+    m.add_function(wrap_pyfunction!(_gait_from_state, m)?)
+}
+
+/// Unpickles a `Gait` (see `Gait.__reduce__`): the speed in m/s, as the gait holds it, so
+/// the copy evaluates bit for bit like the original.
+#[pyfunction]
+fn _gait_from_state(
+    py: Python<'_>,
+    gait: u8,
+    model: PyRef<'_, PyModel>,
+    speed: f64,
+    samples_ss: usize,
+    samples_ds: usize,
+) -> PyResult<PyGait> {
+    let model = model.inner.clone();
+    let g = detach(py, move || {
+        Gait::new(&model, GaitKind::from_number(gait)?, speed)?.with_samples(samples_ss, samples_ds)
+    })?;
+    Ok(PyGait::new(g))
 }
 
 #[cfg(test)]

@@ -3,10 +3,12 @@
 
 use std::path::PathBuf;
 
+use fbknee_core::error::Num;
 use fbknee_core::model::Format;
 use fbknee_core::{Error, KneeKind, Model};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyFloat, PyList};
+use pyo3::types::{PyBool, PyDict, PyFloat, PyList, PyString, PyTuple};
+use serde_json::Value;
 
 use crate::errors::to_pyerr;
 use crate::util::detach;
@@ -33,9 +35,21 @@ fn parse(text: String, format: Format) -> impl FnOnce() -> fbknee_core::Result<P
     move || Model::from_str_format(&text, format).map(PyModel::from)
 }
 
-/// JSON has no NaN or infinity, so a dict holding one would fail to parse without naming
-/// the field: refuse it here as the core's validation would, by its dotted path.
-fn check_dict_finite(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<()> {
+/// Deepest nesting `Model.from_dict` reads (a model dict is three levels deep): deeper is
+/// refused, which also stops a dict that contains itself.
+const MAX_DICT_DEPTH: usize = 32;
+
+/// A model dict as JSON, built here rather than by `json.dumps` so that every refusal
+/// names its dotted path: NaN or infinity (JSON has neither), a value of a type JSON does
+/// not hold, a non-string key, nesting deeper than [`MAX_DICT_DEPTH`] (or a cycle).
+/// numpy scalars are read as the Python numbers they stand for.
+fn dict_to_json(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<Value> {
+    let bad = |reason: String| to_pyerr(Error::invalid(path_or_root(path), f64::NAN, reason));
+    if depth > MAX_DICT_DEPTH {
+        return Err(bad(format!(
+            "nested deeper than {MAX_DICT_DEPTH} levels (does the dict contain itself?)"
+        )));
+    }
     let child = |key: &str| {
         if path.is_empty() {
             key.to_owned()
@@ -43,25 +57,78 @@ fn check_dict_finite(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<()> {
             format!("{path}.{key}")
         }
     };
-    if let Ok(dict) = obj.cast::<PyDict>() {
+    if obj.is_none() {
+        Ok(Value::Null)
+    } else if let Ok(b) = obj.cast::<PyBool>() {
+        Ok(Value::Bool(b.is_true()))
+    } else if let Ok(text) = obj.cast::<PyString>() {
+        Ok(Value::String(text.to_cow()?.into_owned()))
+    } else if let Ok(dict) = obj.cast::<PyDict>() {
+        let mut map = serde_json::Map::new();
         for (key, value) in dict.iter() {
-            check_dict_finite(&value, &child(&key.str()?.to_cow()?))?;
+            let Ok(key) = key.cast::<PyString>() else {
+                return Err(bad(format!(
+                    "has a key of type {} (keys are strings)",
+                    key.get_type().name()?
+                )));
+            };
+            let key = key.to_cow()?.into_owned();
+            let v = dict_to_json(&value, &child(&key), depth + 1)?;
+            map.insert(key, v);
         }
-    } else if let Ok(list) = obj.cast::<PyList>() {
-        for (i, value) in list.iter().enumerate() {
-            check_dict_finite(&value, &format!("{path}[{i}]"))?;
+        Ok(Value::Object(map))
+    } else if obj.cast::<PyList>().is_ok() || obj.cast::<PyTuple>().is_ok() {
+        let mut out = Vec::new();
+        for (i, value) in obj.try_iter()?.enumerate() {
+            out.push(dict_to_json(&value?, &format!("{path}[{i}]"), depth + 1)?);
         }
-    } else if let Ok(x) = obj.cast::<PyFloat>() {
-        let x = x.value();
+        Ok(Value::Array(out))
+    } else if obj.cast::<PyFloat>().is_err() && obj.hasattr("__index__")? {
+        // int, numpy integers
+        let i = obj.call_method0("__index__")?;
+        if let Ok(v) = i.extract::<i64>() {
+            Ok(Value::from(v))
+        } else if let Ok(v) = i.extract::<u64>() {
+            Ok(Value::from(v))
+        } else {
+            Err(bad(format!("= {} does not fit in 64 bits", i.str()?)))
+        }
+    } else if obj.cast::<PyFloat>().is_ok() || obj.hasattr("__float__")? {
+        // float, numpy floating scalars
+        let x: f64 = obj.call_method0("__float__")?.extract()?;
         if !x.is_finite() {
-            return Err(to_pyerr(Error::invalid(path, x, "must be a finite number")));
+            return Err(to_pyerr(Error::invalid(
+                path_or_root(path),
+                x,
+                "must be a finite number",
+            )));
         }
+        Ok(serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number))
+    } else {
+        Err(bad(format!(
+            "has type {}, which a model file cannot hold",
+            obj.get_type().name()?
+        )))
     }
-    Ok(())
+}
+
+fn path_or_root(path: &str) -> &str {
+    if path.is_empty() {
+        "(the dict)"
+    } else {
+        path
+    }
 }
 
 #[pymethods]
 impl PyModel {
+    /// Pickle (and `copy`) support: rebuilt from its JSON text, bit for bit (JSON numbers
+    /// round-trip exactly).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let from_json = py.get_type::<PyModel>().getattr("from_json")?;
+        Ok((from_json, (self.to_json()?,)))
+    }
+
     /// The built-in model (paper Table 1, SPEC defaults) with the given knee kind:
     /// `"crossed"` (the paper's design), `"open"` or `"revolute"`.
     ///
@@ -96,12 +163,12 @@ impl PyModel {
     }
 
     /// Builds and validates a model from a nested dict shaped like `to_dict()` (it goes
-    /// through JSON). A NaN or infinite float raises InvalidParameterError naming its
-    /// dotted path.
+    /// through JSON; numpy scalars count as the numbers they hold). A NaN or infinite
+    /// float, a value JSON cannot hold, a non-string key or nesting deeper than 32 levels
+    /// (a dict that contains itself) raises InvalidParameterError naming its dotted path.
     #[staticmethod]
     fn from_dict(py: Python<'_>, d: &Bound<'_, PyDict>) -> PyResult<Self> {
-        check_dict_finite(d.as_any(), "")?;
-        let text: String = py.import("json")?.call_method1("dumps", (d,))?.extract()?;
+        let text = dict_to_json(d.as_any(), "", 0)?.to_string();
         Self::from_json(py, text)
     }
 
@@ -152,7 +219,7 @@ impl PyModel {
             "Model(knee_kind='{}', motor='{}', total_mass={})",
             self.knee_kind(),
             self.motor(),
-            self.total_mass()
+            Num(self.total_mass())
         )
     }
 }

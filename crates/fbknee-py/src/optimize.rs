@@ -10,10 +10,12 @@
 
 use std::sync::Mutex;
 
+use fbknee_core::error::Num;
 use fbknee_core::error::{check_finite, check_len};
 use fbknee_core::gait::initial::initial_guess;
 use fbknee_core::gait::optimize::{optimize as core_optimize, OptimizeResult, OptimizeSettings};
 use fbknee_core::gait::problem::GaitProblem;
+use fbknee_core::optim::fd::DEFAULT_FD_STEP;
 use fbknee_core::optim::{Derivatives, EvalError, IterationRecord, Nlp, Values};
 use fbknee_core::Error;
 use numpy::ndarray::Array2;
@@ -223,7 +225,7 @@ impl PyOptimizeResult {
             self.status(),
             if self.success() { "True" } else { "False" },
             if self.feasible() { "True" } else { "False" },
-            self.criterion(),
+            Num(self.criterion()),
             self.iterations()
         )
     }
@@ -295,6 +297,10 @@ fn optimize(
     }
     let inner = detach(py, move || {
         let g = build_gait(gait, m, speed_kmh, None)?;
+        if let Some(s) = &start {
+            check_len("start", s, g.n_params())?;
+            check_finite("start", s)?;
+        }
         core_optimize(&g, start.as_deref(), &settings)
     })?;
     Ok(PyOptimizeResult { inner })
@@ -412,12 +418,27 @@ impl PyGaitNlp {
                         .collect();
                     Ok((d.grad.iter().copied().collect(), jac))
                 }
-                Err(EvalError::FiniteDifference { index, reason }) => Err(Error::NotFinite {
-                    what: format!(
-                        "finite-difference column {index} ({}) of the gait NLP: {reason}",
+                Err(EvalError::FiniteDifference { index, .. }) => {
+                    // The point itself, or both sides of one variable, cannot be
+                    // evaluated: raise the gait's own typed error, with the column named.
+                    let ctx = format!(
+                        "finite-difference column {index} ({}) of the gait NLP",
                         p.variable_name(index)
-                    ),
-                }),
+                    );
+                    let err = match p.evaluate_chart(&p.from_scaled(&x), false) {
+                        Err(core) => core,
+                        Ok(_) => {
+                            let mut moved = x.clone();
+                            let h = DEFAULT_FD_STEP * moved[index].abs().max(1.0);
+                            moved[index] += h;
+                            match p.evaluate_chart(&p.from_scaled(&moved), false) {
+                                Err(core) => with_context(core, &ctx),
+                                Ok(_) => Error::NotFinite { what: ctx },
+                            }
+                        }
+                    };
+                    Err(err)
+                }
                 Err(e) => Err(self.typed(&x, e)),
             }
         })?;
@@ -439,6 +460,12 @@ impl PyGaitNlp {
 
 #[pymethods]
 impl PyGaitNlp {
+    /// Pickle (and `copy`) support: rebuilt from its gait (the start and bounds follow).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (PyGait,))> {
+        let cls = py.get_type::<PyGaitNlp>().into_any();
+        Ok((cls, (PyGait::new(self.inner.gait().clone()),)))
+    }
+
     /// The NLP of a `Gait`; builds the chart and evaluates the built-in start once (which
     /// fixes `criterion_scale` and `n_ineq`). Raises the start's error if it cannot be
     /// evaluated.
@@ -607,6 +634,54 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyOptimizeResult>()?;
     m.add_class::<PyGaitNlp>()?;
     m.add_function(wrap_pyfunction!(optimize, m)?)
+}
+
+/// `e` with `ctx` in front of what it names (`what`, or an invalid parameter's reason).
+fn with_context(e: Error, ctx: &str) -> Error {
+    let pre = |w: String| format!("{ctx}: {w}");
+    match e {
+        Error::InvalidParameter {
+            field,
+            value,
+            reason,
+        } => Error::InvalidParameter {
+            field,
+            value,
+            reason: pre(reason),
+        },
+        Error::CannotAssemble {
+            what,
+            theta,
+            theta_deg,
+        } => Error::CannotAssemble {
+            what: pre(what),
+            theta,
+            theta_deg,
+        },
+        Error::OutOfReach {
+            what,
+            value,
+            lo,
+            hi,
+        } => Error::OutOfReach {
+            what: pre(what),
+            value,
+            lo,
+            hi,
+        },
+        Error::NotFinite { what } => Error::NotFinite { what: pre(what) },
+        Error::NotConverged {
+            what,
+            iterations,
+            residual,
+        } => Error::NotConverged {
+            what: pre(what),
+            iterations,
+            residual,
+        },
+        Error::Singular { what } => Error::Singular { what: pre(what) },
+        other => other,
+    }
 }
 
 #[cfg(test)]

@@ -36,7 +36,7 @@ pub fn finite(what: &str, x: f64) -> PyResult<f64> {
 
 /// Copies a 1-D `float64` numpy array (any strides) into a `Vec`. Anything else (a list,
 /// another dtype, another number of dimensions) is a `DimensionError` naming `what` (with
-/// `expected` and `got` numbers of dimensions for the last).
+/// `expected` and `got` numbers of dimensions for the last, None for the others).
 pub fn array1_f64(x: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
     let py = x.py();
     let Ok(array) = x.cast::<PyUntypedArray>() else {
@@ -45,7 +45,8 @@ pub fn array1_f64(x: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
             "{what}: expected a 1-D numpy.ndarray of float64, got {ty} \
              (use numpy.asarray({what}, dtype=numpy.float64))"
         );
-        return Err(exception!(py, DimensionError::new_err(msg); what));
+        let (expected, got): (Option<usize>, Option<usize>) = (None, None);
+        return Err(exception!(py, DimensionError::new_err(msg); what, expected, got));
     };
     let (expected, got) = (1_usize, array.ndim());
     if got != expected {
@@ -59,7 +60,8 @@ pub fn array1_f64(x: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
     if !dt.is_equiv_to(&dtype::<f64>(py)) {
         let msg =
             format!("{what}: expected dtype float64, got {dt} (use {what}.astype(numpy.float64))");
-        return Err(exception!(py, DimensionError::new_err(msg); what));
+        let (expected, got): (Option<usize>, Option<usize>) = (None, None);
+        return Err(exception!(py, DimensionError::new_err(msg); what, expected, got));
     }
     let array = x.cast::<PyArray1<f64>>()?.readonly();
     Ok(array.as_array().iter().copied().collect())

@@ -17,7 +17,7 @@
 use super::gait1::end_configuration_flat;
 use super::gait2::{ds_end_from_chart, end_configuration_heel, rear_branch};
 use super::{relabel, ss_coords, Gait, GaitKind};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::math::Vec2;
 
 fn chord(a: &[f64], b: &[f64], dt: f64) -> Vec<f64> {
@@ -41,7 +41,27 @@ fn mid_posture(start: &[f64; 6], end: &[f64; 6]) -> [f64; 6] {
 }
 
 /// The built-in starting point of a gait at its speed (public parameters).
+///
+/// Where the heuristic cannot build one (typically a speed far outside walking, where its
+/// step cannot be reached), an `InvalidParameter` on `speed` whose reason carries the
+/// heuristic's error: pass a start of your own there.
 pub fn initial_guess(gait: &Gait) -> Result<Vec<f64>> {
+    let v = gait.settings().speed;
+    heuristic(gait).map_err(|e| {
+        Error::invalid(
+            "speed",
+            v,
+            format!(
+                "no built-in starting point of gait {} at {:.2} km/h ({e}); pass a start \
+                 of your own",
+                gait.kind().number(),
+                v * 3.6
+            ),
+        )
+    })
+}
+
+fn heuristic(gait: &Gait) -> Result<Vec<f64>> {
     let v = gait.settings().speed;
     let (_, reach) = gait.leg().max_reach();
     let b = gait.biped();

@@ -276,8 +276,17 @@ pub fn kmh_to_mps(v: f64) -> f64 {
     v / 3.6
 }
 
+/// Least walking speed (m/s) a [`Gait`] accepts.
+pub const MIN_SPEED: f64 = 1e-3;
+
+/// Most sample intervals per phase a [`Gait`] or a model accepts (the default is 32; a
+/// gait's arrays and its constraint count grow with it).
+pub const MAX_SAMPLES: usize = 4096;
+
 impl Gait {
     /// A gait at `speed` (m/s) on a model; samples per phase from the model's run defaults.
+    /// The speed must lie in `[MIN_SPEED, 2 l / MIN_T_SS]` (`l` the leg's reach, gait 2's
+    /// least single support `MIN_T_SS`: no faster step exists).
     pub fn new(model: &Model, kind: GaitKind, speed: f64) -> Result<Gait> {
         if !speed.is_finite() || speed <= 0.0 {
             return Err(Error::invalid(
@@ -286,8 +295,34 @@ impl Gait {
                 "the walking speed must be positive",
             ));
         }
+        if speed < MIN_SPEED {
+            return Err(Error::invalid(
+                "speed",
+                speed,
+                format!(
+                    "below {MIN_SPEED} m/s ({} km/h) a step lasts tens of minutes and C_W, \
+                     an integral over it, overflows",
+                    MIN_SPEED * 3.6
+                ),
+            ));
+        }
         let biped = Biped::new(model)?;
         let leg = LegGeometry::new(model)?;
+        // A step is at most twice the leg's reach (both ankles within reach of the hip) and
+        // its single support lasts at least gait 2's least T_SS: faster, no step exists.
+        let max_speed = 2.0 * leg.max_reach().1 / gait2::MIN_T_SS;
+        if speed > max_speed {
+            return Err(Error::invalid(
+                "speed",
+                speed,
+                format!(
+                    "no step of at most twice the leg's reach lasts {} s at this speed: \
+                     at most {max_speed:.1} m/s ({:.0} km/h)",
+                    gait2::MIN_T_SS,
+                    max_speed * 3.6
+                ),
+            ));
+        }
         Ok(Gait {
             kind,
             biped,
@@ -302,18 +337,18 @@ impl Gait {
 
     /// Changes the samples per phase (validated as the model's are).
     pub fn with_samples(mut self, ss: usize, ds: usize) -> Result<Self> {
-        if ss < 4 || !ss.is_multiple_of(4) {
+        if ss < 4 || !ss.is_multiple_of(4) || ss > MAX_SAMPLES {
             return Err(Error::invalid(
                 "samples_ss",
                 ss as f64,
-                "must be a positive multiple of 4",
+                format!("must be a positive multiple of 4, at most {MAX_SAMPLES}"),
             ));
         }
-        if ds < 2 || !ds.is_multiple_of(2) {
+        if ds < 2 || !ds.is_multiple_of(2) || ds > MAX_SAMPLES {
             return Err(Error::invalid(
                 "samples_ds",
                 ds as f64,
-                "must be a positive even number",
+                format!("must be a positive even number, at most {MAX_SAMPLES}"),
             ));
         }
         self.settings.samples_ss = ss;

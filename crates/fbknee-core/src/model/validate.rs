@@ -92,18 +92,24 @@ impl Model {
         if !(0.0..1.0).contains(&r.mu_min) {
             return Err(Error::invalid("run.mu_min", r.mu_min, "must lie in [0, 1)"));
         }
-        if r.samples_single_support < 4 || !r.samples_single_support.is_multiple_of(4) {
+        let max = crate::gait::MAX_SAMPLES;
+        let ss = r.samples_single_support;
+        if ss < 4 || !ss.is_multiple_of(4) || ss > max {
             return Err(Error::invalid(
                 "run.samples_single_support",
-                r.samples_single_support as f64,
-                "must be a positive multiple of 4 (Simpson panels with the mid-phase knot on a panel boundary)",
+                ss as f64,
+                format!(
+                    "must be a positive multiple of 4 (Simpson panels with the mid-phase knot \
+                     on a panel boundary), at most {max}"
+                ),
             ));
         }
-        if r.samples_double_support < 2 || !r.samples_double_support.is_multiple_of(2) {
+        let ds = r.samples_double_support;
+        if ds < 2 || !ds.is_multiple_of(2) || ds > max {
             return Err(Error::invalid(
                 "run.samples_double_support",
-                r.samples_double_support as f64,
-                "must be a positive even number (Simpson panels)",
+                ds as f64,
+                format!("must be a positive even number (Simpson panels), at most {max}"),
             ));
         }
         let l = &r.limits;

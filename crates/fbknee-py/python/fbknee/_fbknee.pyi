@@ -188,6 +188,7 @@ class IoError(FbkneeError, OSError):
     message: str
 
 class CannotAssembleError(FbkneeError):
+    what: str
     theta: float
     theta_deg: float
 
@@ -199,8 +200,10 @@ class OutOfReachError(FbkneeError):
 
 class DimensionError(FbkneeError):
     what: str
-    expected: int
-    got: int
+    #: Expected and given length (or number of dimensions); None when the input is not
+    #: an array of float64 at all.
+    expected: Optional[int]
+    got: Optional[int]
 
 class NotFiniteError(FbkneeError):
     what: str

@@ -59,7 +59,42 @@ def _unknown(what, value, expected):
     return err
 
 
-def _check(gaits, knees, speeds):
+def _gait_numbers(gaits):
+    """``gaits`` as a list of gait numbers: one number or an iterable of them; a value
+    that is not an integer (``1.5``, ``True``, ``"1"``) is refused, not rounded."""
+    if isinstance(gaits, (int, np.integer)) and not isinstance(gaits, (bool, np.bool_)):
+        gaits = [gaits]
+    out = []
+    for g in gaits:
+        if isinstance(g, (bool, np.bool_)) or not isinstance(g, (int, np.integer)):
+            raise _unknown("gait", g, "1, 2")
+        out.append(int(g))
+    return out
+
+
+def _knee_names(knees):
+    """``knees`` as a list of lower-case names: one name or an iterable of them (the core
+    reads names case-insensitively, and so does a sweep on a cluster)."""
+    if isinstance(knees, str):
+        knees = [knees]
+    out = []
+    for k in knees:
+        if not isinstance(k, str):
+            raise _unknown("knee kind", k, ", ".join(KNEE_ORDER))
+        out.append(k.strip().lower())
+    return out
+
+
+def _speeds(speeds_kmh):
+    """``speeds_kmh`` as a list of floats: one number or a 1-D sequence of them."""
+    a = np.asarray(speeds_kmh, dtype=np.float64)
+    if a.ndim > 1:
+        raise _invalid("speeds_kmh", float(a.ndim), "must be one speed or a 1-D sequence "
+                       f"of speeds, got an array of shape {a.shape}")
+    return [float(v) for v in np.atleast_1d(a)]
+
+
+def _check(gaits, knees, speeds, options):
     """The checks of the core's SweepSpec.validate that need no model, done before any
     task is submitted to a cluster (the workers check the rest)."""
     for field, values in (("gaits", gaits), ("knees", knees), ("speeds_kmh", speeds)):
@@ -72,13 +107,21 @@ def _check(gaits, knees, speeds):
         if k not in KNEE_ORDER:
             raise _unknown("knee kind", k, ", ".join(KNEE_ORDER))
     for field, values in (("gaits", gaits), ("knees", knees)):
-        if len(set(values)) != len(values):
-            raise _invalid(field, 0.0, f"an element of {field} is listed twice")
+        for i, v in enumerate(values):
+            if v in values[:i]:
+                raise _invalid(field, float(i), f"{v!r} is listed twice")
     for i, v in enumerate(speeds):
         if not (math.isfinite(v) and v > 0.0):
             raise _invalid(f"speeds_kmh[{i}]", v, "a speed must be positive and finite")
     if len({round(v * 1e9) for v in speeds}) != len(speeds):
         raise _invalid("speeds_kmh", 0.0, "a speed is listed twice")
+    for name in ("starts", "starts_gait2", "max_iterations"):
+        v = options[name]
+        if v is None and name == "starts_gait2":
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise _invalid(name, float(v) if isinstance(v, (int, float)) else math.nan,
+                           "must be a positive integer")
 
 
 def _run_series(gait, knee, speeds_kmh, model_json, options):
@@ -115,8 +158,9 @@ def sweep(
     """Optimises a gait at every (gait, knee, speed) (the data of Figs. 13 and 18).
 
     - ``gaits``: gait numbers (1, 2); ``knees``: knee kinds (``"crossed"``, ``"open"``,
-      ``"revolute"``); ``speeds_kmh``: positive speeds in km/h, each once, in the order
-      each series runs through them (default: 1.0 to 4.0 every 0.2);
+      ``"revolute"``, any case); ``speeds_kmh``: positive speeds in km/h, each once, in
+      the order each series runs through them (default: 1.0 to 4.0 every 0.2); each of
+      the three may also be a single value;
     - ``model``: a ``Model`` (default built-in), its knee kind replaced by each of
       ``knees``; ``starts``: starts per case (``starts_gait2`` for gait 2 when given);
       ``max_iterations``: SQP iterations per start; ``warm_start``: start each speed from
@@ -132,9 +176,9 @@ def sweep(
     same rows, with bitwise identical ``params``, whatever ``jobs`` or ``client``.
     Raises UnknownOptionError / InvalidParameterError for bad input.
     """
-    gaits = [int(g) for g in gaits]
-    knees = [str(k) for k in knees]
-    speeds = [float(v) for v in np.asarray(speeds_kmh, dtype=np.float64).ravel()]
+    gaits = _gait_numbers(gaits)
+    knees = _knee_names(knees)
+    speeds = _speeds(speeds_kmh)
     options = dict(
         starts=starts,
         starts_gait2=starts_gait2,
@@ -147,7 +191,7 @@ def sweep(
             gaits, knees, speeds, model=model, jobs=jobs, **options
         )
     else:
-        _check(gaits, knees, speeds)
+        _check(gaits, knees, speeds, options)
         model_json = None if model is None else model.to_json()
         futures = [
             client.submit(_run_series, g, k, speeds, model_json, options, pure=False)

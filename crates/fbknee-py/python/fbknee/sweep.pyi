@@ -33,9 +33,9 @@ def to_array(rows: Sequence[SweepRowDict]) -> NDArray[np.void]:
     """Rows as a numpy structured array, without the parameters."""
 
 def sweep(
-    gaits: Sequence[int] = (1,),
-    knees: Sequence[_KneeKind] = ("crossed", "revolute"),
-    speeds_kmh: Sequence[float] | NDArray[np.float64] = ...,
+    gaits: int | Sequence[int] = (1,),
+    knees: str | Sequence[str] = ("crossed", "revolute"),
+    speeds_kmh: float | Sequence[float] | NDArray[np.float64] = ...,
     model: Optional[Model] = None,
     starts: int = 1,
     jobs: Optional[int] = None,
