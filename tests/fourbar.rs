@@ -345,6 +345,32 @@ fn impossible_four_bars_are_typed_errors() {
     assert!(matches!(e, Error::CannotAssemble { .. }), "{e}");
 }
 
+/// Centres of mass off their segment (a shin's 5 m from its ankle on a 0.39 m shin) are
+/// refused by name; the built-in model's all lie on theirs.
+#[test]
+fn centres_of_mass_must_lie_on_their_segments() {
+    let field_of = |m: &Model| match m.validate() {
+        Err(Error::InvalidParameter { field, .. }) => field,
+        other => panic!("{other:?}"),
+    };
+    let edits: [(&str, fn(&mut Model)); 6] = [
+        ("shin.com", |m| m.shin.com = 5.0),
+        ("thigh.com", |m| m.thigh.com = -0.01),
+        ("trunk.com", |m| m.trunk.com = 100.0),
+        ("foot.com_forward", |m| m.foot.com_forward = 0.2),
+        ("foot.com_forward", |m| m.foot.com_forward = -0.08),
+        ("foot.com_below", |m| m.foot.com_below = 0.06),
+    ];
+    for (field, edit) in edits {
+        let mut m = Model::default();
+        edit(&mut m);
+        assert_eq!(field_of(&m), field);
+    }
+    for knee in KneeKind::ALL {
+        Model::with_knee(knee).validate().unwrap();
+    }
+}
+
 /// The leg's inverse kinematics (safeguarded Newton on the leg length): for every knee
 /// and flexions on both sides of the flexion of maximum reach, the length of a flexion
 /// leads back to that flexion on its branch, and `SmallestNonNegative` picks the smaller

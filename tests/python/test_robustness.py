@@ -218,3 +218,12 @@ def test_a_pickled_fourbar_keeps_its_branch_and_curve():
     th = np.radians(np.linspace(0, 90, 7))
     for k, v in fb.curve(th).items():
         assert np.array_equal(v, twin.curve(th)[k], equal_nan=True), k
+
+
+@pytest.mark.parametrize("segment, com", [("shin", 5.0), ("shin", -5.0), ("trunk", 100.0)])
+def test_a_centre_of_mass_off_its_segment_is_refused(segment, com):
+    d = fbknee.Model.default().to_dict()
+    d[segment]["com"] = com
+    with pytest.raises(fbknee.InvalidParameterError) as e:
+        fbknee.Model.from_dict(d)
+    assert e.value.field == f"{segment}.com"

@@ -52,6 +52,25 @@ impl Model {
                 format!("must be shorter than foot.length = {}", f.length),
             ));
         }
+        // The foot's centre of mass lies within its outline (heel to toe, sole to ankle).
+        let (back, front) = (-f.heel_to_ankle, f.length - f.heel_to_ankle);
+        if !(back..=front).contains(&f.com_forward) {
+            return Err(Error::invalid(
+                "foot.com_forward",
+                f.com_forward,
+                format!("must lie between the heel and the toe: in [{back}, {front}] m"),
+            ));
+        }
+        if !(0.0..=f.ankle_height).contains(&f.com_below) {
+            return Err(Error::invalid(
+                "foot.com_below",
+                f.com_below,
+                format!(
+                    "must lie between the ankle and the sole: in [0, {}] m",
+                    f.ankle_height
+                ),
+            ));
+        }
         for (name, s) in [
             ("shin", &self.shin),
             ("thigh", &self.thigh),
@@ -61,6 +80,17 @@ impl Model {
             positive(&format!("{name}.inertia"), s.inertia)?;
             positive(&format!("{name}.length"), s.length)?;
             finite(&format!("{name}.com"), s.com)?;
+            if !(0.0..=s.length).contains(&s.com) {
+                return Err(Error::invalid(
+                    format!("{name}.com"),
+                    s.com,
+                    format!(
+                        "the centre of mass of a straight segment lies on it: in [0, {}] m \
+                         ({name}.length)",
+                        s.length
+                    ),
+                ));
+            }
         }
         let k = &self.knee;
         non_negative("knee.revolute_point_mass", k.revolute_point_mass)?;
