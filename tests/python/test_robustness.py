@@ -227,3 +227,18 @@ def test_a_centre_of_mass_off_its_segment_is_refused(segment, com):
     with pytest.raises(fbknee.InvalidParameterError) as e:
         fbknee.Model.from_dict(d)
     assert e.value.field == f"{segment}.com"
+
+
+def test_io_errors_are_oserrors_with_errno_strerror_and_filename(tmp_path):
+    import errno
+
+    missing = tmp_path / "nope.toml"
+    with pytest.raises(fbknee.IoError) as e:
+        fbknee.Model.from_file(missing)
+    assert isinstance(e.value, OSError) and isinstance(e.value, fbknee.FbkneeError)
+    assert e.value.errno == errno.ENOENT
+    assert e.value.filename == str(missing) and e.value.path == str(missing)
+    assert e.value.strerror and "os error" not in e.value.strerror
+    with pytest.raises(fbknee.IoError) as e:
+        fbknee.Model.default().to_file(tmp_path / "no-such-dir" / "m.toml")
+    assert e.value.errno == errno.ENOENT

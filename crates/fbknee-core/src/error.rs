@@ -34,6 +34,8 @@ pub enum Error {
         path: String,
         /// What went wrong.
         message: String,
+        /// The operating system's error number, when the failure came from it.
+        errno: Option<i32>,
     },
     /// The four-bar knee cannot be assembled at this flexion on its branch.
     #[error("{what} cannot be assembled at flexion {theta_deg:.4}° ({} rad)", Num(*.theta))]
@@ -121,6 +123,15 @@ impl std::fmt::Display for Num {
 }
 
 impl Error {
+    /// An [`Error::Io`] on `path` from an I/O error (its message and OS error number).
+    pub fn io(path: &std::path::Path, e: &std::io::Error) -> Self {
+        Error::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+            errno: e.raw_os_error(),
+        }
+    }
+
     /// Shorthand for [`Error::InvalidParameter`].
     pub fn invalid(field: impl Into<String>, value: f64, reason: impl Into<String>) -> Self {
         Error::InvalidParameter {

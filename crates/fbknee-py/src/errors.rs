@@ -75,8 +75,8 @@ create_exception!(
     "An option value is not one of the known ones. Attributes: what, value, expected."
 );
 
-const IO_ERROR_DOC: &str =
-    "Reading or writing a file failed; also an OSError. Attributes: path, message.";
+const IO_ERROR_DOC: &str = "Reading or writing a file failed; also an OSError (errno, strerror \
+     and filename set when the operating system reported the failure). Attributes: path, message.";
 
 static IO_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
@@ -122,8 +122,22 @@ fn build(py: Python<'_>, e: Error) -> PyResult<PyErr> {
         Error::Parse { format, message } => {
             exception!(py, ParseError::new_err(msg); format, message)
         }
-        Error::Io { path, message } => {
-            exception!(py, PyErr::from_type(io_error_type(py)?, msg); path, message)
+        Error::Io {
+            path,
+            message,
+            errno,
+        } => {
+            // OSError's fields as for any OSError (the base's constructor does not see
+            // them: the message is the only argument).
+            let strerror = errno.map(|_| {
+                message
+                    .rsplit_once(" (os error")
+                    .map_or(message.as_str(), |(text, _)| text)
+                    .to_owned()
+            });
+            let filename = errno.map(|_| path.clone());
+            let err = PyErr::from_type(io_error_type(py)?, msg);
+            exception!(py, err; path, message, errno, strerror, filename)
         }
         Error::CannotAssemble {
             what,

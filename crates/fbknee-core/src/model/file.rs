@@ -45,10 +45,7 @@ impl std::str::FromStr for Format {
 /// then renamed over the target, so a reader never sees half a file.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     use std::io::Write;
-    let io = |e: std::io::Error| Error::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    };
+    let io = |e: std::io::Error| Error::io(path, &e);
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => std::path::PathBuf::from("."),
@@ -89,10 +86,7 @@ impl Model {
     /// `.json`); without one, text starting with `{` is read as JSON, anything else as TOML.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Model> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, &e))?;
         let format = Format::from_path(path).unwrap_or(if text.trim_start().starts_with('{') {
             Format::Json
         } else {

@@ -184,6 +184,8 @@ class ParseError(FbkneeError):
     message: str
 
 class IoError(FbkneeError, OSError):
+    #: Also OSError's ``errno``, ``strerror`` and ``filename`` (None unless the operating
+    #: system reported the failure).
     path: str
     message: str
 
