@@ -937,3 +937,61 @@ fn step_too_small_when_no_trial_point_can_be_evaluated() {
     assert!(sol.log.iter().any(|r| r.hessian_reset));
     assert_eq!(sol.best().map(|b| b.f), Some(1.0));
 }
+
+// ------------------------------------------------------------ interruption
+
+/// HS71 whose caller asks to stop at the `after`-th check.
+struct StopAfter {
+    inner: Fixture,
+    after: usize,
+    checks: AtomicUsize,
+}
+
+impl Nlp for StopAfter {
+    fn n(&self) -> usize {
+        self.inner.n()
+    }
+    fn n_eq(&self) -> usize {
+        self.inner.n_eq()
+    }
+    fn n_ineq(&self) -> usize {
+        self.inner.n_ineq()
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.inner.bounds()
+    }
+    fn evaluate(&self, x: &[f64], out: &mut Values) -> Result<(), EvalError> {
+        self.inner.evaluate(x, out)
+    }
+    fn derivatives(&self, x: &[f64], out: &mut Derivatives) -> Result<(), EvalError> {
+        self.inner.derivatives(x, out)
+    }
+    fn interrupted(&self) -> bool {
+        self.checks.fetch_add(1, Ordering::SeqCst) >= self.after
+    }
+}
+
+#[test]
+fn an_interrupted_solve_stops_at_the_next_iteration_with_its_best_point() {
+    let full = run(&hs71(), &SqpSettings::default());
+    assert_eq!(full.status, Status::Converged);
+    assert!(full.iterations > 3);
+    for after in [0, 1, 3] {
+        let p = StopAfter {
+            inner: hs71(),
+            after,
+            checks: AtomicUsize::new(0),
+        };
+        let sol = Solver::solve(&p, &p.inner.x0, &SqpSettings::default()).unwrap();
+        assert_eq!(sol.status, Status::Interrupted, "after {after}");
+        // one check per pass: `after` passes ran, then the solver stopped
+        assert_eq!(p.checks.load(Ordering::SeqCst), after + 1);
+        assert_eq!(sol.log.len(), after);
+        assert!(sol.iterations <= after);
+        // the same iterates as the uninterrupted run up to there
+        for (a, b) in sol.log.iter().zip(&full.log) {
+            assert_eq!(a.objective, b.objective);
+        }
+        assert!(sol.best().is_some());
+    }
+}

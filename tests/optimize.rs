@@ -472,3 +472,29 @@ fn multistart_is_deterministic_whatever_the_thread_count() {
     assert_eq!(a.derivative_evaluations, b.derivative_evaluations);
     assert_eq!(a.starts.len(), 3);
 }
+
+#[test]
+fn an_interrupt_stops_every_start_with_its_best_point() {
+    use fbknee_core::gait::optimize::optimize_interruptible;
+    use fbknee_core::interrupt::Interrupt;
+    let g = Gait::new(&Model::default(), GaitKind::One, kmh_to_mps(2.2)).unwrap();
+    let s = OptimizeSettings {
+        starts: 3,
+        ..OptimizeSettings::default()
+    };
+    // Requested before the start: every start stops at its start point.
+    let stop = Interrupt::new();
+    stop.request();
+    let r = optimize_interruptible(&g, None, &s, Some(&stop)).unwrap();
+    assert_eq!(r.status, Status::Interrupted);
+    assert!(!r.success);
+    assert!(r
+        .starts
+        .iter()
+        .all(|st| st.status == Status::Interrupted && st.iterations == 0));
+    assert!(r.criterion.is_finite() && r.params.len() == g.n_params());
+    // A flag never requested changes nothing.
+    let full = optimize_interruptible(&g, None, &s, Some(&Interrupt::new())).unwrap();
+    assert_eq!(full.status, Status::Converged);
+    assert_eq!(full.chart, optimize(&g, None, &s).unwrap().chart);
+}

@@ -242,3 +242,28 @@ def test_io_errors_are_oserrors_with_errno_strerror_and_filename(tmp_path):
     with pytest.raises(fbknee.IoError) as e:
         fbknee.Model.default().to_file(tmp_path / "no-such-dir" / "m.toml")
     assert e.value.errno == errno.ENOENT
+
+
+# --- Ctrl-C ----------------------------------------------------------------------------------
+
+
+def test_ctrl_c_stops_an_optimisation_and_keeps_its_best_point():
+    import os
+    import signal
+    import threading
+
+    # SIGINT once the run is under way (gait 2 takes seconds and converges if left alone)
+    timer = threading.Timer(0.6, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt) as e:
+            fbknee.optimize(gait=2, knee="crossed", starts=2, at_rest_first=False)
+    finally:
+        timer.cancel()
+    r = e.value.result
+    assert r.status == "interrupted" and not r.success
+    assert all(s["status"] == "interrupted" for s in r.starts)
+    assert np.isfinite(r.params).all() and np.isfinite(r.criterion)
+    assert 0 < r.iterations < 300
+    # the package still works after it
+    assert fbknee.optimize(gait=1, max_iterations=2).status == "max_iterations"

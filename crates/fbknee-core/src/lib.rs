@@ -18,6 +18,7 @@ pub mod dynamics;
 pub mod error;
 pub mod gait;
 pub mod impact;
+pub mod interrupt;
 pub mod kinematics;
 pub mod math;
 pub mod model;

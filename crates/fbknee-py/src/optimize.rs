@@ -13,8 +13,9 @@ use std::sync::Mutex;
 use fbknee_core::error::Num;
 use fbknee_core::error::{check_finite, check_len};
 use fbknee_core::gait::initial::initial_guess;
-use fbknee_core::gait::optimize::{optimize as core_optimize, OptimizeResult, OptimizeSettings};
+use fbknee_core::gait::optimize::{optimize_interruptible, OptimizeResult, OptimizeSettings};
 use fbknee_core::gait::problem::GaitProblem;
+use fbknee_core::interrupt::Interrupt;
 use fbknee_core::optim::fd::DEFAULT_FD_STEP;
 use fbknee_core::optim::{Derivatives, EvalError, IterationRecord, Nlp, Values};
 use fbknee_core::Error;
@@ -26,7 +27,7 @@ use pyo3::types::{PyDict, PyList};
 use crate::errors::to_pyerr;
 use crate::gait::{build_gait, json_error, record_dict, resolve_model, PyGait};
 use crate::model::PyModel;
-use crate::util::{array1_f64, detach};
+use crate::util::{array1_f64, detach, run_interruptible};
 
 /// A count argument that must be at least 1 (InvalidParameterError otherwise).
 fn at_least_one(what: &str, n: i64) -> fbknee_core::Result<usize> {
@@ -249,7 +250,10 @@ impl PyOptimizeResult {
 ///
 /// Returns an `OptimizeResult` whatever the outcome (see its `status`). Raises the typed
 /// errors for bad input (UnknownOptionError, InvalidParameterError, DimensionError, ...)
-/// or a start that cannot be evaluated. Runs with the GIL released.
+/// or a start that cannot be evaluated. Runs with the GIL released. Ctrl-C (any signal
+/// whose handler raises) stops every start within one SQP iteration and raises that
+/// exception (KeyboardInterrupt) with the partial `OptimizeResult` as its `result`
+/// attribute (status `"interrupted"`, the best point met).
 #[pyfunction]
 #[pyo3(
     signature = (
@@ -295,14 +299,26 @@ fn optimize(
     if let Some(t) = screening {
         settings = settings.with_screening(t).map_err(to_pyerr)?;
     }
-    let inner = detach(py, move || {
+    let interrupt = Interrupt::new();
+    let flag = interrupt.clone();
+    let (result, signal) = run_interruptible(py, &interrupt, move || {
         let g = build_gait(gait, m, speed_kmh, None)?;
         if let Some(s) = &start {
             check_len("start", s, g.n_params())?;
             check_finite("start", s)?;
         }
-        core_optimize(&g, start.as_deref(), &settings)
-    })?;
+        optimize_interruptible(&g, start.as_deref(), &settings, Some(&flag))
+    });
+    if let Some(signal) = signal {
+        // Ctrl-C: raise it, with what the optimisation had when it stopped.
+        if let Ok(inner) = result {
+            signal
+                .value(py)
+                .setattr("result", PyOptimizeResult { inner })?;
+        }
+        return Err(signal);
+    }
+    let inner = result?;
     Ok(PyOptimizeResult { inner })
 }
 

@@ -4,12 +4,14 @@
 //! Arrays returned to Python are always new, writeable, 1-D, C-contiguous `float64` arrays,
 //! shared with nothing else (each wraps a Rust `Vec` handed over without copying).
 
+use fbknee_core::interrupt::Interrupt;
 use fbknee_core::math::Vec2;
 use fbknee_core::Error;
 use numpy::{
     dtype, PyArray1, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::marker::Ungil;
+use pyo3::panic::PanicException;
 use pyo3::prelude::*;
 
 use crate::errors::{exception, to_pyerr, DimensionError};
@@ -23,6 +25,61 @@ where
     fbknee_core::Result<T>: Ungil,
 {
     py.detach(f).map_err(to_pyerr)
+}
+
+/// Runs a core computation on a worker thread, with the GIL released, while the calling
+/// thread waits for it and checks for signals every 50 ms. A signal whose handler raises
+/// (`KeyboardInterrupt` from Ctrl-C) requests `interrupt`, which the computation checks
+/// once per SQP iteration; its exception comes back with the computation's result once
+/// that has stopped, for the caller to raise (with the partial result attached). Without a
+/// signal this is [`detach`] with a thread hop. The computation must not touch Python.
+pub fn run_interruptible<T, F>(
+    py: Python<'_>,
+    interrupt: &Interrupt,
+    f: F,
+) -> (PyResult<T>, Option<PyErr>)
+where
+    T: Send,
+    F: Send + FnOnce() -> fbknee_core::Result<T>,
+{
+    use std::sync::mpsc::{channel, RecvTimeoutError};
+    use std::time::Duration;
+    std::thread::scope(|scope| {
+        let (tx, mut rx) = channel();
+        let worker = scope.spawn(move || {
+            // a send fails only if the receiver is gone, which it is not before join
+            let _ = tx.send(f());
+        });
+        let mut signal = None;
+        let outcome = loop {
+            // (the receiver is Send, not Sync: it goes in and comes back)
+            let (received, back) = py.detach(move || {
+                let r = rx.recv_timeout(Duration::from_millis(50));
+                (r, rx)
+            });
+            rx = back;
+            match received {
+                Ok(r) => break Some(r),
+                Err(RecvTimeoutError::Disconnected) => break None,
+                Err(RecvTimeoutError::Timeout) => {
+                    if signal.is_none() {
+                        if let Err(e) = py.check_signals() {
+                            interrupt.request();
+                            signal = Some(e);
+                        }
+                    }
+                }
+            }
+        };
+        let panicked = worker.join().is_err();
+        let result = match outcome {
+            Some(r) if !panicked => r.map_err(to_pyerr),
+            _ => Err(PanicException::new_err(
+                "fbknee: the computation's thread panicked (a bug: please report it)",
+            )),
+        };
+        (result, signal)
+    })
 }
 
 /// `x` if it is finite, else `NotFiniteError` naming `what`.

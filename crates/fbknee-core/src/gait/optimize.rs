@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::problem::GaitProblem;
 use super::{initial::initial_guess, Gait, GaitKind, GaitRecord};
+use crate::interrupt::Interrupt;
 use crate::model::HeelStrike;
 use nalgebra::DMatrix;
 
@@ -243,6 +244,10 @@ impl Nlp for Projection<'_> {
         let r = y.iter().zip(&self.y0).map(|(a, b)| a - b).collect();
         Some(Ok((r, DMatrix::identity(y.len(), y.len()))))
     }
+
+    fn interrupted(&self) -> bool {
+        self.prob.interrupted()
+    }
 }
 
 /// A run that did not converge often ends with its iterates hovering just outside the
@@ -255,7 +260,7 @@ impl Nlp for Projection<'_> {
 /// added to the run's.
 fn project_last_iterate(p: &GaitProblem, sol: &mut SqpSolution, sqp: &SqpSettings) -> bool {
     let best_f = sol.best_feasible.as_ref().map_or(f64::INFINITY, |b| b.f);
-    let worth_it = sol.status != Status::Converged
+    let worth_it = !matches!(sol.status, Status::Converged | Status::Interrupted)
         && sol.max_violation > sqp.tol_feasibility
         && sol.max_violation <= PROJECT_MAX_VIOLATION
         && sol.f < best_f;
@@ -377,9 +382,21 @@ pub fn optimize(
     start: Option<&[f64]>,
     settings: &OptimizeSettings,
 ) -> Result<OptimizeResult> {
+    optimize_interruptible(gait, start, settings, None)
+}
+
+/// [`optimize`] that stops within one SQP iteration of every start once `interrupt` is
+/// requested: the result then has status [`Status::Interrupted`] and the best point met
+/// (no projection, restart or at-rest continuation is started after the request).
+pub fn optimize_interruptible(
+    gait: &Gait,
+    start: Option<&[f64]>,
+    settings: &OptimizeSettings,
+    interrupt: Option<&Interrupt>,
+) -> Result<OptimizeResult> {
     let sqp = sqp_settings(gait, settings)?;
     let t0 = std::time::Instant::now();
-    let prob = GaitProblem::new(gait.clone())?;
+    let prob = GaitProblem::new(gait.clone())?.with_interrupt(interrupt.cloned());
     let p0 = match start {
         Some(p) => p.to_vec(),
         None => initial_guess(gait)?,
@@ -396,9 +413,19 @@ pub fn optimize_chart(
     start_chart: &[f64],
     settings: &OptimizeSettings,
 ) -> Result<OptimizeResult> {
+    optimize_chart_interruptible(gait, start_chart, settings, None)
+}
+
+/// [`optimize_chart`] with an interruption flag, as [`optimize_interruptible`].
+pub fn optimize_chart_interruptible(
+    gait: &Gait,
+    start_chart: &[f64],
+    settings: &OptimizeSettings,
+    interrupt: Option<&Interrupt>,
+) -> Result<OptimizeResult> {
     let sqp = sqp_settings(gait, settings)?;
     let t0 = std::time::Instant::now();
-    let prob = GaitProblem::new(gait.clone())?;
+    let prob = GaitProblem::new(gait.clone())?.with_interrupt(interrupt.cloned());
     run_gait(gait, prob, start_chart, &sqp, settings, t0)
 }
 
@@ -463,7 +490,7 @@ fn run_starts(
         let p = if k == 0 {
             &prob
         } else {
-            own = GaitProblem::new(gait.clone())?;
+            own = GaitProblem::new(gait.clone())?.with_interrupt(prob.interrupt().cloned());
             &own
         };
         let t = std::time::Instant::now();
@@ -568,14 +595,15 @@ fn run_gait(
     let rest = gait.with_heel_strike(HeelStrike::AtRest)?;
     let at_rest = run_starts(
         &rest,
-        GaitProblem::new(rest.clone())?,
+        GaitProblem::new(rest.clone())?.with_interrupt(prob.interrupt().cloned()),
         start_chart,
         sqp,
         settings,
         t0,
     )?;
+    let interrupted = at_rest.status == Status::Interrupted;
     let (judged, kept) = judge_on_spec_rows(&prob, at_rest, settings);
-    if kept {
+    if kept || interrupted {
         return Ok(OptimizeResult {
             elapsed_s: t0.elapsed().as_secs_f64(),
             ..judged

@@ -9,6 +9,7 @@ use super::gait1::{end_from_chart, Gait1Config};
 use super::gait2::{ds_end_from_chart, heel_from_chart, rear_branch, Gait2Config};
 use super::{initial::initial_guess, relabel, Gait, GaitEvaluation, GaitKind};
 use crate::error::{check_finite, check_len, Result};
+use crate::interrupt::Interrupt;
 use crate::kinematics::leg::FlexionBranch;
 use std::sync::{Mutex, OnceLock};
 
@@ -87,6 +88,8 @@ pub struct GaitProblem {
     cache: Mutex<Option<ResidualCache>>,
     /// Constraint names (structural: the same at every point), made on first request.
     names: OnceLock<Vec<String>>,
+    /// The caller's request to stop, seen by the SQP as [`Nlp::interrupted`].
+    interrupt: Option<Interrupt>,
 }
 
 #[derive(Debug, Clone)]
@@ -109,6 +112,7 @@ impl Clone for GaitProblem {
             gauss_newton: self.gauss_newton,
             cache: Mutex::new(None),
             names: self.names.clone(),
+            interrupt: self.interrupt.clone(),
         }
     }
 }
@@ -164,6 +168,7 @@ impl GaitProblem {
             gauss_newton: true,
             cache: Mutex::new(None),
             names: OnceLock::new(),
+            interrupt: None,
         };
         let start = initial_guess(&p.gait)?;
         let z = p.chart_from_params(&start)?;
@@ -172,6 +177,18 @@ impl GaitProblem {
         p.n_ineq = e.constraints.len();
         p.n_res = e.residuals.len();
         Ok(p)
+    }
+
+    /// The problem with an interruption flag the SQP checks once per iteration (None: it
+    /// runs to its own end).
+    pub fn with_interrupt(mut self, interrupt: Option<Interrupt>) -> Self {
+        self.interrupt = interrupt;
+        self
+    }
+
+    /// The interruption flag given by [`with_interrupt`](Self::with_interrupt).
+    pub fn interrupt(&self) -> Option<&Interrupt> {
+        self.interrupt.as_ref()
     }
 
     /// Offers (or not) the least-squares structure of `C_W` to the SQP, which then uses a
@@ -376,6 +393,10 @@ impl GaitProblem {
 impl Nlp for GaitProblem {
     fn n(&self) -> usize {
         self.scale.len()
+    }
+
+    fn interrupted(&self) -> bool {
+        self.interrupt.as_ref().is_some_and(Interrupt::is_requested)
     }
 
     fn n_eq(&self) -> usize {

@@ -176,6 +176,13 @@ pub trait Nlp: Sync {
         }
     }
 
+    /// Whether the caller asked the solver to stop (checked once per iteration; the
+    /// solver then ends with [`Status::Interrupted`](super::Status::Interrupted) and its
+    /// best point). Default: never.
+    fn interrupted(&self) -> bool {
+        false
+    }
+
     /// Name of variable `j`, for reports. Default: `x[j]`.
     fn variable_name(&self, j: usize) -> String {
         format!("x[{j}]")

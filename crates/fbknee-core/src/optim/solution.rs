@@ -24,6 +24,8 @@ pub enum Status {
     QpFailure,
     /// The problem cannot be evaluated (or differentiated) at the start point.
     EvaluationFailed,
+    /// The caller asked the solver to stop ([`Nlp::interrupted`](super::Nlp::interrupted)).
+    Interrupted,
 }
 
 impl Status {
@@ -36,6 +38,7 @@ impl Status {
             Status::StepTooSmall => "step_too_small",
             Status::QpFailure => "qp_failure",
             Status::EvaluationFailed => "evaluation_failed",
+            Status::Interrupted => "interrupted",
         }
     }
 }

@@ -497,6 +497,9 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         let mut passes = 0usize;
         let max_passes = 4 * self.s.max_iterations + 20;
         let status = loop {
+            if self.nlp.interrupted() {
+                break Status::Interrupted;
+            }
             passes += 1;
             if let Some(h) = &self.hess {
                 h.assemble(&mut self.h);

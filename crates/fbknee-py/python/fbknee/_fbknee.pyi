@@ -102,6 +102,7 @@ _Status = Literal[
     "step_too_small",
     "qp_failure",
     "evaluation_failed",
+    "interrupted",
 ]
 
 class _GaitImpact(TypedDict):
