@@ -353,7 +353,8 @@ fn centres_of_mass_must_lie_on_their_segments() {
         Err(Error::InvalidParameter { field, .. }) => field,
         other => panic!("{other:?}"),
     };
-    let edits: [(&str, fn(&mut Model)); 6] = [
+    type Edit = (&'static str, fn(&mut Model));
+    let edits: [Edit; 6] = [
         ("shin.com", |m| m.shin.com = 5.0),
         ("thigh.com", |m| m.thigh.com = -0.01),
         ("trunk.com", |m| m.trunk.com = 100.0),

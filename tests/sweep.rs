@@ -7,7 +7,7 @@ use std::sync::Mutex;
 
 use fbknee_core::gait::optimize::OptimizeSettings;
 use fbknee_core::gait::GaitKind;
-use fbknee_core::sweep::{parse_speeds, run_sweep, SweepRow, SweepSpec};
+use fbknee_core::sweep::{parse_speeds, run_sweep, useful_threads, SweepRow, SweepSpec};
 use fbknee_core::{KneeKind, Model};
 
 fn spec() -> SweepSpec {
@@ -175,14 +175,26 @@ fn speed_ranges_include_their_stop_without_drift() {
         acc += 0.1;
     }
     assert_ne!(acc, 70.0, "the naive sum drifts");
-    // A stop off the grid goes to the nearest grid point (ties down).
+    // A stop off the grid: the last grid point before it, never one past it.
     assert_eq!(
         parse_speeds("1.0:1.5:0.2km/h").unwrap(),
         vec![1.0, 1.2, 1.4]
     );
     assert_eq!(
         parse_speeds("1.0:1.55:0.2km/h").unwrap(),
-        vec![1.0, 1.2, 1.4, 1.6]
+        vec![1.0, 1.2, 1.4]
+    );
+    assert_eq!(parse_speeds("2.0:2.2:0.3km/h").unwrap(), vec![2.0]);
+    assert_eq!(parse_speeds("2.0:2.59:0.3km/h").unwrap(), vec![2.0, 2.3]);
+    // A stop on the grid up to round-off is included: (0.3 - 0.1) / 0.1 is
+    // 1.9999999999999998 and (0.7 - 0.1) / 0.2 is 2.9999999999999996 in floating point.
+    assert_eq!(
+        parse_speeds("0.1:0.3:0.1km/h").unwrap(),
+        vec![0.1, 0.2, 0.3]
+    );
+    assert_eq!(
+        parse_speeds("0.1:0.7:0.2km/h").unwrap(),
+        vec![0.1, 0.3, 0.5, 0.7]
     );
     assert_eq!(parse_speeds("2:2:0.5km/h").unwrap(), vec![2.0]);
     // m/s becomes km/h.
@@ -194,6 +206,42 @@ fn speed_ranges_include_their_stop_without_drift() {
     assert_eq!(parse_speeds("2.2,1.8,3km/h").unwrap(), vec![2.2, 1.8, 3.0]);
     assert_eq!(parse_speeds("2km/h, 0.5m/s").unwrap(), vec![2.0, 1.8]);
     assert_eq!(parse_speeds(" 2.2 km/h ").unwrap(), vec![2.2]);
+}
+
+#[test]
+fn bare_speeds_take_a_unit_only_when_it_is_unambiguous() {
+    // Every element with a unit has the same: the bare ones take it, wherever they are.
+    assert_eq!(parse_speeds("2.0,2.2km/h").unwrap(), vec![2.0, 2.2]);
+    assert_eq!(parse_speeds("2.0km/h,2.2").unwrap(), vec![2.0, 2.2]);
+    assert_eq!(
+        parse_speeds("0.5,0.6m/s,0.7m/s").unwrap(),
+        vec![1.8, 2.16, 2.52]
+    );
+    // Mixed units: each element keeps its own, and a bare one is an error.
+    assert_eq!(
+        parse_speeds("2.0km/h,0.5m/s,3km/h").unwrap(),
+        vec![2.0, 1.8, 3.0]
+    );
+    for mixed in ["2.0,2.2km/h,3m/s", "2.0km/h,2.2,3m/s", "1m/s,2km/h,3"] {
+        let msg = parse_speeds(mixed).unwrap_err().to_string();
+        assert!(msg.contains("give every speed its unit"), "{mixed}: {msg}");
+    }
+    // An unknown unit is named, in a list or a range, as `--speed` names it.
+    for (bad, unit) in [
+        ("2:3:0.1mph", "mph"),
+        ("2.2mph", "mph"),
+        ("2.0,2.2 mph", "mph"),
+        ("2.2kmh", "kmh"),
+        ("2.2km/s", "km/s"),
+        ("1:2:0.5km/s", "km/s"),
+        ("2.0km/h,2.2ft/s", "ft/s"),
+    ] {
+        let msg = parse_speeds(bad).unwrap_err().to_string();
+        assert!(
+            msg.contains(&format!("unknown speed unit `{unit}`")),
+            "{bad}: {msg}"
+        );
+    }
 }
 
 #[test]
@@ -231,6 +279,32 @@ fn bad_speed_lists_are_refused() {
 }
 
 #[test]
+fn the_pool_is_never_larger_than_the_work_and_rows_do_not_depend_on_it() {
+    let mut s = spec();
+    s.speeds_kmh = vec![2.2];
+    s.settings.sqp.max_iterations = 3;
+    // Two gait-1 series, one start each, 16 finite-difference columns each.
+    assert_eq!(useful_threads(&s), 2 * 16);
+    let mut g2 = s.clone();
+    g2.gaits = vec![GaitKind::One, GaitKind::Two];
+    g2.starts_gait2 = Some(4);
+    assert_eq!(useful_threads(&g2), 2 * 16 + 2 * 4 * 30);
+    // An absurd thread count builds a pool of 32 (quickly) and changes nothing.
+    let t0 = std::time::Instant::now();
+    let (many, _) = run(&s, 100_000, &[]);
+    let elapsed = t0.elapsed().as_secs_f64();
+    let (one, _) = run(&s, 1, &[]);
+    assert_eq!(many.len(), 2);
+    for (a, b) in one.iter().zip(&many) {
+        assert_eq!(bits(a), bits(b), "{} {}", a.knee, a.speed_kmh);
+    }
+    assert!(
+        elapsed < 30.0,
+        "100000 threads asked for: {elapsed} s (the pool is capped)"
+    );
+}
+
+#[test]
 fn bad_specs_are_refused_before_any_work() {
     let noop = |_: &SweepRow| {};
     let mut s = spec();
@@ -258,4 +332,49 @@ fn bad_specs_are_refused_before_any_work() {
     assert!(s.validate().is_ok());
     assert!(run_sweep(&s, 0, &[], noop).is_err());
     assert_eq!(s.cases().len(), 6);
+}
+
+#[test]
+fn an_interrupted_sweep_keeps_only_finished_rows() {
+    use fbknee_core::interrupt::Interrupt;
+    use fbknee_core::sweep::run_sweep_interruptible;
+    let s = spec();
+    let (all, _) = run(&s, 2, &[]);
+    // Requested before: nothing runs, nothing is reported; the rows of an earlier run
+    // (resume) still come back.
+    let stop = Interrupt::new();
+    stop.request();
+    let reported = Mutex::new(0usize);
+    let none = run_sweep_interruptible(&s, 2, &[], |_| *reported.lock().unwrap() += 1, Some(&stop))
+        .unwrap();
+    assert!(none.is_empty() && *reported.lock().unwrap() == 0);
+    let kept = &all[..2];
+    let resumed = run_sweep_interruptible(&s, 2, kept, |_| {}, Some(&stop)).unwrap();
+    assert_eq!(
+        resumed.iter().map(bits).collect::<Vec<_>>(),
+        kept.iter().map(bits).collect::<Vec<_>>()
+    );
+    // Requested by the first reported row: that row is kept, each series stops at its
+    // next case, and every row that comes back equals the uninterrupted run's.
+    let later = Interrupt::new();
+    let seen = Mutex::new(Vec::new());
+    let part = run_sweep_interruptible(
+        &s,
+        1,
+        &[],
+        |r| {
+            seen.lock().unwrap().push(bits(r));
+            later.request();
+        },
+        Some(&later),
+    )
+    .unwrap();
+    assert!(!part.is_empty() && part.len() < all.len());
+    assert_eq!(
+        part.iter().map(bits).collect::<Vec<_>>(),
+        *seen.lock().unwrap()
+    );
+    for r in &part {
+        assert!(all.iter().any(|a| bits(a) == bits(r)));
+    }
 }

@@ -267,3 +267,26 @@ def test_ctrl_c_stops_an_optimisation_and_keeps_its_best_point():
     assert 0 < r.iterations < 300
     # the package still works after it
     assert fbknee.optimize(gait=1, max_iterations=2).status == "max_iterations"
+
+
+def test_ctrl_c_stops_a_sweep_and_keeps_its_finished_rows():
+    import os
+    import signal
+    import threading
+
+    speeds = [round(1.0 + 0.1 * i, 3) for i in range(30)]
+    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt) as e:
+            fbknee.sweep(gaits=1, knees=["crossed", "revolute"], speeds_kmh=speeds)
+    finally:
+        timer.cancel()
+    rows = e.value.rows
+    assert len(rows) < 2 * len(speeds)
+    assert all(r["status"] != "interrupted" for r in rows)
+    # each kept row is the row an uninterrupted sweep gives (series are sequential from
+    # their first speed, so a finished prefix is exactly reproducible)
+    for r in rows[:2]:
+        again = fbknee.sweep(gaits=1, knees=r["knee"], speeds_kmh=speeds[: speeds.index(r["speed_kmh"]) + 1])
+        assert np.array_equal(again[-1]["params"], r["params"])

@@ -8,7 +8,8 @@
 //! - `2`: bad input or usage (unknown flag, bad value, a model file that does not parse or
 //!   validate);
 //! - `1`: any other failure, including an internal error (a panic, which is caught here
-//!   and reported as one line instead of a backtrace).
+//!   and reported as one line instead of a backtrace);
+//! - `130`: `optimize` or `sweep` stopped by Ctrl-C after saving what it had.
 //!
 //! Setting the environment variable `FBKNEE_INTERNAL_TEST_PANIC` makes the binary panic on
 //! purpose after parsing, so the tests can check that a panic never reaches the user raw.
@@ -127,6 +128,11 @@ fn report(e: &anyhow::Error) {
 
 /// `2` for bad input (an [`InputError`], or a core error that refuses its input), else `1`.
 fn exit_code(e: &anyhow::Error) -> u8 {
+    if e.chain()
+        .any(|c| c.downcast_ref::<cmd::Interrupted>().is_some())
+    {
+        return cmd::EXIT_INTERRUPTED;
+    }
     if e.downcast_ref::<InputError>().is_some() {
         return EXIT_INPUT;
     }

@@ -235,10 +235,11 @@ fn a_missing_model_file_is_an_input_error() {
 
 #[test]
 fn writing_into_a_missing_folder_fails_cleanly() {
+    // A bad output path is bad input, refused before anything is done.
     let dir = scratch("write_fail");
     let path = dir.join("no").join("such").join("m.toml");
     let o = fbknee(&["model", "--write", path_str(&path)]);
-    assert_clean_error(&o, 1, &["m.toml"]);
+    assert_clean_error(&o, 2, &["--write", "m.toml", "does not exist"]);
 }
 
 // ---- fourbar ------------------------------------------------------------------------
@@ -1330,9 +1331,37 @@ fn sweep_folders_of_earlier_versions_resume_with_the_flags_they_ran_with() {
     assert_clean_error(&o, 2, &["settings"]);
 }
 
+/// Writes the `sweep.json` that `fbknee sweep --gait 1 --knee crossed --speeds SPEEDS`
+/// (default flags otherwise) writes in `dir`, so that `--resume` finds its sweep.
+fn write_sweep_json(dir: &Path, speeds_kmh: &[f64]) {
+    use fbknee_core::gait::optimize::OptimizeSettings;
+    use fbknee_core::sweep::SweepSpec;
+    let mut settings = OptimizeSettings {
+        starts: 1,
+        ..OptimizeSettings::default()
+    };
+    settings.sqp.max_iterations = 300;
+    settings.at_rest_first = true;
+    let spec = SweepSpec {
+        gaits: vec![fbknee_core::gait::GaitKind::One],
+        knees: vec![fbknee_core::KneeKind::Crossed],
+        speeds_kmh: speeds_kmh.to_vec(),
+        model: Model::default(),
+        settings,
+        starts_gait2: Some(4),
+        warm_start: true,
+    };
+    std::fs::write(
+        dir.join("sweep.json"),
+        serde_json::to_string_pretty(&spec).unwrap(),
+    )
+    .unwrap();
+}
+
 #[test]
 fn sweep_resume_of_a_complete_folder_does_nothing() {
     let dir = scratch("sweep_complete");
+    write_sweep_json(&dir, &[2.0, 2.2]);
     let jsonl = dir.join("results.jsonl");
     // A complete sweep whose last line lost only its newline.
     let text = format!(
@@ -1377,6 +1406,7 @@ fn sweep_resume_of_a_complete_folder_does_nothing() {
 
     // A complete sweep with a failed case: nothing is rerun, exit code 1.
     let dir = scratch("sweep_complete_failed");
+    write_sweep_json(&dir, &[2.0, 2.2]);
     let text = format!(
         "{}\n{}\n",
         fake_row("crossed", 2.0, true),
@@ -1408,6 +1438,7 @@ fn sweep_resume_of_a_complete_folder_does_nothing() {
 
     // A corrupt complete line is refused, not silently dropped.
     let dir = scratch("sweep_corrupt");
+    write_sweep_json(&dir, &[2.2]);
     let text = format!("{{\"gait\": 1,\n{}\n", fake_row("crossed", 2.2, true));
     std::fs::write(dir.join("results.jsonl"), &text).unwrap();
     let o = fbknee(&[
@@ -1554,4 +1585,638 @@ fn reproduce_refuses_zero_jobs() {
     ]);
     assert_clean_error(&o, 2, &["jobs"]);
     assert!(!dir.join("REPORT.md").exists());
+}
+
+// ------------------------------------------------------------------ review fixes
+
+/// A cut-short `optimize --gait 1` result file (fast; converged or not).
+fn quick_result(dir: &Path, name: &str) -> PathBuf {
+    let out = dir.join(name);
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--max-iterations",
+        "1",
+        "--out",
+        path_str(&out),
+    ]);
+    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+    assert!(out.exists(), "{}", stderr(&o));
+    out
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn write_json(path: &Path, v: &serde_json::Value) {
+    std::fs::write(path, serde_json::to_string_pretty(v).unwrap()).unwrap();
+}
+
+/// The help of a subcommand with its line breaks squeezed out.
+fn help_text(command: &str) -> String {
+    let o = fbknee(&[command, "--help"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    stdout(&o).split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+#[test]
+fn bad_output_paths_are_refused_before_any_work() {
+    let dir = scratch("bad_out");
+    let result = quick_result(&dir, "r.json");
+    let missing = dir.join("no").join("such");
+    let folder = dir.join("folder.json");
+    std::fs::create_dir_all(&folder).unwrap();
+    let plain = dir.join("plain.txt");
+    std::fs::write(&plain, "x").unwrap();
+    let gone = |name: &str| path_str(&missing.join(name)).to_string();
+    // optimize and evaluate: refused before the optimisation (nothing on stdout: no
+    // summary of a run); the folder named exactly, the message saying what is wrong.
+    for cmd in ["optimize", "evaluate"] {
+        let o = fbknee(&[cmd, "--gait", "1", "--out", &gone("g.json")]);
+        assert_clean_error(&o, 2, &["--out", "does not exist"]);
+        let o = fbknee(&[cmd, "--gait", "1", "--out", path_str(&folder)]);
+        assert_clean_error(&o, 2, &["--out", "is a folder"]);
+        let o = fbknee(&[cmd, "--gait", "1", "--out", path_str(&plain.join("g.json"))]);
+        assert_clean_error(&o, 2, &["--out", "is not a folder"]);
+    }
+    // animate, whatever the frame
+    let r = path_str(&result);
+    let o = fbknee(&["animate", "--result", r, "--out", &gone("a.svg")]);
+    assert_clean_error(&o, 2, &["--out", "does not exist"]);
+    let svg_folder = dir.join("folder.svg");
+    std::fs::create_dir_all(&svg_folder).unwrap();
+    let o = fbknee(&["animate", "--result", r, "--out", path_str(&svg_folder)]);
+    assert_clean_error(&o, 2, &["--out", "is a folder"]);
+    let o = fbknee(&[
+        "animate",
+        "--result",
+        r,
+        "--frame",
+        "1",
+        "--out",
+        &gone("a.png"),
+    ]);
+    assert_clean_error(&o, 2, &["--out"]);
+    // fourbar: refused before the table is printed
+    let o = fbknee(&["fourbar", "--plot", &gone("p.svg")]);
+    assert_clean_error(&o, 2, &["--plot", "does not exist"]);
+    let o = fbknee(&["fourbar", "--postures", path_str(&svg_folder)]);
+    assert_clean_error(&o, 2, &["--postures", "is a folder"]);
+    // sweep and reproduce: a file where the folder should be
+    let sweep = |out: &str| {
+        fbknee(&[
+            "sweep", "--gait", "1", "--knee", "crossed", "--speeds", "2km/h", "--quiet", "--out",
+            out,
+        ])
+    };
+    assert_clean_error(&sweep(path_str(&plain)), 2, &["--out", "not a folder"]);
+    assert_clean_error(
+        &sweep(path_str(&plain.join("sub"))),
+        2,
+        &["--out", "cannot create"],
+    );
+    let o = fbknee(&["reproduce", "--quick", "--out", path_str(&plain)]);
+    assert_clean_error(&o, 2, &["--out", "not a folder"]);
+    assert_eq!(std::fs::read_to_string(&plain).unwrap(), "x");
+}
+
+#[test]
+fn animate_bounds_its_frames_and_builds_only_the_frame_asked_for() {
+    let dir = scratch("animate_frames");
+    let result = quick_result(&dir, "r.json");
+    let mut v = read_json(&result);
+    let samples = v["result"]["record"]["samples"].as_array_mut().unwrap();
+    let last = samples.len() - 1;
+    samples[last]["t"] = serde_json::json!(1e6);
+    let huge = dir.join("huge.json");
+    write_json(&huge, &v);
+    for (out, frame) in [("a.svg", None), ("a.gif", None), ("a.png", Some("3"))] {
+        let out = dir.join(out);
+        let mut args = vec![
+            "animate",
+            "--result",
+            path_str(&huge),
+            "--out",
+            path_str(&out),
+        ];
+        if let Some(k) = frame {
+            args.extend(["--frame", k]);
+        }
+        let o = fbknee(&args);
+        assert_clean_error(&o, 2, &["span 1e6 s", "100000"]);
+        assert!(!out.exists());
+    }
+    // Sample times out of order are refused on reading.
+    let samples = v["result"]["record"]["samples"].as_array_mut().unwrap();
+    samples[last]["t"] = serde_json::json!(-1.0);
+    let backwards = dir.join("backwards.json");
+    write_json(&backwards, &v);
+    let o = fbknee(&[
+        "animate",
+        "--result",
+        path_str(&backwards),
+        "--out",
+        path_str(&dir.join("b.svg")),
+    ]);
+    assert_clean_error(&o, 2, &["in order"]);
+    // --frame K is checked against the count (2 steps of about 0.55 s at 25 fps), and a
+    // frame inside it is written.
+    let r = path_str(&result);
+    let png = dir.join("f.png");
+    let o = fbknee(&[
+        "animate",
+        "--result",
+        r,
+        "--frame",
+        "100000",
+        "--out",
+        path_str(&png),
+    ]);
+    assert_clean_error(&o, 2, &["--frame 100000", "frames"]);
+    let o = fbknee(&[
+        "animate",
+        "--result",
+        r,
+        "--frame",
+        "3",
+        "--out",
+        path_str(&png),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let count: usize = text
+        .strip_prefix("frame 3 of ")
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!((20..100).contains(&count), "{text}");
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+    // The last frame is there, the one after it is not.
+    let last = (count - 1).to_string();
+    let o = fbknee(&[
+        "animate",
+        "--result",
+        r,
+        "--frame",
+        &last,
+        "--out",
+        path_str(&png),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let after = count.to_string();
+    let o = fbknee(&[
+        "animate",
+        "--result",
+        r,
+        "--frame",
+        &after,
+        "--out",
+        path_str(&png),
+    ]);
+    assert_clean_error(&o, 2, &["--frame"]);
+}
+
+#[test]
+fn optimize_refuses_a_start_out_of_reach_as_bad_input() {
+    let dir = scratch("optimize_bad_start");
+    let start = dir.join("start.json");
+    let o = fbknee(&["evaluate", "--gait", "1", "--out", path_str(&start)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut v = read_json(&start);
+    let i = v["param_names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .position(|n| n == "y_h(T)")
+        .unwrap();
+    v["params"][i] = serde_json::json!(5.0);
+    let bad = dir.join("bad.json");
+    write_json(&bad, &v);
+    let out = dir.join("o.json");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--start",
+        path_str(&bad),
+        "--out",
+        path_str(&out),
+    ]);
+    assert_clean_error(&o, 2, &["could not start"]);
+    assert!(stderr(&o).contains("out of reach"), "{}", stderr(&o));
+    assert!(!out.exists());
+}
+
+#[test]
+fn sweep_speeds_stop_at_their_stop_and_bare_speeds_need_one_unit() {
+    let dir = scratch("sweep_speeds");
+    let out = dir.join("s");
+    let o = fbknee(&[
+        "sweep",
+        "--gait",
+        "1",
+        "--knee",
+        "crossed",
+        "--speeds",
+        "2.0:2.2:0.3km/h",
+        "--max-iterations",
+        "1",
+        "--quiet",
+        "--out",
+        path_str(&out),
+    ]);
+    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+    assert_eq!(
+        sweep_cases(&sweep_rows(&out)),
+        vec![(1, "crossed".to_string(), 2000)],
+        "2.3 is past the stop"
+    );
+    let run = |speeds: &str| {
+        fbknee(&[
+            "sweep",
+            "--gait",
+            "1",
+            "--knee",
+            "crossed",
+            "--speeds",
+            speeds,
+            "--out",
+            path_str(&dir.join("never")),
+        ])
+    };
+    assert_usage_error(&run("2.0,2.2km/h,3m/s"), &["give every speed its unit"]);
+    assert_usage_error(&run("2:3:0.1mph"), &["unknown speed unit `mph`"]);
+    assert!(!dir.join("never").exists());
+}
+
+#[test]
+fn jobs_are_bounded() {
+    let dir = scratch("jobs_bound");
+    let sweep = |jobs: &str| {
+        fbknee(&[
+            "sweep",
+            "--gait",
+            "1",
+            "--knee",
+            "crossed",
+            "--speeds",
+            "2.2km/h",
+            "--max-iterations",
+            "1",
+            "--quiet",
+            "--jobs",
+            jobs,
+            "--out",
+            path_str(&dir.join(format!("s{jobs}"))),
+        ])
+    };
+    for jobs in ["1025", "2000", "100000"] {
+        assert_clean_error(&sweep(jobs), 2, &["--jobs", "1024"]);
+        let o = fbknee(&[
+            "reproduce",
+            "--quick",
+            "--jobs",
+            jobs,
+            "--out",
+            path_str(&dir),
+        ]);
+        assert_clean_error(&o, 2, &["--jobs", "1024"]);
+    }
+    assert!(!dir.join("REPORT.md").exists());
+    // The largest allowed starts no more threads than one gait-1 series can use.
+    let o = sweep("1024");
+    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("run now) on ") && !text.contains("1024 threads"),
+        "{text}"
+    );
+}
+
+#[test]
+fn sweep_resume_needs_a_sweep_to_resume() {
+    let dir = scratch("sweep_resume_nothing");
+    let resume = |out: &Path| {
+        fbknee(&[
+            "sweep",
+            "--gait",
+            "1",
+            "--knee",
+            "crossed",
+            "--speeds",
+            "2.2km/h",
+            "--quiet",
+            "--resume",
+            "--out",
+            path_str(out),
+        ])
+    };
+    let missing = dir.join("missing");
+    assert_clean_error(
+        &resume(&missing),
+        2,
+        &["nothing to resume", "no sweep.json"],
+    );
+    assert!(!missing.exists(), "no folder is created");
+    let other = dir.join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("notes.txt"), "mine").unwrap();
+    assert_clean_error(
+        &resume(&other),
+        2,
+        &["nothing to resume", "without --resume"],
+    );
+    assert!(!other.join("results.jsonl").exists());
+    let corrupt = dir.join("corrupt");
+    std::fs::create_dir_all(&corrupt).unwrap();
+    std::fs::write(corrupt.join("sweep.json"), "{}").unwrap();
+    assert_clean_error(&resume(&corrupt), 2, &["sweep.json", "missing field"]);
+    std::fs::write(corrupt.join("sweep.json"), "{ not json").unwrap();
+    assert_clean_error(&resume(&corrupt), 2, &["sweep.json", "not valid JSON"]);
+    assert!(!corrupt.join("results.jsonl").exists());
+}
+
+#[test]
+fn help_states_the_limits() {
+    let optimize = help_text("optimize");
+    assert!(
+        optimize.contains("up to about twice N iterations"),
+        "{optimize}"
+    );
+    assert!(
+        optimize.contains("a multiple of 4, at most 1024"),
+        "{optimize}"
+    );
+    assert!(optimize.contains("wins over its `params`"), "{optimize}");
+    let sweep = help_text("sweep");
+    assert!(sweep.contains("up to about twice N iterations"), "{sweep}");
+    assert!(sweep.contains("1 to 1024"), "{sweep}");
+    let evaluate = help_text("evaluate");
+    assert!(
+        evaluate.contains("a multiple of 4, at most 4096"),
+        "{evaluate}"
+    );
+    assert!(evaluate.contains("wins over its `params`"), "{evaluate}");
+    // The limits stated are the ones applied.
+    let o = fbknee(&["optimize", "--gait", "1", "--samples", "1028"]);
+    assert_clean_error(&o, 2, &["--samples 1028", "1024"]);
+    let o = fbknee(&["evaluate", "--gait", "1", "--samples", "4100"]);
+    assert_clean_error(&o, 2, &["--samples 4100", "4096"]);
+}
+
+#[test]
+fn negative_numbers_reach_the_range_checks() {
+    let o = fbknee(&["fourbar", "--step-deg", "-1"]);
+    assert_clean_error(&o, 2, &["--step-deg -1", "[0.001, 90]"]);
+    // Integer flags: clap's own message about the value, not "unexpected argument".
+    let o = fbknee(&["optimize", "--gait", "1", "--samples", "-4"]);
+    assert_usage_error(&o, &["'-4'", "--samples"]);
+    assert!(
+        !stderr(&o).contains("unexpected argument"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn gait2_only_flags_warn_with_gait1() {
+    let dir = scratch("gait2_only");
+    let o = fbknee(&["evaluate", "--gait", "1", "--heel-strike", "at-rest"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("warning: --heel-strike applies to gait 2 only"),
+        "{}",
+        stderr(&o)
+    );
+    let o = fbknee(&["evaluate", "--gait", "2", "--heel-strike", "at-rest"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--heel-strike",
+        "impact",
+        "--no-at-rest-first",
+        "--max-iterations",
+        "1",
+        "--out",
+        path_str(&dir.join("o.json")),
+    ]);
+    let err = stderr(&o);
+    assert!(
+        err.contains("warning: --heel-strike applies to gait 2 only")
+            && err.contains("warning: --no-at-rest-first applies to gait 2 only"),
+        "{err}"
+    );
+    let o = fbknee(&[
+        "sweep",
+        "--gait",
+        "1",
+        "--knee",
+        "crossed",
+        "--speeds",
+        "2.2km/h",
+        "--max-iterations",
+        "1",
+        "--no-at-rest-first",
+        "--quiet",
+        "--out",
+        path_str(&dir.join("s")),
+    ]);
+    assert!(
+        stderr(&o).contains("warning: --no-at-rest-first applies to gait 2 only"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn edited_params_beside_a_chart_are_flagged_and_the_chart_wins() {
+    let dir = scratch("params_vs_chart");
+    let result = quick_result(&dir, "r.json");
+    let eval = |path: &Path| fbknee(&["evaluate", "--gait", "1", "--params", path_str(path)]);
+    let o = eval(&result);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
+    let cw = printed_cw(&stdout(&o));
+    // Edit `d` in the file: the chart is still evaluated, and the warning says so.
+    let mut v = read_json(&result);
+    let d = v["param_names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .position(|n| n == "d")
+        .unwrap();
+    v["params"][d] = serde_json::json!(v["params"][d].as_f64().unwrap() + 0.02);
+    let edited = dir.join("edited.json");
+    write_json(&edited, &v);
+    let o = eval(&edited);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("params in")
+            && err.contains("differ from its chart (d)")
+            && err.contains("using the chart")
+            && err.contains("delete `result.chart`"),
+        "{err}"
+    );
+    assert_eq!(printed_cw(&stdout(&o)), cw, "the chart wins");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--start",
+        path_str(&edited),
+        "--max-iterations",
+        "1",
+        "--out",
+        path_str(&dir.join("o.json")),
+    ]);
+    assert!(
+        stderr(&o).contains("differ from its chart (d)"),
+        "{}",
+        stderr(&o)
+    );
+    // Without the chart the edited params are evaluated, with no warning.
+    v["result"]
+        .as_object_mut()
+        .unwrap()
+        .remove("chart")
+        .unwrap();
+    let no_chart = dir.join("no_chart.json");
+    write_json(&no_chart, &v);
+    let o = eval(&no_chart);
+    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("differ"), "{}", stderr(&o));
+    // evaluate --out keeps the chart as `chart`, named as such.
+    let e = dir.join("e.json");
+    let o = fbknee(&[
+        "evaluate",
+        "--gait",
+        "1",
+        "--params",
+        path_str(&result),
+        "--out",
+        path_str(&e),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut w = read_json(&e);
+    assert!(w["chart"].is_array());
+    w["params"][d] = serde_json::json!(w["params"][d].as_f64().unwrap() - 0.02);
+    write_json(&e, &w);
+    let err = stderr(&eval(&e));
+    assert!(err.contains("delete `chart`"), "{err}");
+}
+
+#[test]
+fn optimize_start_recorded_for_another_knee_or_speed_warns() {
+    let dir = scratch("optimize_start_mismatch");
+    let result = quick_result(&dir, "r.json");
+    let run = |extra: &[&str]| {
+        let out = dir.join("o.json");
+        let args = [
+            &[
+                "optimize",
+                "--gait",
+                "1",
+                "--max-iterations",
+                "1",
+                "--start",
+                path_str(&result),
+                "--out",
+                path_str(&out),
+            ][..],
+            extra,
+        ]
+        .concat();
+        stderr(&fbknee(&args))
+    };
+    let err = run(&["--knee", "open"]);
+    assert!(
+        err.contains("warning: the parameters were recorded for the crossed knee, optimised with the open knee"),
+        "{err}"
+    );
+    let err = run(&["--speed", "3km/h"]);
+    assert!(
+        err.contains("warning: the parameters were recorded at 2.2 km/h"),
+        "{err}"
+    );
+    let err = run(&[]);
+    assert!(!err.contains("warning"), "{err}");
+}
+
+#[test]
+fn a_four_bar_with_parallel_bars_names_its_lengths() {
+    let dir = scratch("parallel_bars");
+    let o = fbknee(&["model", "--print"]);
+    let text = stdout(&o);
+    let mut in_knee = false;
+    let edited: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if l.starts_with('[') {
+                in_knee = l == "[knee]";
+            }
+            match l.split(" = ").next() {
+                Some("a" | "b" | "c" | "d") if in_knee => format!("{} = 1.0", &l[..1]),
+                _ => l.to_string(),
+            }
+        })
+        .collect();
+    let path = dir.join("parallel.toml");
+    std::fs::write(&path, edited.join("\n") + "\n").unwrap();
+    let o = fbknee(&["model", "--check", path_str(&path)]);
+    assert_clean_error(&o, 2, &["parallel", "knee.a", "knee.b", "knee.c", "knee.d"]);
+}
+
+/// Ctrl-C (SIGINT) during an optimisation: the SQP stops within one iteration, the best
+/// point so far is written to --out with status `interrupted`, and the exit code is 130.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_stops_an_optimisation_and_writes_its_best_point() {
+    let dir = scratch("ctrl_c_optimize");
+    let out = dir.join("g2.json");
+    let child = Command::new(env!("CARGO_BIN_EXE_fbknee"))
+        .args([
+            "optimize",
+            "--gait",
+            "2",
+            "--no-at-rest-first",
+            "--out",
+            path_str(&out),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the fbknee binary runs");
+    // four gait-2 starts take seconds: interrupt them under way
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(killed.success());
+    let o = child.wait_with_output().expect("fbknee ends");
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("interrupted (Ctrl-C)"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        stdout(&o).contains("status:         interrupted"),
+        "{}",
+        stdout(&o)
+    );
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).expect("result written")).unwrap();
+    assert_eq!(file["result"]["status"], "interrupted");
+    let params = file["params"].as_array().expect("params");
+    assert_eq!(params.len(), 30);
+    assert!(params
+        .iter()
+        .all(|v| v.as_f64().is_some_and(f64::is_finite)));
 }

@@ -4,7 +4,8 @@
 //! Every (gait, knee) pair is a *series*, optimised along its speeds in the order given.
 //! With warm starts each speed starts from the previous speed's optimum when that was
 //! feasible, else from the built-in start, so a series is sequential; the series run in
-//! parallel on a rayon pool of `jobs` threads, which the SQP's finite differences share.
+//! parallel on a rayon pool of `jobs` threads (at most [`useful_threads`]: no more than
+//! there is work for), which the starts and the SQP's finite differences share.
 //! Nothing depends on the scheduling (the finite differences are deterministic, a series
 //! shares nothing with the others), so the rows are bitwise identical whatever `jobs` is;
 //! they are returned sorted by (gait, knee, speed).
@@ -18,8 +19,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::error::{Error, Result};
-use crate::gait::optimize::{optimize, OptimizeResult, OptimizeSettings};
+use crate::gait::optimize::{optimize_interruptible, OptimizeResult, OptimizeSettings};
+use crate::gait::problem::{CHART1, CHART2};
 use crate::gait::{kmh_to_mps, Gait, GaitKind};
+use crate::interrupt::Interrupt;
 use crate::model::{KneeKind, Model};
 use crate::optim::Status;
 
@@ -165,7 +168,10 @@ impl SweepRow {
             elapsed_s: r.elapsed_s,
             params: r.params.clone(),
             chart: Some(r.chart.clone()),
-            error: None,
+            // The SQP reports this status, not an error, when its start point cannot be
+            // evaluated: say so rather than leave the row without a reason.
+            error: (r.status == Status::EvaluationFailed)
+                .then(|| "the SQP could not evaluate (or differentiate) its start point".into()),
         }
     }
 
@@ -328,7 +334,29 @@ impl SweepSpec {
     }
 }
 
-/// Runs a sweep on a pool of `jobs` threads.
+/// The most threads a sweep can keep busy: the work that may run at once, summed over its
+/// series (which run in parallel), is each series' starts (which run in parallel) times
+/// the columns of its finite differences (one per chart variable, also in parallel).
+/// [`run_sweep`] builds no larger pool, whatever `jobs` asks for.
+pub fn useful_threads(spec: &SweepSpec) -> usize {
+    spec.series()
+        .iter()
+        .map(|&(gait, _)| {
+            let columns = match gait {
+                GaitKind::One => CHART1.len(),
+                GaitKind::Two => CHART2.len(),
+            };
+            spec.settings_for(gait)
+                .starts
+                .max(1)
+                .saturating_mul(columns)
+        })
+        .fold(0usize, usize::saturating_add)
+        .max(1)
+}
+
+/// Runs a sweep on a pool of `jobs` threads (at most [`useful_threads`]; the rows do not
+/// depend on the number).
 ///
 /// Cases whose key is among `done` (rows of an earlier, interrupted run) are not run
 /// again: their row is taken as it is, and serves as the next speed's warm start. Every
@@ -342,6 +370,19 @@ pub fn run_sweep(
     done: &[SweepRow],
     on_row: impl Fn(&SweepRow) + Sync,
 ) -> Result<Vec<SweepRow>> {
+    run_sweep_interruptible(spec, jobs, done, on_row, None)
+}
+
+/// [`run_sweep`] that stops once `interrupt` is requested: each series ends within one
+/// SQP iteration, the cases it was running are dropped (not passed to `on_row`, not
+/// returned: a resumed sweep runs them again), and the rows finished before are returned.
+pub fn run_sweep_interruptible(
+    spec: &SweepSpec,
+    jobs: usize,
+    done: &[SweepRow],
+    on_row: impl Fn(&SweepRow) + Sync,
+    interrupt: Option<&Interrupt>,
+) -> Result<Vec<SweepRow>> {
     spec.validate()?;
     if jobs == 0 {
         return Err(Error::invalid("jobs", 0.0, "at least one thread"));
@@ -350,8 +391,9 @@ pub fn run_sweep(
     for r in done {
         known.entry(r.key()).or_insert(r);
     }
+    let threads = jobs.min(useful_threads(spec));
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
+        .num_threads(threads)
         .thread_name(|i| format!("fbknee-sweep-{i}"))
         .build()
         .map_err(|e| Error::invalid("jobs", jobs as f64, e.to_string()))?;
@@ -361,7 +403,7 @@ pub fn run_sweep(
     let per_series: Vec<Result<Vec<SweepRow>>> = pool.install(|| {
         series
             .par_iter()
-            .map(|&(gait, knee)| run_series(spec, gait, knee, known, on_row))
+            .map(|&(gait, knee)| run_series(spec, gait, knee, known, on_row, interrupt))
             .collect()
     });
     let mut rows = Vec::with_capacity(series.len() * spec.speeds_kmh.len());
@@ -379,7 +421,9 @@ fn run_series(
     knee: KneeKind,
     known: &HashMap<CaseKey, &SweepRow>,
     on_row: &(impl Fn(&SweepRow) + Sync),
+    interrupt: Option<&Interrupt>,
 ) -> Result<Vec<SweepRow>> {
+    let stopped = || interrupt.is_some_and(Interrupt::is_requested);
     let model = spec.model_for(knee)?;
     let settings = spec.settings_for(gait_kind);
     let mut rows: Vec<SweepRow> = Vec::with_capacity(spec.speeds_kmh.len());
@@ -393,6 +437,9 @@ fn run_series(
             rows.push((*r).clone());
             continue;
         }
+        if stopped() {
+            break;
+        }
         let warm_start = rows
             .last()
             .filter(|p| spec.warm_start && p.feasible && !p.params.is_empty())
@@ -401,18 +448,25 @@ fn run_series(
         let row = match Gait::new(&model, gait_kind, kmh_to_mps(speed_kmh)) {
             Err(e) => SweepRow::failed(&case, &e, t0.elapsed().as_secs_f64()),
             Ok(gait) => {
-                let warm = warm_start
-                    .as_deref()
-                    .and_then(|p| optimize(&gait, Some(p), &settings).ok());
+                let run = |start: Option<&[f64]>| {
+                    optimize_interruptible(&gait, start, &settings, interrupt)
+                };
+                let warm = warm_start.as_deref().and_then(|p| run(Some(p)).ok());
                 match warm {
                     Some(r) => SweepRow::from_result(&case, &r, true),
-                    None => match optimize(&gait, None, &settings) {
+                    None if stopped() => break,
+                    None => match run(None) {
                         Ok(r) => SweepRow::from_result(&case, &r, false),
                         Err(e) => SweepRow::failed(&case, &e, t0.elapsed().as_secs_f64()),
                     },
                 }
             }
         };
+        // An interrupted case is not a result: it is neither reported nor kept, so a
+        // resumed sweep runs it again.
+        if row.status == Status::Interrupted || stopped() {
+            break;
+        }
         on_row(&row);
         rows.push(row);
     }
@@ -447,15 +501,34 @@ fn snap(v: f64) -> f64 {
     format!("{v:.11e}").parse().unwrap_or(v)
 }
 
-/// Splits a trailing unit off `s`: (number text, factor to km/h) or no unit.
-fn split_unit(s: &str) -> (&str, Option<f64>) {
+/// A unit: its name and its factor to km/h.
+type Unit = (&'static str, f64);
+
+/// Splits a trailing unit off `s`: (number text, the unit) or no unit. Text after the
+/// last digit of something that is not a number is an unknown unit (`2.2mph`).
+fn split_unit(s: &str) -> std::result::Result<(&str, Option<Unit>), SpeedsError> {
     let s = s.trim();
     for (name, factor) in UNITS {
         if let Some(n) = s.strip_suffix(name) {
-            return (n.trim(), Some(factor));
+            // `2.2km/s` ends in `m/s` but its unit is `km/s`.
+            let glued = n.ends_with(|c: char| c.is_ascii_alphabetic())
+                && n.contains(|c: char| c.is_ascii_digit());
+            if !glued {
+                return Ok((n.trim(), Some((name, factor))));
+            }
         }
     }
-    (s, None)
+    if s.parse::<f64>().is_err() {
+        if let Some(i) = s.rfind(|c: char| c.is_ascii_digit() || c == '.') {
+            let unit = s[i + 1..].trim();
+            if !unit.is_empty() {
+                return Err(SpeedsError(format!(
+                    "unknown speed unit `{unit}` (km/h or m/s)"
+                )));
+            }
+        }
+    }
+    Ok((s, None))
 }
 
 fn number(s: &str, what: &str) -> std::result::Result<f64, SpeedsError> {
@@ -474,12 +547,12 @@ fn number(s: &str, what: &str) -> std::result::Result<f64, SpeedsError> {
 /// Parses the speeds of a sweep, in km/h.
 ///
 /// - A range `START:STOP:STEP UNIT` (`1.0:4.0:0.2km/h`): `START + i STEP` for
-///   `i = 0, 1, ...` (each computed from `i`, so no drift accumulates) up to the grid
-///   point nearest to `STOP` (a stop on the grid is included; one off the grid is taken
-///   to the nearest grid point, never more than half a step away, ties down). `STEP > 0`,
-///   `STOP >= START`, at most [`MAX_SPEEDS`] speeds.
+///   `i = 0, 1, ..., floor((STOP - START) / STEP + 1e-9)` (each computed from `i`, so no
+///   drift accumulates): never past `STOP`, and `STOP` included when it lies on the grid
+///   up to round-off. `STEP > 0`, `STOP >= START`, at most [`MAX_SPEEDS`] speeds.
 /// - A list `2.0,2.2,2.4km/h`: each element may carry its own unit; one without takes the
-///   last element's, which must have one.
+///   unit of the elements that have one, which must all have the same (with mixed units
+///   every element needs its own), and at least one must.
 ///
 /// The unit is `km/h` or `m/s`; every value is rounded to 12 significant digits (so
 /// `1.0:4.0:0.2km/h` gives 1.6, not 1.6000000000000001), must be positive and appear once.
@@ -489,8 +562,8 @@ pub fn parse_speeds(s: &str) -> std::result::Result<Vec<f64>, SpeedsError> {
         return Err(SpeedsError("no speeds given".into()));
     }
     let out: Vec<f64> = if s.contains(':') {
-        let (body, unit) = split_unit(s);
-        let factor = unit.ok_or_else(|| SpeedsError(format!("`{s}` has no unit")))?;
+        let (body, unit) = split_unit(s)?;
+        let (_, factor) = unit.ok_or_else(|| SpeedsError(format!("`{s}` has no unit")))?;
         let parts: Vec<&str> = body.split(':').map(str::trim).collect();
         if parts.len() != 3 {
             return Err(SpeedsError(format!(
@@ -520,23 +593,35 @@ pub fn parse_speeds(s: &str) -> std::result::Result<Vec<f64>, SpeedsError> {
         if x.is_nan() || x >= MAX_SPEEDS as f64 {
             return Err(SpeedsError(format!("`{s}`: more than {MAX_SPEEDS} speeds")));
         }
-        let n = (x - 0.5).ceil().max(0.0) as usize;
+        // Never past the stop; a stop on the grid up to round-off is included.
+        let n = (x + 1e-9).floor().max(0.0) as usize;
         (0..=n)
             .map(|i| snap(snap(start + i as f64 * step) * factor))
             .collect()
     } else {
         let items: Vec<&str> = s.split(',').map(str::trim).collect();
-        let last = split_unit(items[items.len() - 1]).1.ok_or_else(|| {
+        let split: Vec<(&str, &str, Option<Unit>)> = items
+            .iter()
+            .map(|item| split_unit(item).map(|(n, u)| (*item, n, u)))
+            .collect::<std::result::Result<_, _>>()?;
+        let mut units = split.iter().filter_map(|(_, _, u)| *u);
+        let first = units.next().ok_or_else(|| {
             SpeedsError(format!("`{s}` has no unit (put it after the last speed)"))
         })?;
+        // Bare elements take the unit only when it is unambiguous.
+        let shared = units.all(|u| u.0 == first.0).then_some(first);
         let mut v = Vec::with_capacity(items.len());
-        for item in items {
-            let (n, unit) = split_unit(item);
+        for (item, n, unit) in split {
             let x = number(n, "speed")?;
             if x <= 0.0 {
                 return Err(SpeedsError(format!("the speed `{item}` is not positive")));
             }
-            v.push(snap(x * unit.unwrap_or(last)));
+            let (_, factor) = unit.or(shared).ok_or_else(|| {
+                SpeedsError(format!(
+                    "`{s}` mixes units and `{item}` has none: give every speed its unit"
+                ))
+            })?;
+            v.push(snap(x * factor));
         }
         v
     };
@@ -567,8 +652,13 @@ mod tests {
         );
         assert_eq!(parse_speeds("2km/h").unwrap(), vec![2.0]);
         assert_eq!(
-            parse_speeds("2, 0.5m/s,3 km/h").unwrap(),
+            parse_speeds("2, 0.5m/s,3 m/s").unwrap(),
+            vec![7.2, 1.8, 10.8]
+        );
+        assert_eq!(
+            parse_speeds("2km/h, 0.5m/s,3 km/h").unwrap(),
             vec![2.0, 1.8, 3.0]
         );
+        assert!(parse_speeds("2, 0.5m/s,3 km/h").is_err());
     }
 }

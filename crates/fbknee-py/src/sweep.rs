@@ -5,8 +5,9 @@
 
 use fbknee_core::gait::optimize::OptimizeSettings;
 use fbknee_core::gait::GaitKind;
+use fbknee_core::interrupt::Interrupt;
 use fbknee_core::model::KneeKind;
-use fbknee_core::sweep::{run_sweep, SweepRow, SweepSpec};
+use fbknee_core::sweep::{run_sweep_interruptible, SweepRow, SweepSpec};
 use fbknee_core::Error;
 use numpy::PyArray1;
 use pyo3::prelude::*;
@@ -15,7 +16,7 @@ use pyo3::types::PyDict;
 use crate::errors::to_pyerr;
 use crate::gait::resolve_model;
 use crate::model::PyModel;
-use crate::util::detach;
+use crate::util::run_interruptible;
 
 /// A count argument that must be at least 1 (InvalidParameterError otherwise).
 fn count(what: &str, n: i64) -> fbknee_core::Result<usize> {
@@ -77,7 +78,9 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
 /// criterion_ds, criterion_ss, step_length, duration, duration_ds, max_violation,
 /// iterations, warm, error (None, or why the case could not start) and params (a new
 /// float64 array). Raises UnknownOptionError / InvalidParameterError for bad input
-/// (unknown gait or knee, empty or repeated lists, speeds <= 0).
+/// (unknown gait or knee, empty or repeated lists, speeds <= 0). Ctrl-C stops every
+/// series within one SQP iteration and raises KeyboardInterrupt with the rows finished
+/// before as its `rows` attribute (the cases under way are dropped).
 #[pyfunction]
 #[pyo3(
     signature = (
@@ -143,8 +146,23 @@ fn run_sweep_cases<'py>(
         Ok((spec, jobs))
     })();
     let (spec, jobs) = spec.map_err(to_pyerr)?;
-    let rows = detach(py, move || run_sweep(&spec, jobs, &[], |_| {}))?;
-    rows.iter().map(|r| row_dict(py, r)).collect()
+    let interrupt = Interrupt::new();
+    let flag = interrupt.clone();
+    let (rows, signal) = run_interruptible(py, &interrupt, move || {
+        run_sweep_interruptible(&spec, jobs, &[], |_| {}, Some(&flag))
+    });
+    if let Some(signal) = signal {
+        // Ctrl-C: raise it, with the rows finished before (the cases under way are dropped).
+        if let Ok(rows) = rows {
+            let done = rows
+                .iter()
+                .map(|r| row_dict(py, r))
+                .collect::<PyResult<Vec<_>>>()?;
+            signal.value(py).setattr("rows", done)?;
+        }
+        return Err(signal);
+    }
+    rows?.iter().map(|r| row_dict(py, r)).collect()
 }
 
 /// Adds the functions of this file to the module.

@@ -26,7 +26,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde::Deserialize;
 
-use super::{model_error, InputError};
+use super::{check_output_file, model_error, InputError};
 use crate::plot::colors::{BLUE, DARK, GREEN, GREY, ORANGE, RED};
 use crate::plot::{equal_aspect, register_fonts, render_to_file, text, Drawn, Figure};
 
@@ -116,6 +116,7 @@ impl AnimateArgs {
     /// Runs the subcommand.
     pub fn run(self, out: &mut dyn Write) -> anyhow::Result<()> {
         let kind = OutputKind::from_path(&self.out, self.frame.is_some())?;
+        check_output_file("--out", &self.out)?;
         let result = read_result(&self.result)?;
         let options = Options {
             steps: self.steps as usize,
@@ -123,19 +124,20 @@ impl AnimateArgs {
             forces: self.forces,
             zmp: self.zmp,
         };
-        let anim = Animation::new(&result, &options)?;
         match self.frame {
             Some(k) => {
+                let anim = Animation::single(&result, &options, k)?;
                 anim.write_frame(&self.out, k)?;
                 writeln!(
                     out,
                     "frame {k} of {} (t = {:.3} s) written to {}",
-                    anim.frames.len(),
-                    anim.frames[k].time,
+                    anim.count,
+                    anim.frame(k).map_or(f64::NAN, |f| f.time),
                     self.out.display()
                 )?;
             }
             None => {
+                let anim = Animation::new(&result, &options)?;
                 match kind {
                     OutputKind::Svg => anim.write_svg(&self.out)?,
                     OutputKind::Gif => anim.write_gif(&self.out)?,
@@ -461,10 +463,63 @@ impl Frame {
     }
 }
 
+/// Most frames an animation may have (a bound on its memory and time; a walking step at
+/// the largest `--fps` and `--steps` takes a few hundred).
+pub const MAX_FRAMES: usize = 100_000;
+
+/// A duration (or count) for a message: fixed-point when moderate, else in exponent form.
+fn seconds(v: f64) -> String {
+    if (1e-3..1e6).contains(&v.abs()) {
+        trim(v, 3)
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// A drawn pose: the named points, the ground reaction arrows (point of application,
+/// force) and the ZMP on the ground.
+type Pose = (HashMap<String, P>, Vec<(P, P)>, Option<f64>);
+
+/// The pose of a sample, its points shifted by `shift` along x.
+fn pose(biped: &Biped, s: &Sample, shift: f64) -> Pose {
+    let points: HashMap<String, P> = biped
+        .points(&s.x)
+        .into_iter()
+        .map(|(k, p)| (k, (p.x + shift, p.y)))
+        .collect();
+    let get = |k: &str| points.get(k).copied().unwrap_or((0.0, 0.0));
+    let mut forces = Vec::new();
+    let mut zmp = None;
+    match (s.phase, s.reaction.as_slice()) {
+        ("ss", &[fx, fy, _m, ..]) => {
+            let ankle = get("ankle1");
+            let x = ankle.0 + s.zmp_x.unwrap_or(0.0);
+            forces.push(((x, 0.0), (fx, fy)));
+            zmp = s.zmp_x.map(|_| x);
+        }
+        ("ds", &[fxh, fyh, fxt, fyt, ..]) => {
+            let heel = get("heel1");
+            let toe = get("toe2");
+            forces.push(((heel.0, 0.0), (fxh, fyh)));
+            forces.push(((toe.0, 0.0), (fxt, fyt)));
+            if fyh + fyt > 1e-9 {
+                zmp = Some((fyh * heel.0 + fyt * toe.0) / (fyh + fyt));
+            }
+        }
+        _ => {}
+    }
+    (points, forces, zmp)
+}
+
 /// A walking animation, ready to draw.
 pub struct Animation {
-    /// The frames, evenly spaced in time.
+    /// The frames built, evenly spaced in time: every frame ([`Animation::new`]), or one
+    /// ([`Animation::single`]).
     pub frames: Vec<Frame>,
+    /// The index of `frames[0]` in the whole animation.
+    pub first_frame: usize,
+    /// The number of frames of the whole animation.
+    pub count: usize,
     /// Time between frames (s).
     pub dt: f64,
     knee: KneeKind,
@@ -497,8 +552,24 @@ const X_LABELS: u32 = 44;
 const Y_LABELS: u32 = 60;
 
 impl Animation {
-    /// The frames of `options.steps` steps of a result's gait.
+    /// The frames of `options.steps` steps of a result's gait (at most [`MAX_FRAMES`]).
     pub fn new(result: &GaitResult, options: &Options) -> anyhow::Result<Animation> {
+        Animation::build(result, options, None)
+    }
+
+    /// Only frame `k` of the animation [`Animation::new`] would build (the others are
+    /// counted, not built): for [`Animation::write_frame`]`(path, k)`. A `k` past the last
+    /// frame is an [`InputError`].
+    pub fn single(result: &GaitResult, options: &Options, k: usize) -> anyhow::Result<Animation> {
+        Animation::build(result, options, Some(k))
+    }
+
+    /// Every frame, or only frame `only`.
+    fn build(
+        result: &GaitResult,
+        options: &Options,
+        only: Option<usize>,
+    ) -> anyhow::Result<Animation> {
         if options.steps == 0 || !(options.fps.is_finite() && options.fps > 0.0) {
             return Err(
                 InputError::new("the animation needs at least one step and fps > 0").into(),
@@ -514,41 +585,42 @@ impl Animation {
             return Err(InputError::new("the record's samples span no time").into());
         }
         let total = duration * options.steps as f64;
-        let n = ((total * options.fps).round() as usize).max(1);
+        // Counted before anything is allocated: a record spanning a huge time would
+        // otherwise ask for frames without end.
+        let wanted = (total * options.fps).round();
+        if !(wanted.is_finite() && wanted < MAX_FRAMES as f64) {
+            return Err(InputError::new(format!(
+                "the record's samples span {} s: {} step{} at {} fps would take {:.0} frames, \
+                 more than {MAX_FRAMES} (a step of a walking gait lasts about a second)",
+                seconds(duration),
+                options.steps,
+                if options.steps == 1 { "" } else { "s" },
+                options.fps,
+                wanted + 1.0
+            ))
+            .into());
+        }
+        let n = (wanted as usize).max(1);
+        let count = n + 1;
         let dt = total / n as f64;
-        let mut frames = Vec::with_capacity(n + 1);
-        for j in 0..=n {
+        let indices = match only {
+            Some(k) if k >= count => {
+                return Err(InputError::new(format!(
+                    "--frame {k}: the animation has {count} frames (0 to {n})"
+                ))
+                .into())
+            }
+            Some(k) => k..=k,
+            None => 0..=n,
+        };
+        let first_frame = *indices.start();
+        let mut frames = Vec::with_capacity(indices.end() - indices.start() + 1);
+        for j in indices {
             let time = j as f64 * dt;
             let step = ((time / duration).floor() as usize).min(options.steps - 1);
             let t_step = (time - step as f64 * duration).clamp(0.0, duration) + first;
             let s = interpolate(samples, t_step);
-            let shift = step as f64 * r.step_length;
-            let points: HashMap<String, P> = biped
-                .points(&s.x)
-                .into_iter()
-                .map(|(k, p)| (k, (p.x + shift, p.y)))
-                .collect();
-            let get = |k: &str| points.get(k).copied().unwrap_or((0.0, 0.0));
-            let mut forces = Vec::new();
-            let mut zmp = None;
-            match (s.phase, s.reaction.as_slice()) {
-                ("ss", &[fx, fy, _m, ..]) => {
-                    let ankle = get("ankle1");
-                    let x = ankle.0 + s.zmp_x.unwrap_or(0.0);
-                    forces.push(((x, 0.0), (fx, fy)));
-                    zmp = s.zmp_x.map(|_| x);
-                }
-                ("ds", &[fxh, fyh, fxt, fyt, ..]) => {
-                    let heel = get("heel1");
-                    let toe = get("toe2");
-                    forces.push(((heel.0, 0.0), (fxh, fyh)));
-                    forces.push(((toe.0, 0.0), (fxt, fyt)));
-                    if fyh + fyt > 1e-9 {
-                        zmp = Some((fyh * heel.0 + fyt * toe.0) / (fyh + fyt));
-                    }
-                }
-                _ => {}
-            }
+            let (points, forces, zmp) = pose(&biped, &s, step as f64 * r.step_length);
             frames.push(Frame {
                 time,
                 t_step: t_step - first,
@@ -570,13 +642,18 @@ impl Animation {
                 ys = (ys.0.min(y), ys.1.max(y));
             }
         };
-        for f in &frames {
-            for p in f.points.values() {
-                grow(*p);
-            }
-            if options.forces {
-                for (at, force) in &f.forces {
-                    grow((at.0 + force_scale * force.0, at.1 + force_scale * force.1));
+        // The world box of every sample of every step, so that a single frame is drawn
+        // in the same box as in the whole animation (the frames interpolate the samples).
+        for step in 0..options.steps {
+            for s in samples {
+                let (points, forces, _) = pose(&biped, s, step as f64 * r.step_length);
+                for p in points.values() {
+                    grow(*p);
+                }
+                if options.forces {
+                    for (at, force) in &forces {
+                        grow((at.0 + force_scale * force.0, at.1 + force_scale * force.1));
+                    }
                 }
             }
         }
@@ -608,6 +685,8 @@ impl Animation {
         }
         Ok(Animation {
             frames,
+            first_frame,
+            count,
             dt,
             knee: result.model.knee.kind,
             options: *options,
@@ -622,20 +701,35 @@ impl Animation {
 
     /// Length of the animation (s).
     pub fn total_time(&self) -> f64 {
-        self.dt * (self.frames.len().saturating_sub(1)) as f64
+        self.dt * (self.count.saturating_sub(1)) as f64
     }
 
-    /// Writes frame `k` as a still PNG or SVG.
+    /// Frame `k` of the whole animation, if it was built.
+    pub fn frame(&self, k: usize) -> Option<&Frame> {
+        self.frames.get(k.checked_sub(self.first_frame)?)
+    }
+
+    /// Writes frame `k` (of the whole animation, counted from 0) as a still PNG or SVG.
     pub fn write_frame(&self, path: &Path, k: usize) -> anyhow::Result<()> {
-        if k >= self.frames.len() {
+        if k >= self.count {
             return Err(InputError::new(format!(
                 "--frame {k}: the animation has {} frames (0 to {})",
-                self.frames.len(),
-                self.frames.len() - 1
+                self.count,
+                self.count - 1
             ))
             .into());
         }
-        render_to_file(path, "--out", &Still { anim: self, k })
+        if self.frame(k).is_none() {
+            return Err(anyhow!("frame {k} was not built"));
+        }
+        render_to_file(
+            path,
+            "--out",
+            &Still {
+                anim: self,
+                k: k - self.first_frame,
+            },
+        )
     }
 
     /// Writes the animated SVG: the still parts once, then one `<g>` per frame whose
@@ -1368,6 +1462,42 @@ mod tests {
             forces: true,
             zmp: true,
         }
+    }
+
+    #[test]
+    fn a_single_frame_is_the_animations_own_and_is_built_alone() {
+        let dir = scratch("single");
+        let path = result_file(&dir, GaitKind::Two, KneeKind::Crossed, true);
+        let r = read_result(&path).unwrap();
+        let o = options(2, 25.0);
+        let all = Animation::new(&r, &o).unwrap();
+        assert_eq!(all.frames.len(), all.count);
+        let k = all.count / 2;
+        let one = Animation::single(&r, &o, k).unwrap();
+        assert_eq!(one.frames.len(), 1);
+        assert_eq!(one.count, all.count);
+        assert_eq!((one.world, one.size), (all.world, all.size));
+        let (a, b) = (all.frame(k).unwrap(), one.frame(k).unwrap());
+        assert_eq!((a.time, a.step, a.phase), (b.time, b.step, b.phase));
+        assert_eq!(a.points, b.points);
+        assert!(one.frame(k + 1).is_none() && one.frame(k - 1).is_none());
+        let e = Animation::single(&r, &o, all.count).err().unwrap();
+        assert!(e.downcast_ref::<InputError>().is_some(), "{e}");
+        let png = dir.join("k.png");
+        one.write_frame(&png, k).unwrap();
+        assert!(one.write_frame(&png, all.count).is_err());
+        // Every frame's points lie in the world box (taken from the samples).
+        let ((x0, x1), (y0, y1)) = all.world;
+        for f in &all.frames {
+            for &(x, y) in f.points.values() {
+                assert!(
+                    x > x0 && x < x1 && y > y0 && y < y1,
+                    "{x} {y} at {}",
+                    f.time
+                );
+            }
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

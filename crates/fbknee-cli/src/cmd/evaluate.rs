@@ -19,7 +19,8 @@ use fbknee_core::{HeelStrike, KneeKind, Model};
 use serde::Serialize;
 
 use super::{
-    heel_strike_parser, knee_parser, override_heel_strike, override_knee, InputError, ModelFlag,
+    check_output_file, heel_strike_parser, knee_parser, override_heel_strike, override_knee,
+    warn_gait2_only, InputError, ModelFlag,
 };
 use crate::output::{self, cell};
 use crate::speed::{speed_parser, Speed};
@@ -68,7 +69,10 @@ pub struct EvaluateArgs {
     #[arg(long, value_parser = speed_parser(), allow_hyphen_values = true)]
     pub speed: Option<Speed>,
 
-    /// Parameter file (JSON); the built-in starting point if not given.
+    /// Parameter file (JSON); the built-in starting point if not given. From a result
+    /// file its joint-space chart (`chart` or `result.chart`) wins over its `params`: it
+    /// describes the gait exactly (SPEC §9); a warning says when the two differ (delete
+    /// the chart to evaluate edited params).
     #[arg(long, value_name = "FILE", conflicts_with = "paper")]
     pub params: Option<PathBuf>,
 
@@ -82,13 +86,18 @@ pub struct EvaluateArgs {
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
 
-    /// Sample intervals per single-support phase (a multiple of 4; double support gets
-    /// N/4 rounded up to even) [default: the model's run settings].
-    #[arg(long, value_name = "N")]
+    /// Sample intervals per single-support phase (a multiple of 4, at most 4096; double
+    /// support gets N/4 rounded up to even) [default: the model's run settings].
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub samples: Option<usize>,
 
     /// How many of the largest constraint values to list.
-    #[arg(long, value_name = "K", default_value_t = 10)]
+    #[arg(
+        long,
+        value_name = "K",
+        default_value_t = 10,
+        allow_negative_numbers = true
+    )]
     pub worst: usize,
 }
 
@@ -163,6 +172,71 @@ pub(crate) struct ParamsSource {
     /// The joint-space chart of an `optimize` result file (`result.chart`), which
     /// describes the gait exactly where the public parameters cannot (SPEC §9).
     pub(crate) chart: Option<Vec<f64>>,
+    /// Where the file keeps its chart (`chart` or `result.chart`), if it has one.
+    pub(crate) chart_key: &'static str,
+}
+
+/// Relative tolerance within which a file's `params` count as the ones its chart gives.
+const PARAMS_CHART_TOLERANCE: f64 = 1e-9;
+
+/// Warnings (stderr) about a parameter file that does not fit the run: recorded for
+/// another knee or at another speed, or holding `params` that its chart does not give
+/// (the chart is used; compared only when the knee and speed match, since the public
+/// parameters of a chart depend on them). `verb` says what the run does with the
+/// parameters (`evaluated`), `purpose` what deleting the chart would be for (`to
+/// evaluate`).
+pub(crate) fn warn_about_source(
+    source: &ParamsSource,
+    params: &[f64],
+    gait: &Gait,
+    speed: Speed,
+    verb: &str,
+    purpose: &str,
+) {
+    let knee = gait.biped().model().knee.kind.name();
+    let other_knee = source.knee.as_deref().filter(|k| *k != knee);
+    if let Some(k) = other_knee {
+        eprintln!(
+            "warning: the parameters were recorded for the {k} knee, {verb} with the {knee} knee"
+        );
+    }
+    let other_speed = source
+        .speed_kmh
+        .filter(|v| (v - speed.kmh()).abs() > 1e-9 * v.abs().max(1.0));
+    if let Some(v) = other_speed {
+        eprintln!(
+            "warning: the parameters were recorded at {v} km/h, {verb} at {:.6} km/h (pass --speed {v}km/h to match)",
+            speed.kmh()
+        );
+    }
+    let Some(chart) = source.chart.as_deref() else {
+        return;
+    };
+    if other_knee.is_some() || other_speed.is_some() {
+        return;
+    }
+    let Ok(from_chart) = GaitProblem::new(gait.clone()).and_then(|p| p.params_from_chart(chart))
+    else {
+        return;
+    };
+    let names = gait.parameter_names();
+    let differ: Vec<&str> = names
+        .iter()
+        .zip(params.iter().zip(&from_chart))
+        .filter(|(_, (a, b))| {
+            (*a - *b).abs() > PARAMS_CHART_TOLERANCE * a.abs().max(b.abs()).max(1.0)
+        })
+        .map(|(n, _)| *n)
+        .collect();
+    if !differ.is_empty() {
+        eprintln!(
+            "warning: params in {} differ from its chart ({}); using the chart; delete `{}` \
+             {purpose} the edited params",
+            source.label,
+            differ.join(", "),
+            source.chart_key
+        );
+    }
 }
 
 /// Samples per double-support phase for `ss` per single-support phase: `ss / 4` rounded
@@ -188,6 +262,7 @@ pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>,
         knee: None,
         speed_kmh: None,
         chart: None,
+        chart_key: "chart",
     };
     let array = match &value {
         serde_json::Value::Array(a) => a,
@@ -223,7 +298,8 @@ pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>,
                     .and_then(|c| c.iter().map(|v| v.as_f64()).collect());
                 match chart {
                     Some(c) if c.len() == gait.n_params() && c.iter().all(|v| v.is_finite()) => {
-                        source.chart = Some(c)
+                        source.chart = Some(c);
+                        source.chart_key = key;
                     }
                     _ => {
                         return Err(bad(format!(
@@ -284,6 +360,10 @@ impl EvaluateArgs {
                 .map_err(|e| InputError::new(format!("the model's run.speed_kmh: {e}")))?,
         };
         let n = self.gait.number();
+        if let Some(path) = &self.out {
+            check_output_file("--out", path)?;
+        }
+        warn_gait2_only(self.gait, &[("--heel-strike", self.heel_strike.is_some())]);
         let mut gait = Gait::new(&model, self.gait, speed.mps())?;
         if let Some(ss) = self.samples {
             if ss < 4 || !ss.is_multiple_of(4) || ss > MAX_SAMPLES {
@@ -314,36 +394,27 @@ impl EvaluateArgs {
                     knee: None,
                     speed_kmh: Some(PAPER_SPEED_KMH),
                     chart: None,
+                    chart_key: "chart",
                 },
             ),
             (None, false) => (
+                // The core's error stays the source: a speed the heuristic cannot serve is
+                // bad input (exit code 2).
                 initial_guess(&gait).map_err(|e| {
-                    failure(
-                        &format!("the built-in starting point of gait {n} fails"),
-                        &e,
-                    )
+                    anyhow::Error::new(e)
+                        .context(format!("the built-in starting point of gait {n} fails"))
                 })?,
                 ParamsSource {
                     label: "built-in starting point".into(),
                     knee: None,
                     speed_kmh: None,
                     chart: None,
+                    chart_key: "chart",
                 },
             ),
         };
         let knee = model.knee.kind.name();
-        if let Some(k) = source.knee.as_deref().filter(|k| *k != knee) {
-            eprintln!("warning: the parameters were recorded for the {k} knee, evaluated with the {knee} knee");
-        }
-        if let Some(v) = source
-            .speed_kmh
-            .filter(|v| (v - speed.kmh()).abs() > 1e-9 * v.abs().max(1.0))
-        {
-            eprintln!(
-                "warning: the parameters were recorded at {v} km/h, evaluated at {:.6} km/h (pass --speed {v}km/h to match)",
-                speed.kmh()
-            );
-        }
+        warn_about_source(&source, &params, &gait, speed, "evaluated", "to evaluate");
         // A result file's chart is the gait itself; its public parameters may mean the
         // mirror knee flexion (SPEC §9).
         let evaluated = match &source.chart {
@@ -362,6 +433,7 @@ impl EvaluateArgs {
             .record
             .ok_or_else(|| anyhow!("the core returned no record of the evaluation"))?;
 
+        let mut written: Option<anyhow::Result<()>> = None;
         if let Some(path) = &self.out {
             let file = EvaluationFile {
                 fbknee_version: env!("CARGO_PKG_VERSION"),
@@ -374,11 +446,33 @@ impl EvaluateArgs {
                 model: &model,
                 record: &record,
             };
-            let mut text = serde_json::to_vec_pretty(&file)?;
-            text.push(b'\n');
-            write_atomic(path, &text)?;
+            written = Some(
+                serde_json::to_vec_pretty(&file)
+                    .map_err(anyhow::Error::new)
+                    .and_then(|mut text| {
+                        text.push(b'\n');
+                        Ok(write_atomic(path, &text)?)
+                    }),
+            );
         }
-        write_report(out, &self, &gait, speed, &source.label, &record)
+        // The report is printed also when the record could not be written.
+        let write_error = written.as_ref().and_then(|w| w.as_ref().err());
+        write_report(
+            out,
+            &self,
+            &gait,
+            speed,
+            &source.label,
+            &record,
+            write_error,
+        )?;
+        match (written, &self.out) {
+            (Some(Err(e)), Some(path)) => Err(e.context(format!(
+                "the record could not be written to {}",
+                path.display()
+            ))),
+            _ => Ok(()),
+        }
     }
 }
 
@@ -389,6 +483,7 @@ fn write_report(
     speed: Speed,
     source: &str,
     r: &GaitRecord,
+    write_error: Option<&anyhow::Error>,
 ) -> anyhow::Result<()> {
     let s = gait.settings();
     let (gait_line, samples) = match gait.kind() {
@@ -446,7 +541,13 @@ fn write_report(
         lines.push(("heel strike".to_string(), output::heel_strike_text(c)));
     }
     if let Some(p) = &args.out {
-        lines.push(("record".to_string(), format!("written to {}", p.display())));
+        lines.push((
+            "record".to_string(),
+            match write_error {
+                None => format!("written to {}", p.display()),
+                Some(e) => format!("NOT written to {} ({e})", p.display()),
+            },
+        ));
     }
     output::write_summary(out, &lines)?;
 

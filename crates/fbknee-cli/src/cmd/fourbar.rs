@@ -15,7 +15,7 @@ use fbknee_core::math::{wrap_angle, Vec2};
 use fbknee_core::{FourBar, KneeKind, Model, MotorPlace, Singularity, SingularityKind};
 use serde::Serialize;
 
-use super::{knee_parser, motor_parser, override_knee, InputError, ModelFlag};
+use super::{check_output_file, knee_parser, motor_parser, override_knee, InputError, ModelFlag};
 use crate::output::{self, cell, OutputFormat};
 use crate::plot::{self, ImageKind};
 
@@ -49,7 +49,12 @@ pub struct FourbarArgs {
     pub format: OutputFormat,
 
     /// Flexion step of the printed curve (degrees; the curve holds the multiples of it).
-    #[arg(long, value_name = "DEG", default_value_t = 1.0)]
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 1.0,
+        allow_negative_numbers = true
+    )]
     pub step_deg: f64,
 
     /// Flexion interval of the printed curve: the usable range around full extension
@@ -89,11 +94,14 @@ impl FourbarArgs {
             ))
             .into());
         }
+        // Refused before the table is printed.
         if let Some(p) = &self.plot {
             ImageKind::from_path("--plot", p)?;
+            check_output_file("--plot", p)?;
         }
         if let Some(p) = &self.postures {
             ImageKind::from_path("--postures", p)?;
+            check_output_file("--postures", p)?;
         }
         let mut model = override_knee(self.model.load()?, self.knee)?;
         if !model.knee.kind.is_four_bar() {

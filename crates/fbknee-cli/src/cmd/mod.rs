@@ -18,6 +18,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
+use fbknee_core::interrupt::Interrupt;
 use fbknee_core::model::Format as ModelFormat;
 use fbknee_core::{HeelStrike, KneeKind, Model, MotorPlace};
 
@@ -116,17 +117,20 @@ pub fn load_model_file(path: &Path) -> anyhow::Result<Model> {
 }
 
 /// Turns a core error about a model into an [`InputError`] prefixed with `what` (a file
-/// name or a description of the override). An assembly failure whose message does not
-/// name the model's fields gets the four-bar lengths' names appended.
+/// name or a description of the override). An assembly failure or a singular four-bar
+/// (bars parallel) whose message does not name the model's fields gets the four-bar
+/// lengths' names appended.
 pub fn model_error(what: &str, e: &fbknee_core::Error) -> InputError {
     use fbknee_core::Error as E;
     let message = e.to_string();
     match e {
         // `Io` messages already start with the path.
         E::Io { .. } => InputError::new(message),
-        E::CannotAssemble { .. } if !message.contains("knee.") => InputError::new(format!(
-            "{what}: {message}: check the four-bar lengths knee.a, knee.b, knee.c, knee.d"
-        )),
+        E::CannotAssemble { .. } | E::Singular { .. } if !message.contains("knee.") => {
+            InputError::new(format!(
+                "{what}: {message}: check the four-bar lengths knee.a, knee.b, knee.c, knee.d"
+            ))
+        }
         _ => InputError::new(format!("{what}: {message}")),
     }
 }
@@ -142,6 +146,141 @@ pub fn override_knee(mut model: Model, knee: Option<KneeKind>) -> anyhow::Result
         }
     }
     Ok(model)
+}
+
+/// Checks, before any work, that a file can be written at `path` the way
+/// [`fbknee_core::model::write_atomic`] writes it (a temporary file in the same folder,
+/// renamed into place): the path names a file, not a folder, and its folder exists, is a
+/// folder and takes new files (probed by creating and removing an empty file there). A
+/// refusal is an [`InputError`] (exit code 2) starting with `flag` and the path, so a long
+/// run never ends in a write that was bound to fail.
+pub fn check_output_file(flag: &str, path: &Path) -> Result<(), InputError> {
+    let bad = |why: String| InputError::new(format!("{flag} {}: {why}", path.display()));
+    let text = path.as_os_str().to_string_lossy();
+    if text.is_empty() {
+        return Err(bad("an empty file name".into()));
+    }
+    if path.is_dir() || text.ends_with(std::path::is_separator) || path.file_name().is_none() {
+        return Err(bad("is a folder, not a file name".into()));
+    }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    match std::fs::metadata(dir) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(bad(format!(
+                "the folder {} does not exist (create it first)",
+                dir.display()
+            )))
+        }
+        Err(e) => return Err(bad(format!("the folder {}: {e}", dir.display()))),
+        Ok(m) if !m.is_dir() => {
+            return Err(bad(format!("{} is not a folder", dir.display())));
+        }
+        Ok(_) => {}
+    }
+    probe_folder(dir).map_err(|e| bad(format!("cannot write in the folder {}: {e}", dir.display())))
+}
+
+/// Creates the output folder `dir` if needed and checks that it takes new files (see
+/// [`check_output_file`]); a refusal is an [`InputError`] starting with `flag` and the
+/// folder.
+pub fn prepare_output_dir(flag: &str, dir: &Path) -> Result<(), InputError> {
+    let bad = |why: String| InputError::new(format!("{flag} {}: {why}", dir.display()));
+    if dir.as_os_str().is_empty() {
+        return Err(bad("an empty folder name".into()));
+    }
+    if dir.exists() && !dir.is_dir() {
+        return Err(bad("exists and is not a folder".into()));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| bad(format!("cannot create the folder: {e}")))?;
+    probe_folder(dir).map_err(|e| bad(format!("cannot write in the folder: {e}")))
+}
+
+/// Creates and removes an empty file in `dir`: whether new files can be made there.
+fn probe_folder(dir: &Path) -> std::io::Result<()> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static COUNTER: AtomicUsize = AtomicUsize::new(0);
+    let probe = dir.join(format!(
+        ".fbknee-probe-{}-{}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    ));
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)?;
+    std::fs::remove_file(&probe)
+}
+
+/// The process's Ctrl-C flag, its handler installed on first use: the first Ctrl-C
+/// requests it (a running optimisation or sweep stops within one SQP iteration and saves
+/// what it has), a second one ends the process at once (exit code 130).
+pub fn ctrl_c() -> Interrupt {
+    static FLAG: std::sync::OnceLock<Interrupt> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = Interrupt::new();
+        let handler = flag.clone();
+        // Without a handler (another one is installed), Ctrl-C keeps its default action.
+        let _ = ctrlc::set_handler(move || {
+            if handler.is_requested() {
+                std::process::exit(i32::from(EXIT_INTERRUPTED));
+            }
+            eprintln!(
+                "\ninterrupted: stopping after the current SQP iterations, then saving \
+                 (Ctrl-C again to quit at once)"
+            );
+            handler.request();
+        });
+        flag
+    })
+    .clone()
+}
+
+/// Exit code of a run stopped by Ctrl-C (128 + SIGINT, the shells' convention).
+pub const EXIT_INTERRUPTED: u8 = 130;
+
+/// A run stopped by Ctrl-C after saving what it had (exit code [`EXIT_INTERRUPTED`]).
+#[derive(Debug)]
+pub struct Interrupted(pub String);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// Most threads `--jobs` may ask for (a pool is never larger than its work anyway, see
+/// [`fbknee_core::sweep::useful_threads`]).
+pub const MAX_JOBS: usize = 1024;
+
+/// The thread count of a `--jobs` flag: 1 to [`MAX_JOBS`], by default the number of
+/// cores; anything else is an [`InputError`].
+pub fn jobs_flag(jobs: Option<usize>) -> Result<usize, InputError> {
+    match jobs {
+        Some(0) => Err(InputError::new("--jobs 0: at least one thread")),
+        Some(n) if n > MAX_JOBS => Err(InputError::new(format!(
+            "--jobs {n}: at most {MAX_JOBS} threads"
+        ))),
+        Some(n) => Ok(n),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+    }
+}
+
+/// Warns (one line on stderr) about each of `flags` that was given (`true`) although it
+/// only applies to gait 2, when the run is of gait 1.
+pub fn warn_gait2_only(gait: fbknee_core::gait::GaitKind, flags: &[(&str, bool)]) {
+    if gait != fbknee_core::gait::GaitKind::One {
+        return;
+    }
+    for (flag, given) in flags {
+        if *given {
+            eprintln!("warning: {flag} applies to gait 2 only; ignored for gait 1");
+        }
+    }
 }
 
 /// Parser of a knee kind among `kinds`, using the core's names (so `--help` lists them and

@@ -8,7 +8,9 @@ use clap::ArgGroup;
 use fbknee_core::model::{write_atomic, Format};
 use fbknee_core::KneeKind;
 
-use super::{knee_parser, load_model_file, model_format_parser, override_knee, ModelFlag};
+use super::{
+    check_output_file, knee_parser, load_model_file, model_format_parser, override_knee, ModelFlag,
+};
 
 /// Flags of `fbknee model`. Exactly one of `--print`, `--check`, `--write`.
 #[derive(Debug, clap::Args)]
@@ -53,6 +55,9 @@ impl ModelArgs {
             load_model_file(path)?;
             writeln!(out, "ok")?;
             return Ok(());
+        }
+        if let Some(path) = &self.write {
+            check_output_file("--write", path)?;
         }
         let model = override_knee(self.model.load()?, self.knee)?;
         if let Some(path) = &self.write {

@@ -9,18 +9,22 @@ use std::path::PathBuf;
 
 use anyhow::anyhow;
 use fbknee_core::gait::optimize::{
-    optimize, optimize_chart, AtRestFirst, OptimizeResult, OptimizeSettings,
+    optimize_chart_interruptible, optimize_interruptible, AtRestFirst, OptimizeResult,
+    OptimizeSettings,
 };
 use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind};
 use fbknee_core::model::write_atomic;
+use fbknee_core::optim::Status;
 use fbknee_core::{HeelStrike, KneeKind, Model};
 use serde::Serialize;
 
 use super::evaluate::{
     criterion_text, double_support_samples, duration_text, gait_parser, read_params,
+    warn_about_source,
 };
 use super::{
-    heel_strike_parser, knee_parser, override_heel_strike, override_knee, InputError, ModelFlag,
+    check_output_file, heel_strike_parser, knee_parser, override_heel_strike, override_knee,
+    warn_gait2_only, InputError, ModelFlag,
 };
 use crate::output::{self, cell};
 use crate::speed::{speed_parser, Speed};
@@ -30,7 +34,8 @@ use crate::speed::{speed_parser, Speed};
 #[command(
     after_help = "Exit code 0 when the SQP converged to a feasible gait (every \
     constraint within 1e-6); 1 otherwise (the best point is still written to --out); 2 for bad \
-    input.\n\nExamples:\n  fbknee optimize --gait 2\n  fbknee optimize --gait 1 --knee revolute \
+    input; 130 after Ctrl-C, which stops the SQP within one iteration and writes the best point \
+    so far (a second Ctrl-C quits at once).\n\nExamples:\n  fbknee optimize --gait 2\n  fbknee optimize --gait 1 --knee revolute \
     --speed 3km/h --out g1.json --verbose\n  fbknee optimize --gait 2 --start g2.json --starts 8\n  fbknee optimize --gait 2 --no-at-rest-first"
 )]
 pub struct OptimizeArgs {
@@ -67,6 +72,9 @@ pub struct OptimizeArgs {
     pub speed: Option<Speed>,
 
     /// Starting parameters (JSON, as `evaluate --params`); the built-in start if not given.
+    /// From a result file its joint-space chart (`result.chart` or `chart`) wins over its
+    /// `params`: it describes the gait exactly (SPEC §9); a warning says when the two
+    /// differ (delete the chart to start from edited params).
     #[arg(long, value_name = "FILE")]
     pub start: Option<PathBuf>,
 
@@ -74,17 +82,25 @@ pub struct OptimizeArgs {
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
 
-    /// Number of starts (the start and its deterministic perturbations) [default: 1 for
-    /// gait 1, 4 for gait 2].
-    #[arg(long, value_name = "N")]
+    /// Number of starts (the start and its deterministic perturbations, 1 to 1000)
+    /// [default: 1 for gait 1, 4 for gait 2].
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub starts: Option<usize>,
 
-    /// SQP iteration limit per start.
-    #[arg(long, value_name = "N", default_value_t = 300)]
+    /// SQP iteration limit per start. A start that ends nearly feasible without
+    /// converging is projected onto the constraints and the SQP restarted there for up to
+    /// min(N, 100) more iterations, so a start may run up to about twice N iterations
+    /// (gait 2's at-rest-first run, see --no-at-rest-first, may run a second time).
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 300,
+        allow_negative_numbers = true
+    )]
     pub max_iterations: usize,
 
-    /// Sample intervals per single-support phase (a multiple of 4).
-    #[arg(long, value_name = "N")]
+    /// Sample intervals per single-support phase (a multiple of 4, at most 1024).
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub samples: Option<usize>,
 
     /// Constraint screening of the QPs: constraints whose scaled value is within T of
@@ -98,9 +114,17 @@ pub struct OptimizeArgs {
     pub verbose: bool,
 
     /// How many of the tightest constraints to list.
-    #[arg(long, value_name = "K", default_value_t = 8)]
+    #[arg(
+        long,
+        value_name = "K",
+        default_value_t = 8,
+        allow_negative_numbers = true
+    )]
     pub worst: usize,
 }
+
+/// Largest `--samples` of an optimisation (a bound on its work).
+const MAX_SAMPLES: usize = 1024;
 
 /// The result file.
 #[derive(Debug, Serialize)]
@@ -140,9 +164,9 @@ impl OptimizeArgs {
         let n = self.gait.number();
         let mut gait = Gait::new(&model, self.gait, speed.mps())?;
         if let Some(ss) = self.samples {
-            if ss < 4 || !ss.is_multiple_of(4) || ss > 1024 {
+            if ss < 4 || !ss.is_multiple_of(4) || ss > MAX_SAMPLES {
                 return Err(InputError::new(format!(
-                    "--samples {ss}: must be a multiple of 4 between 4 and 1024"
+                    "--samples {ss}: must be a multiple of 4 between 4 and {MAX_SAMPLES}"
                 ))
                 .into());
             }
@@ -160,14 +184,31 @@ impl OptimizeArgs {
         if self.max_iterations == 0 {
             return Err(InputError::new("--max-iterations must be at least 1").into());
         }
+        let knee = model.knee.kind.name();
+        let path = self
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("optimize-gait{n}-{knee}.json")));
+        // Refused now rather than after the optimisation.
+        check_output_file("--out", &path)?;
+        warn_gait2_only(
+            self.gait,
+            &[
+                ("--heel-strike", self.heel_strike.is_some()),
+                ("--no-at-rest-first", self.no_at_rest_first),
+            ],
+        );
         let (start, start_chart) = match &self.start {
             Some(path) => {
                 let (p, source) = read_params(path, &gait)?;
+                warn_about_source(&source, &p, &gait, speed, "optimised", "to start from");
                 (p, source.chart)
             }
             None => (
-                initial_guess(&gait)
-                    .map_err(|e| anyhow!("the built-in starting point of gait {n} fails: {e}"))?,
+                initial_guess(&gait).map_err(|e| {
+                    anyhow::Error::new(e)
+                        .context(format!("the built-in starting point of gait {n} fails"))
+                })?,
                 None,
             ),
         };
@@ -183,18 +224,15 @@ impl OptimizeArgs {
         settings.sqp.max_iterations = self.max_iterations;
         settings.sqp.verbose = self.verbose;
         settings.at_rest_first = !self.no_at_rest_first;
-        let knee = model.knee.kind.name();
         // A result file's chart is the gait itself (its public parameters may mean the
         // mirror knee flexion, SPEC §9).
+        let stop = super::ctrl_c();
         let r = match &start_chart {
-            Some(chart) => optimize_chart(&gait, chart, &settings),
-            None => optimize(&gait, Some(&start), &settings),
+            Some(chart) => optimize_chart_interruptible(&gait, chart, &settings, Some(&stop)),
+            None => optimize_interruptible(&gait, Some(&start), &settings, Some(&stop)),
         }
-        .map_err(|e| anyhow!("the optimisation could not start: {e}"))?;
-        let path = self
-            .out
-            .clone()
-            .unwrap_or_else(|| PathBuf::from(format!("optimize-gait{n}-{knee}.json")));
+        // The core's error stays the source: a start it refuses is bad input (exit code 2).
+        .map_err(|e| anyhow::Error::new(e).context("the optimisation could not start"))?;
         let file = ResultFile {
             fbknee_version: env!("CARGO_PKG_VERSION"),
             gait: n,
@@ -206,20 +244,79 @@ impl OptimizeArgs {
             model: &model,
             result: &r,
         };
-        let mut text = serde_json::to_vec_pretty(&file)?;
-        text.push(b'\n');
-        write_atomic(&path, &text)?;
-        write_summary(out, &self, speed, &r, &path)?;
-        if r.success {
-            Ok(())
-        } else {
-            Err(anyhow!(
-                "gait {n} ({knee}) did not converge to a feasible gait: status {}, max violation {:.3e}; the best point is in {}",
-                r.status,
-                r.record.max_violation,
-                path.display()
-            ))
-        }
+        // The summary is printed whether or not the file could be written: a failed write
+        // must not lose the result.
+        let written = serde_json::to_vec_pretty(&file)
+            .map_err(anyhow::Error::new)
+            .and_then(|mut text| {
+                text.push(b'\n');
+                Ok(write_atomic(&path, &text)?)
+            });
+        finish(out, &self, speed, &r, &path, written)
+    }
+}
+
+/// Prints the summary, then returns the outcome: the write's error if the result file
+/// could not be written (the summary says so and is all that is left of the run), else an
+/// error when the run did not succeed.
+fn finish(
+    out: &mut dyn Write,
+    args: &OptimizeArgs,
+    speed: Speed,
+    r: &OptimizeResult,
+    path: &std::path::Path,
+    written: anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    write_summary(out, args, speed, r, path, written.as_ref().err())?;
+    if let Err(e) = written {
+        return Err(e.context(format!(
+            "the result could not be written to {} (status {}{}; the summary above is all \
+             that is left of it)",
+            path.display(),
+            r.status,
+            if r.feasible {
+                ", feasible"
+            } else {
+                ", infeasible"
+            }
+        )));
+    }
+    if r.status == Status::Interrupted {
+        Err(anyhow::Error::new(super::Interrupted(format!(
+            "interrupted (Ctrl-C) after {} iterations: the best point so far ({}) is in {}",
+            r.iterations,
+            if r.feasible { "feasible" } else { "infeasible" },
+            path.display()
+        ))))
+    } else if r.success {
+        Ok(())
+    } else {
+        Err(anyhow!(
+            "{}",
+            failure_message(args.gait.number(), &r.record.knee, r, path)
+        ))
+    }
+}
+
+/// The final message of a run that did not succeed, matching its status line: feasible but
+/// not converged, or infeasible.
+fn failure_message(n: u8, knee: &str, r: &OptimizeResult, path: &std::path::Path) -> String {
+    if r.feasible {
+        format!(
+            "gait {n} ({knee}) is feasible but the SQP did not converge (status {}, max \
+             violation {:.3e}); the best point is in {}",
+            r.status,
+            r.record.max_violation,
+            path.display()
+        )
+    } else {
+        format!(
+            "gait {n} ({knee}) did not converge to a feasible gait: status {}, max violation \
+             {:.3e}; the best point is in {}",
+            r.status,
+            r.record.max_violation,
+            path.display()
+        )
     }
 }
 
@@ -229,6 +326,7 @@ fn write_summary(
     speed: Speed,
     r: &OptimizeResult,
     path: &std::path::Path,
+    write_error: Option<&anyhow::Error>,
 ) -> anyhow::Result<()> {
     let rec = &r.record;
     let mut lines = vec![
@@ -285,7 +383,10 @@ fn write_summary(
         ),
         (
             "result".to_string(),
-            format!("written to {}", path.display()),
+            match write_error {
+                None => format!("written to {}", path.display()),
+                Some(e) => format!("NOT written to {} ({e})", path.display()),
+            },
         ),
     ];
     // after the constraint lines, before "time"
@@ -361,4 +462,81 @@ fn write_summary(
         output::write_table(out, &["name", "phase", "t[s]", "value"], &rows)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fbknee_core::gait::optimize::optimize;
+
+    #[test]
+    fn a_failed_write_still_prints_the_summary_and_reports_the_write() {
+        let model = Model::default();
+        let speed = Speed::from_kmh(2.2).unwrap();
+        let gait = Gait::new(&model, GaitKind::One, speed.mps()).unwrap();
+        let mut settings = OptimizeSettings::default();
+        settings.sqp.max_iterations = 2;
+        let r = optimize(&gait, None, &settings).unwrap();
+        let args = OptimizeArgs {
+            gait: GaitKind::One,
+            knee: None,
+            heel_strike: None,
+            no_at_rest_first: false,
+            model: ModelFlag { model: None },
+            speed: None,
+            start: None,
+            out: None,
+            starts: None,
+            max_iterations: 2,
+            samples: None,
+            screening: None,
+            verbose: false,
+            worst: 3,
+        };
+        let path = std::path::Path::new("somewhere/g1.json");
+        let mut sink = Vec::new();
+        let e = finish(
+            &mut sink,
+            &args,
+            speed,
+            &r,
+            path,
+            Err(anyhow!("no space left on device")),
+        )
+        .unwrap_err();
+        let text = String::from_utf8(sink).unwrap();
+        assert!(text.contains("status:") && text.contains("C_W:"), "{text}");
+        assert!(
+            text.contains("NOT written to somewhere/g1.json (no space left on device)"),
+            "{text}"
+        );
+        let chain: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+        assert!(chain[0].contains("could not be written to somewhere/g1.json"));
+        assert_eq!(chain[1], "no space left on device");
+        // Written: the summary says where, and the run's own outcome is the result.
+        let mut sink = Vec::new();
+        let outcome = finish(&mut sink, &args, speed, &r, path, Ok(()));
+        let text = String::from_utf8(sink).unwrap();
+        assert!(text.contains("written to somewhere/g1.json"), "{text}");
+        assert_eq!(outcome.is_ok(), r.success);
+    }
+
+    #[test]
+    fn the_final_message_matches_the_status_line() {
+        let model = Model::default();
+        let gait = Gait::new(&model, GaitKind::One, 2.2 / 3.6).unwrap();
+        let mut settings = OptimizeSettings::default();
+        settings.sqp.max_iterations = 2;
+        let mut r = optimize(&gait, None, &settings).unwrap();
+        let path = std::path::Path::new("g.json");
+        r.feasible = true;
+        let m = failure_message(1, "crossed", &r, path);
+        assert!(
+            m.contains("feasible but the SQP did not converge") && m.contains("status"),
+            "{m}"
+        );
+        r.feasible = false;
+        let m = failure_message(1, "crossed", &r, path);
+        assert!(m.contains("did not converge to a feasible gait"), "{m}");
+    }
 }

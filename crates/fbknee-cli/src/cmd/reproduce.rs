@@ -22,7 +22,7 @@ use fbknee_core::{KneeKind, Model, MotorPlace};
 use super::fourbar::figures::{KinematicsFigure, PosturesFigure};
 use super::fourbar::Analysis;
 use super::sweep::{speeds_parser, SpeedList};
-use super::{InputError, ModelFlag};
+use super::{jobs_flag, prepare_output_dir, InputError, ModelFlag};
 use crate::figures::{self, Labelled};
 use crate::plot;
 
@@ -53,8 +53,9 @@ pub struct ReproduceArgs {
     #[arg(long)]
     pub quick: bool,
 
-    /// Threads of each sweep [default: the number of cores].
-    #[arg(long, value_name = "N")]
+    /// Threads of each sweep, 1 to 1024 (no more than a sweep can use) [default: the
+    /// number of cores].
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub jobs: Option<usize>,
 
     /// `--model FILE`.
@@ -89,11 +90,7 @@ struct Job {
 impl ReproduceArgs {
     /// Runs the subcommand.
     pub fn run(self, out: &mut dyn Write) -> anyhow::Result<()> {
-        let jobs = match self.jobs {
-            Some(0) => return Err(InputError::new("--jobs 0: at least one thread").into()),
-            Some(n) => n,
-            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        };
+        let jobs = jobs_flag(self.jobs)?;
         let base = self.model.load()?;
         let speeds: Vec<f64> = match &self.speeds {
             Some(s) => s.0.clone(),
@@ -113,8 +110,7 @@ impl ReproduceArgs {
         };
 
         let dir = &self.out;
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create the folder {}", dir.display()))?;
+        prepare_output_dir("--out", dir)?;
 
         // The main sweep, then the variants at the reference speed.
         let main_spec = SweepSpec {

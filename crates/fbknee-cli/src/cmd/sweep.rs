@@ -26,14 +26,16 @@ use clap::builder::TypedValueParser;
 use fbknee_core::gait::optimize::OptimizeSettings;
 use fbknee_core::gait::GaitKind;
 use fbknee_core::model::write_atomic;
-use fbknee_core::sweep::{parse_speeds, run_sweep, SweepCase, SweepRow, SweepSpec};
+use fbknee_core::sweep::{
+    parse_speeds, run_sweep_interruptible, useful_threads, SweepCase, SweepRow, SweepSpec,
+};
 use fbknee_core::KneeKind;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 use serde_json::Value;
 
 use super::evaluate::gait_parser;
-use super::{knee_parser, InputError, ModelFlag};
+use super::{jobs_flag, knee_parser, prepare_output_dir, warn_gait2_only, InputError, ModelFlag};
 use crate::output::{self, cell};
 
 /// Flags of `fbknee sweep`.
@@ -43,7 +45,8 @@ use crate::output::{self, cell};
     speed starting from the previous speed's optimum when that was feasible (else from the \
     built-in start); the series run in parallel. The results do not depend on --jobs.\n\n\
     Exit code 0 when every case converged to a feasible gait; 1 otherwise (every result is \
-    still written); 2 for bad input.\n\nExamples:\n  fbknee sweep --gait 1 --knee \
+    still written); 2 for bad input; 130 after Ctrl-C, which stops every series within one SQP \
+    iteration, keeps the finished cases and drops those under way (`--resume` runs them).\n\nExamples:\n  fbknee sweep --gait 1 --knee \
     crossed,revolute --speeds 1.0:4.0:0.2km/h --out sweep-g1\n  fbknee sweep --gait 1,2 \
     --knee crossed,open,revolute --speeds 2.0,2.2,2.6km/h --out s --jobs 2\n  fbknee sweep \
     --gait 1 --knee crossed --speeds 1.0:4.0:0.2km/h --out sweep-g1 --resume"
@@ -63,16 +66,18 @@ pub struct SweepArgs {
     #[arg(long, value_parser = speeds_parser(), allow_hyphen_values = true)]
     pub speeds: SpeedList,
 
-    /// Threads, shared by the parallel series and the finite differences inside each
-    /// optimisation [default: the number of cores].
-    #[arg(long, value_name = "N")]
+    /// Threads, shared by the parallel series and the starts and finite differences
+    /// inside each optimisation, 1 to 1024 (no more are started than the sweep can use)
+    /// [default: the number of cores].
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub jobs: Option<usize>,
 
     /// Output folder (created if needed): sweep.json, results.jsonl, summary.csv.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
 
-    /// Continue the sweep in --out: keep the cases already in results.jsonl, run the rest.
+    /// Continue the sweep in --out (which must hold its sweep.json): keep the cases
+    /// already in results.jsonl, run the rest.
     #[arg(long)]
     pub resume: bool,
 
@@ -80,13 +85,21 @@ pub struct SweepArgs {
     #[command(flatten)]
     pub model: ModelFlag,
 
-    /// Starts per case (the start and its deterministic perturbations) [default: 1 for
-    /// gait 1, 4 for gait 2].
-    #[arg(long, value_name = "N")]
+    /// Starts per case (the start and its deterministic perturbations, 1 to 1000)
+    /// [default: 1 for gait 1, 4 for gait 2].
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub starts: Option<usize>,
 
-    /// SQP iteration limit per start.
-    #[arg(long, value_name = "N", default_value_t = 300)]
+    /// SQP iteration limit per start. A start that ends nearly feasible without
+    /// converging is projected onto the constraints and the SQP restarted there for up to
+    /// min(N, 100) more iterations, so a start may run up to about twice N iterations
+    /// (gait 2's at-rest-first run may run a second time).
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 300,
+        allow_negative_numbers = true
+    )]
     pub max_iterations: usize,
 
     /// Start every speed from the built-in start, not from the previous speed's optimum.
@@ -155,11 +168,18 @@ impl Journal {
 impl SweepArgs {
     /// Runs the subcommand.
     pub fn run(self, out: &mut dyn Write) -> anyhow::Result<()> {
-        let jobs = match self.jobs {
-            Some(0) => return Err(InputError::new("--jobs 0: at least one thread").into()),
-            Some(n) => n,
-            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        };
+        let jobs = jobs_flag(self.jobs)?;
+        given_once(
+            "--gait",
+            self.gait.iter().map(|g| format!("gait {}", g.number())),
+        )?;
+        given_once("--knee", self.knee.iter().map(|k| format!("knee `{k}`")))?;
+        if !self.gait.contains(&GaitKind::Two) {
+            warn_gait2_only(
+                GaitKind::One,
+                &[("--no-at-rest-first", self.no_at_rest_first)],
+            );
+        }
         if let Some(n) = self.starts {
             if n == 0 || n > 1000 {
                 return Err(
@@ -191,10 +211,16 @@ impl SweepArgs {
         let cases = spec.cases();
 
         let dir = &self.out;
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create the folder {}", dir.display()))?;
         let results = dir.join("results.jsonl");
         let spec_path = dir.join("sweep.json");
+        if self.resume && !spec_path.is_file() {
+            return Err(InputError::new(format!(
+                "nothing to resume in {}: no sweep.json; run without --resume to start one",
+                dir.display()
+            ))
+            .into());
+        }
+        prepare_output_dir("--out", dir)?;
         let done = if self.resume {
             check_same_sweep(&spec_path, &spec)?;
             read_results(&results)?
@@ -236,7 +262,8 @@ impl SweepArgs {
             error: None,
         });
         let bar = progress_bar(remaining as u64, self.quiet);
-        let rows = run_sweep(&spec, jobs, &done, |row| {
+        let stop = super::ctrl_c();
+        let on_row = |row: &SweepRow| {
             if let Ok(mut j) = journal.lock() {
                 j.append(row);
             }
@@ -248,8 +275,10 @@ impl SweepArgs {
                 row.status
             ));
             bar.inc(1);
-        })?;
+        };
+        let rows = run_sweep_interruptible(&spec, jobs, &done, on_row, Some(&stop))?;
         bar.finish_and_clear();
+        let threads = jobs.min(useful_threads(&spec));
         let journal_error = journal
             .into_inner()
             .map_err(|_| anyhow!("the results file's lock was poisoned"))?
@@ -261,11 +290,11 @@ impl SweepArgs {
                 (
                     "sweep".to_string(),
                     format!(
-                        "{} cases ({} already done, {} run now) on {jobs} thread{}",
+                        "{} cases ({} already done, {} run now) on {threads} thread{}",
                         cases.len(),
                         done.len(),
                         remaining,
-                        if jobs == 1 { "" } else { "s" }
+                        if threads == 1 { "" } else { "s" }
                     ),
                 ),
                 ("results".to_string(), results.display().to_string()),
@@ -281,6 +310,15 @@ impl SweepArgs {
             return Err(
                 anyhow::Error::new(e).context(format!("writing {} failed", results.display()))
             );
+        }
+        if stop.is_requested() {
+            return Err(anyhow::Error::new(super::Interrupted(format!(
+                "interrupted (Ctrl-C): {} of {} cases are done and saved in {}; the cases \
+                 under way were dropped: `--resume` runs them",
+                rows.len(),
+                cases.len(),
+                results.display()
+            ))));
         }
         let failed: Vec<&SweepRow> = rows.iter().filter(|r| !r.success).collect();
         if failed.is_empty() {
@@ -309,6 +347,18 @@ impl SweepArgs {
             ))
         }
     }
+}
+
+/// Refuses a list flag that names an item twice (`--knee crossed,crossed`): an
+/// [`InputError`] naming the item.
+fn given_once(flag: &str, items: impl Iterator<Item = String>) -> Result<(), InputError> {
+    let mut seen = HashSet::new();
+    for item in items {
+        if !seen.insert(item.clone()) {
+            return Err(InputError::new(format!("{flag}: {item} given twice")));
+        }
+    }
+    Ok(())
 }
 
 /// A progress bar with ETA on stderr, hidden when stderr is not a terminal or `quiet`.
@@ -399,15 +449,21 @@ fn read_results(path: &Path) -> anyhow::Result<Vec<SweepRow>> {
 
 /// On `--resume`, the folder's sweep must have been run with the same model, settings and
 /// warm-start rule (the gaits, knees and speeds may differ: only the cases asked for now
-/// are run and reported).
+/// are run and reported). A `sweep.json` that cannot be read, or is not a sweep's (as
+/// this version reads it, fields added since taking their defaults), is an
+/// [`InputError`] naming the file and the problem.
 fn check_same_sweep(path: &Path, spec: &SweepSpec) -> anyhow::Result<()> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
-        Err(e) => return Err(anyhow::Error::new(e).context(format!("{}", path.display()))),
-    };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| InputError::new(format!("{}: cannot be read: {e}", path.display())))?;
     let old: Value = serde_json::from_str(&text)
         .map_err(|e| InputError::new(format!("{}: not valid JSON: {e}", path.display())))?;
+    if let Err(e) = serde_json::from_value::<SweepSpec>(old.clone()) {
+        return Err(InputError::new(format!(
+            "{}: not the sweep.json of a sweep ({e}): nothing to resume; choose another --out",
+            path.display()
+        ))
+        .into());
+    }
     let new = serde_json::to_value(spec)?;
     for field in ["model", "settings", "starts_gait2", "warm_start"] {
         let (mut a, mut b) = (with_defaults(field, &old[field]), new[field].clone());
