@@ -32,6 +32,14 @@ fn run(p: &Fixture, settings: &SqpSettings) -> SqpSolution {
         sol.derivative_evaluations,
         sol.qp_solves
     );
+    // Derivatives are taken at the start and at each accepted point only (never at a
+    // trial point the line search rejects): one pass per iterate.
+    assert_eq!(
+        sol.derivative_evaluations,
+        sol.iterations + 1,
+        "{}: derivative passes",
+        p.name
+    );
     sol
 }
 

@@ -36,9 +36,9 @@ def test_gait1_converges_below_the_start(gait, result):
     start = gait.evaluate(gait.initial_guess())["criterion"]
     assert result.criterion < start
     assert result.iterations > 0 and result.evaluations > 0 and result.elapsed_s > 0
-    # one finite-difference pass at the start and at every iterate (more where a trial
-    # point's derivatives were needed by a step it then rejected)
-    assert result.derivative_evaluations >= result.iterations + 1
+    # one finite-difference pass at the start and at every accepted iterate, none at a
+    # rejected trial point
+    assert result.derivative_evaluations == result.iterations + 1
     assert "converged" in repr(result)
     # converged in the main run: no restart, one log record per pass, the last at the count
     assert result.restart_iteration is None

@@ -1435,6 +1435,33 @@ fn sweep_resume_of_a_complete_folder_does_nothing() {
         std::fs::read_to_string(dir.join("results.jsonl")).unwrap(),
         text
     );
+    // The same with the failed case feasible: the message says so (as optimize's does).
+    let dir = scratch("sweep_complete_feasible");
+    write_sweep_json(&dir, &[2.0, 2.2]);
+    let feasible =
+        fake_row("crossed", 2.2, false).replace("\"feasible\":false", "\"feasible\":true");
+    assert!(feasible.contains("\"feasible\":true"));
+    let text = format!("{}\n{feasible}\n", fake_row("crossed", 2.0, true));
+    std::fs::write(dir.join("results.jsonl"), &text).unwrap();
+    let o = fbknee(&[
+        "sweep",
+        "--gait",
+        "1",
+        "--knee",
+        "crossed",
+        "--speeds",
+        "2.0,2.2km/h",
+        "--out",
+        path_str(&dir),
+        "--resume",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("1 of 2 cases are feasible but the SQP did not converge")
+            && stderr(&o).contains("(max_iterations, feasible)"),
+        "{}",
+        stderr(&o)
+    );
 
     // A corrupt complete line is refused, not silently dropped.
     let dir = scratch("sweep_corrupt");

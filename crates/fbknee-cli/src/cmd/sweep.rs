@@ -329,16 +329,25 @@ impl SweepArgs {
                 .take(5)
                 .map(|r| {
                     format!(
-                        "gait {} {} {} km/h ({})",
+                        "gait {} {} {} km/h ({}{})",
                         r.gait.number(),
                         r.knee,
                         cell(Some(r.speed_kmh), 2),
-                        r.status
+                        r.status,
+                        if r.feasible { ", feasible" } else { "" }
                     )
                 })
                 .collect();
+            // Like optimize's final message: a feasible row that did not converge is
+            // not an infeasible one.
+            let feasible = failed.iter().filter(|r| r.feasible).count();
+            let what = match (feasible, failed.len() - feasible) {
+                (0, _) => "did not converge to a feasible gait".to_string(),
+                (_, 0) => "are feasible but the SQP did not converge".to_string(),
+                (f, i) => format!("did not converge ({f} of them feasible, {i} infeasible)"),
+            };
             Err(anyhow!(
-                "{} of {} cases did not converge to a feasible gait: {}{}; every row is in {}",
+                "{} of {} cases {what}: {}{}; every row is in {}",
                 failed.len(),
                 rows.len(),
                 names.join(", "),

@@ -1001,14 +1001,18 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                         if let Some(q) = self.soc_step(&step.qp.p) {
                             self.set_trial(&q, 1.0);
                             if self.eval_trial_values() && self.screened_violations().is_none() {
-                                if let (FilterVerdict::Accept { f_type }, true) =
-                                    (self.filter_ok(f0, theta, gp, 1.0), self.eval_trial_derivs())
+                                // derivatives only of a corrected point the filter accepts
+                                // (a tuple of both would differentiate every rejected one)
+                                if let FilterVerdict::Accept { f_type } =
+                                    self.filter_ok(f0, theta, gp, 1.0)
                                 {
-                                    self.filter_accepted(f_type, theta, f0);
-                                    return LineSearch::Accepted {
-                                        alpha: 1.0,
-                                        soc: true,
-                                    };
+                                    if self.eval_trial_derivs() {
+                                        self.filter_accepted(f_type, theta, f0);
+                                        return LineSearch::Accepted {
+                                            alpha: 1.0,
+                                            soc: true,
+                                        };
+                                    }
                                 }
                             }
                         }
