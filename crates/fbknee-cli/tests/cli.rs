@@ -1405,6 +1405,20 @@ fn sweep_resume_of_a_complete_folder_does_nothing() {
     assert!(dir.join("sweep.json").exists());
 
     // A complete sweep with a failed case: nothing is rerun, exit code 1.
+    let resume_2_speeds = |dir: &Path| {
+        fbknee(&[
+            "sweep",
+            "--gait",
+            "1",
+            "--knee",
+            "crossed",
+            "--speeds",
+            "2.0,2.2km/h",
+            "--out",
+            path_str(dir),
+            "--resume",
+        ])
+    };
     let dir = scratch("sweep_complete_failed");
     write_sweep_json(&dir, &[2.0, 2.2]);
     let text = format!(
@@ -1413,18 +1427,7 @@ fn sweep_resume_of_a_complete_folder_does_nothing() {
         fake_row("crossed", 2.2, false)
     );
     std::fs::write(dir.join("results.jsonl"), &text).unwrap();
-    let o = fbknee(&[
-        "sweep",
-        "--gait",
-        "1",
-        "--knee",
-        "crossed",
-        "--speeds",
-        "2.0,2.2km/h",
-        "--out",
-        path_str(&dir),
-        "--resume",
-    ]);
+    let o = resume_2_speeds(&dir);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("1 of 2 cases did not converge"),
@@ -1443,18 +1446,7 @@ fn sweep_resume_of_a_complete_folder_does_nothing() {
     assert!(feasible.contains("\"feasible\":true"));
     let text = format!("{}\n{feasible}\n", fake_row("crossed", 2.0, true));
     std::fs::write(dir.join("results.jsonl"), &text).unwrap();
-    let o = fbknee(&[
-        "sweep",
-        "--gait",
-        "1",
-        "--knee",
-        "crossed",
-        "--speeds",
-        "2.0,2.2km/h",
-        "--out",
-        path_str(&dir),
-        "--resume",
-    ]);
+    let o = resume_2_speeds(&dir);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("1 of 2 cases are feasible but the SQP did not converge")

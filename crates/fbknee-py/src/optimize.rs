@@ -15,7 +15,6 @@ use fbknee_core::error::{check_finite, check_len};
 use fbknee_core::gait::initial::initial_guess;
 use fbknee_core::gait::optimize::{optimize_interruptible, OptimizeResult, OptimizeSettings};
 use fbknee_core::gait::problem::GaitProblem;
-use fbknee_core::interrupt::Interrupt;
 use fbknee_core::optim::fd::DEFAULT_FD_STEP;
 use fbknee_core::optim::{Derivatives, EvalError, IterationRecord, Nlp, Values};
 use fbknee_core::Error;
@@ -299,26 +298,21 @@ fn optimize(
     if let Some(t) = screening {
         settings = settings.with_screening(t).map_err(to_pyerr)?;
     }
-    let interrupt = Interrupt::new();
-    let flag = interrupt.clone();
-    let (result, signal) = run_interruptible(py, &interrupt, move || {
-        let g = build_gait(gait, m, speed_kmh, None)?;
-        if let Some(s) = &start {
-            check_len("start", s, g.n_params())?;
-            check_finite("start", s)?;
-        }
-        optimize_interruptible(&g, start.as_deref(), &settings, Some(&flag))
-    });
-    if let Some(signal) = signal {
-        // Ctrl-C: raise it, with what the optimisation had when it stopped.
-        if let Ok(inner) = result {
-            signal
-                .value(py)
-                .setattr("result", PyOptimizeResult { inner })?;
-        }
-        return Err(signal);
-    }
-    let inner = result?;
+    let inner = run_interruptible(
+        py,
+        move |stop| {
+            let g = build_gait(gait, m, speed_kmh, None)?;
+            if let Some(s) = &start {
+                check_len("start", s, g.n_params())?;
+                check_finite("start", s)?;
+            }
+            optimize_interruptible(&g, start.as_deref(), &settings, Some(stop))
+        },
+        // Ctrl-C: what the optimisation had when it stopped
+        ("result", |inner| {
+            Ok(Bound::new(py, PyOptimizeResult { inner })?.into_any())
+        }),
+    )?;
     Ok(PyOptimizeResult { inner })
 }
 

@@ -5,13 +5,12 @@
 
 use fbknee_core::gait::optimize::OptimizeSettings;
 use fbknee_core::gait::GaitKind;
-use fbknee_core::interrupt::Interrupt;
 use fbknee_core::model::KneeKind;
 use fbknee_core::sweep::{run_sweep_interruptible, SweepRow, SweepSpec};
 use fbknee_core::Error;
 use numpy::PyArray1;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 
 use crate::errors::to_pyerr;
 use crate::gait::resolve_model;
@@ -146,23 +145,19 @@ fn run_sweep_cases<'py>(
         Ok((spec, jobs))
     })();
     let (spec, jobs) = spec.map_err(to_pyerr)?;
-    let interrupt = Interrupt::new();
-    let flag = interrupt.clone();
-    let (rows, signal) = run_interruptible(py, &interrupt, move || {
-        run_sweep_interruptible(&spec, jobs, &[], |_| {}, Some(&flag))
-    });
-    if let Some(signal) = signal {
-        // Ctrl-C: raise it, with the rows finished before (the cases under way are dropped).
-        if let Ok(rows) = rows {
-            let done = rows
+    let rows = run_interruptible(
+        py,
+        move |stop| run_sweep_interruptible(&spec, jobs, &[], |_| {}, Some(stop)),
+        // Ctrl-C: the rows finished before (the cases under way are dropped)
+        ("rows", |rows: Vec<SweepRow>| {
+            let dicts = rows
                 .iter()
                 .map(|r| row_dict(py, r))
                 .collect::<PyResult<Vec<_>>>()?;
-            signal.value(py).setattr("rows", done)?;
-        }
-        return Err(signal);
-    }
-    rows?.iter().map(|r| row_dict(py, r)).collect()
+            Ok(PyList::new(py, dicts)?.into_any())
+        }),
+    )?;
+    rows.iter().map(|r| row_dict(py, r)).collect()
 }
 
 /// Adds the functions of this file to the module.

@@ -29,11 +29,33 @@ where
 
 /// Runs a core computation on a worker thread, with the GIL released, while the calling
 /// thread waits for it and checks for signals every 50 ms. A signal whose handler raises
-/// (`KeyboardInterrupt` from Ctrl-C) requests `interrupt`, which the computation checks
-/// once per SQP iteration; its exception comes back with the computation's result once
-/// that has stopped, for the caller to raise (with the partial result attached). Without a
+/// (`KeyboardInterrupt` from Ctrl-C) requests the computation's [`Interrupt`] (it checks it
+/// once per SQP iteration); once the computation has stopped that exception is raised,
+/// with `partial.1` of what it returned attached as attribute `partial.0`. Without a
 /// signal this is [`detach`] with a thread hop. The computation must not touch Python.
-pub fn run_interruptible<T, F>(
+pub fn run_interruptible<'py, T, F, P>(py: Python<'py>, f: F, partial: (&str, P)) -> PyResult<T>
+where
+    T: Send,
+    F: Send + FnOnce(&Interrupt) -> fbknee_core::Result<T>,
+    P: FnOnce(T) -> PyResult<Bound<'py, PyAny>>,
+{
+    let interrupt = Interrupt::new();
+    let flag = interrupt.clone();
+    let (result, signal) = wait_checking_signals(py, &interrupt, move || f(&flag));
+    match signal {
+        None => result,
+        Some(signal) => {
+            if let Ok(done) = result {
+                signal.value(py).setattr(partial.0, (partial.1)(done)?)?;
+            }
+            Err(signal)
+        }
+    }
+}
+
+/// [`run_interruptible`]'s wait: `f`'s result, and the exception of a signal that arrived
+/// meanwhile (it requested `interrupt`).
+fn wait_checking_signals<T, F>(
     py: Python<'_>,
     interrupt: &Interrupt,
     f: F,

@@ -490,7 +490,9 @@ fn run_starts(
         let p = if k == 0 {
             &prob
         } else {
-            own = GaitProblem::new(gait.clone())?.with_interrupt(prob.interrupt().cloned());
+            // a copy with a fresh residual cache (rebuilding it would evaluate the
+            // built-in start again)
+            own = prob.clone();
             &own
         };
         let t = std::time::Instant::now();
