@@ -162,7 +162,7 @@ pub fn check_finite(what: &str, xs: &[f64]) -> Result<()> {
 }
 
 /// Checks the length of an input slice.
-pub fn check_len(what: &str, xs: &[f64], expected: usize) -> Result<()> {
+pub fn check_len<X>(what: &str, xs: &[X], expected: usize) -> Result<()> {
     if xs.len() != expected {
         return Err(Error::DimensionMismatch {
             what: what.into(),

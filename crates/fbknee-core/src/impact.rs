@@ -16,18 +16,19 @@ use serde::Serialize;
 
 use crate::dynamics::{Biped, BipedData, Contact};
 use crate::error::{Error, Result};
+use crate::scalar::{LinearSystem, Real};
 
 /// The impulse at one contact.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ContactImpulse {
+pub struct ContactImpulse<T: Real = f64> {
     /// `flat`, `heel` or `toe`.
     pub kind: &'static str,
     /// Leg index (0 for leg 1).
     pub leg: usize,
     /// `(ix, iy)` world impulse, plus the couple about the sole point for a flat contact.
-    pub impulse: Vec<f64>,
+    pub impulse: Vec<T>,
     /// For a flat contact: centre of pressure relative to the ankle, `couple / iy`.
-    pub cop_x: Option<f64>,
+    pub cop_x: Option<T>,
 }
 
 /// The checks of an impact's physical validity (each `true` when it holds).
@@ -54,19 +55,21 @@ impl ImpactValidity {
 }
 
 /// The outcome of an impact.
+///
+/// Generic over the kernel's scalar; the validity checks are on the real parts.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Impact {
+pub struct Impact<T: Real = f64> {
     /// Velocities just after.
-    pub xd_plus: Vec<f64>,
+    pub xd_plus: Vec<T>,
     /// Loop impulses (x, y per knee).
-    pub loop_impulses: Vec<f64>,
+    pub loop_impulses: Vec<T>,
     /// The impulse at each contact constrained after the impact, in the order given.
-    pub contacts: Vec<ContactImpulse>,
+    pub contacts: Vec<ContactImpulse<T>>,
     /// Kinetic energy before and after.
-    pub kinetic: [f64; 2],
+    pub kinetic: [T; 2],
     /// Vertical velocities of the heel and toe of each leg after the impact
     /// `[[heel1, toe1], [heel2, toe2]]`.
-    pub foot_vy_plus: [[f64; 2]; 2],
+    pub foot_vy_plus: [[T; 2]; 2],
     /// Validity checks (with the model's friction coefficient).
     pub validity: ImpactValidity,
 }
@@ -85,14 +88,14 @@ impl Biped {
     /// before and end here (the taking-off foot): their points (heel and toe of a flat
     /// contact, the pivot otherwise) must move upwards after the impact. A contact both in
     /// `after` and in `leaving`, or twice in `leaving`, is an `InvalidParameter`.
-    pub fn impact(
+    pub fn impact<T: Real>(
         &self,
-        x: &[f64],
-        xd_minus: &[f64],
+        x: &[T],
+        xd_minus: &[T],
         after: &[Contact],
         leaving: &[Contact],
-        data: &mut BipedData,
-    ) -> Result<Impact> {
+        data: &mut BipedData<T>,
+    ) -> Result<Impact<T>> {
         for (i, c) in leaving.iter().enumerate() {
             let clash = if after.contains(c) {
                 Some("both stays (`after`) and leaves")
@@ -112,18 +115,15 @@ impl Biped {
         let (k, jd) = self.kkt_matrix(x, xd_minus, after, data)?;
         let m = jd.len();
         let n = self.n();
-        let mut rhs = DVector::zeros(n + m);
+        let mut sol = DVector::zeros(n + m);
         let p = &data.mass_matrix * DVector::from_column_slice(xd_minus);
-        rhs.rows_mut(0, n).copy_from(&p);
-        let sol = k.lu().solve(&rhs).ok_or_else(|| Error::Singular {
-            what: "impact KKT matrix".into(),
-        })?;
-        if sol.iter().any(|v| !v.is_finite()) {
+        sol.rows_mut(0, n).copy_from(&p);
+        if !LinearSystem::new(n + m, |r, c| k[(r, c)]).solve(sol.as_mut_slice()) {
             return Err(Error::Singular {
                 what: "impact KKT matrix".into(),
             });
         }
-        let xd_plus: Vec<f64> = sol.rows(0, n).iter().copied().collect();
+        let xd_plus: Vec<T> = sol.rows(0, n).iter().copied().collect();
         let nl = self.n_loop();
         let loop_impulses = sol.rows(n, nl).iter().copied().collect();
         let mut contacts = Vec::new();
@@ -137,16 +137,17 @@ impl Biped {
             leaving_upwards: true,
         };
         for &c in after {
-            let imp: Vec<f64> = sol.rows(row, c.rows()).iter().copied().collect();
+            let imp: Vec<T> = sol.rows(row, c.rows()).iter().copied().collect();
             row += c.rows();
             let (kind, cop) = match c {
                 Contact::Flat(_) => ("flat", Some(imp[2] / imp[1])),
                 Contact::Heel(_) => ("heel", None),
                 Contact::Toe(_) => ("toe", None),
             };
-            validity.normal_impulse_positive &= imp[1] >= 0.0;
-            validity.friction_cone &= imp[0].abs() <= mu * imp[1];
-            if let Some(cx) = cop {
+            let (ix, iy) = (imp[0].re(), imp[1].re());
+            validity.normal_impulse_positive &= iy >= 0.0;
+            validity.friction_cone &= ix.abs() <= mu * iy;
+            if let Some(cx) = cop.map(|v| v.re()) {
                 validity.cop_inside_foot &=
                     cx >= -f.heel_to_ankle && cx <= f.length - f.heel_to_ankle;
             }
@@ -157,7 +158,7 @@ impl Biped {
                 cop_x: cop,
             });
         }
-        let mut foot_vy_plus = [[0.0; 2]; 2];
+        let mut foot_vy_plus = [[T::zero(); 2]; 2];
         for (leg, v) in foot_vy_plus.iter_mut().enumerate() {
             let lp = self.leg_points(leg);
             *v = [
@@ -167,6 +168,7 @@ impl Biped {
         }
         for &c in leaving {
             let vy = foot_vy_plus[c.leg()];
+            let vy = [vy[0].re(), vy[1].re()];
             validity.leaving_upwards &= match c {
                 Contact::Flat(_) => vy[0] >= 0.0 && vy[1] >= 0.0,
                 Contact::Heel(_) => vy[0] >= 0.0,

@@ -23,6 +23,7 @@ pub mod kinematics;
 pub mod math;
 pub mod model;
 pub mod optim;
+pub mod scalar;
 pub mod sweep;
 
 pub use error::{Error, Result};

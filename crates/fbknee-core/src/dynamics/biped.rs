@@ -15,8 +15,9 @@ use nalgebra::{DMatrix, DVector};
 use super::chain::{Chain, Trig};
 use crate::error::{check_finite, check_len, Result};
 use crate::kinematics::knee::Knee;
-use crate::math::Vec2;
+use crate::math::{Vec2, V2};
 use crate::model::Model;
+use crate::scalar::Real;
 
 /// Which leg: 0 is leg 1 (stance or front), 1 is leg 2.
 pub type Leg = usize;
@@ -171,20 +172,22 @@ pub struct Biped {
 }
 
 /// Buffers and results of [`Biped::compute`], allocated once per biped.
+///
+/// Generic over the kernel's scalar (`f64` for values, a dual number for derivatives).
 #[derive(Debug, Clone)]
-pub struct BipedData {
+pub struct BipedData<T: Real = f64> {
     /// Mass matrix `A(x)`, n×n, symmetric positive definite.
-    pub mass_matrix: DMatrix<f64>,
+    pub mass_matrix: DMatrix<T>,
     /// Bias `h(x, ẋ)`: Coriolis, centrifugal and gravity terms, n.
-    pub bias: DVector<f64>,
+    pub bias: DVector<T>,
     /// The gravity part of the bias, n.
-    pub gravity: DVector<f64>,
-    /// `D_Gamma`, n×6: column i is the gradient of joint variable i.
-    pub actuation: DMatrix<f64>,
+    pub gravity: DVector<T>,
+    /// `D_Gamma`, n×6: column i is the gradient of joint variable i (constant).
+    pub actuation: DMatrix<T>,
     /// Loop-closure Jacobian, (2 × knees with bars)×n.
-    pub loop_jacobian: DMatrix<f64>,
+    pub loop_jacobian: DMatrix<T>,
     /// `J̇_loop ẋ`.
-    pub loop_bias: DVector<f64>,
+    pub loop_bias: DVector<T>,
 }
 
 /// A ground contact of one foot (SPEC §6).
@@ -396,7 +399,7 @@ impl Biped {
     }
 
     /// Fresh buffers for [`Biped::compute`].
-    pub fn data(&self) -> BipedData {
+    pub fn data<T: Real>(&self) -> BipedData<T> {
         let n = self.n();
         BipedData {
             mass_matrix: DMatrix::zeros(n, n),
@@ -409,15 +412,18 @@ impl Biped {
     }
 
     /// Checks the length and finiteness of a state vector.
-    pub fn check_state(&self, what: &str, x: &[f64]) -> Result<()> {
+    pub fn check_state<T: Real>(&self, what: &str, x: &[T]) -> Result<()> {
         check_len(what, x, self.n())?;
-        check_finite(what, x)
+        if x.iter().any(|v| !v.re().is_finite()) {
+            check_finite(what, &crate::scalar::re_vec(x))?;
+        }
+        Ok(())
     }
 
     /// The accessors' precondition: `v` has [`Biped::n`] entries (a clear panic instead of
     /// an index out of bounds deep inside, or a silently ignored tail).
     #[track_caller]
-    pub(crate) fn assert_len(&self, what: &str, v: &[f64]) {
+    pub(crate) fn assert_len<T>(&self, what: &str, v: &[T]) {
         assert!(
             v.len() == self.n(),
             "Biped: `{what}` has {} entries, expected {}",
@@ -427,18 +433,18 @@ impl Biped {
     }
 
     /// Fills `data` with `A(x)`, `h(x, ẋ)`, gravity, `D_Gamma`, `J_loop`, `J̇_loop ẋ`.
-    pub fn compute(&self, x: &[f64], xd: &[f64], data: &mut BipedData) -> Result<()> {
+    pub fn compute<T: Real>(&self, x: &[T], xd: &[T], data: &mut BipedData<T>) -> Result<()> {
         self.compute_with_trig(x, xd, data).map(|_| ())
     }
 
     /// [`Biped::compute`], handing back the [`Trig`] table of `x` it used (for the
     /// contacts of the same state).
-    pub(crate) fn compute_with_trig(
+    pub(crate) fn compute_with_trig<T: Real>(
         &self,
-        x: &[f64],
-        xd: &[f64],
-        data: &mut BipedData,
-    ) -> Result<Trig> {
+        x: &[T],
+        xd: &[T],
+        data: &mut BipedData<T>,
+    ) -> Result<Trig<T>> {
         self.check_state("x", x)?;
         self.check_state("xd", xd)?;
         let t = Trig::new(x);
@@ -447,18 +453,18 @@ impl Biped {
     }
 
     /// [`Biped::compute`] without argument checks (sizes are `debug_assert`ed).
-    pub fn compute_unchecked(&self, x: &[f64], xd: &[f64], data: &mut BipedData) {
+    pub fn compute_unchecked<T: Real>(&self, x: &[T], xd: &[T], data: &mut BipedData<T>) {
         debug_assert_eq!(x.len(), self.n());
         self.compute_trig(&Trig::new(x), xd, data);
     }
 
     /// [`Biped::compute_unchecked`] from the [`Trig`] table of `x`.
-    pub(crate) fn compute_trig(&self, t: &Trig, xd: &[f64], data: &mut BipedData) {
+    pub(crate) fn compute_trig<T: Real>(&self, t: &Trig<T>, xd: &[T], data: &mut BipedData<T>) {
         debug_assert_eq!(xd.len(), self.n());
         let g = self.model.gravity;
-        data.mass_matrix.fill(0.0);
-        data.bias.fill(0.0);
-        data.gravity.fill(0.0);
+        data.mass_matrix.fill(T::zero());
+        data.bias.fill(T::zero());
+        data.gravity.fill(T::zero());
         for b in &self.bodies {
             b.com.add_point_mass(
                 b.mass,
@@ -470,7 +476,7 @@ impl Biped {
                 &mut data.gravity,
             );
             if let Some(k) = b.angle {
-                data.mass_matrix[(k, k)] += b.inertia;
+                data.mass_matrix[(k, k)] += T::cst(b.inertia);
             }
         }
         self.loops_into_trig(t, xd, &mut data.loop_jacobian, &mut data.loop_bias);
@@ -478,22 +484,22 @@ impl Biped {
     }
 
     /// Writes the loop Jacobian rows (from row 0) and `J̇_loop ẋ` into `jac`, `jdxd`.
-    pub fn loops_into(
+    pub fn loops_into<T: Real>(
         &self,
-        x: &[f64],
-        xd: &[f64],
-        jac: &mut DMatrix<f64>,
-        jdxd: &mut DVector<f64>,
+        x: &[T],
+        xd: &[T],
+        jac: &mut DMatrix<T>,
+        jdxd: &mut DVector<T>,
     ) {
         self.loops_into_trig(&Trig::new(x), xd, jac, jdxd);
     }
 
-    pub(crate) fn loops_into_trig(
+    pub(crate) fn loops_into_trig<T: Real>(
         &self,
-        t: &Trig,
-        xd: &[f64],
-        jac: &mut DMatrix<f64>,
-        jdxd: &mut DVector<f64>,
+        t: &Trig<T>,
+        xd: &[T],
+        jac: &mut DMatrix<T>,
+        jdxd: &mut DVector<T>,
     ) {
         for (i, l) in self.loops.iter().enumerate() {
             l.jacobian_into_trig(t, jac, 2 * i);
@@ -504,27 +510,28 @@ impl Biped {
     }
 
     /// `D_Gamma` (n×6): column i holds the coefficients of joint variable i (SPEC §5).
-    pub fn actuation_into(&self, d: &mut DMatrix<f64>) {
-        d.fill(0.0);
+    pub fn actuation_into<T: Real>(&self, d: &mut DMatrix<T>) {
+        d.fill(T::zero());
+        let one = T::one();
         let form = self.knee.motor_form();
         let [l1, l2] = self.layout.legs;
         // ankle: q_foot - q_shin
         for (col, lc) in [(0, l1), (1, l2)] {
-            d[(lc.foot, col)] += 1.0;
-            d[(lc.shin, col)] -= 1.0;
+            d[(lc.foot, col)] += one;
+            d[(lc.shin, col)] -= one;
         }
         // hip: q_thigh - q_trunk
         for (col, lc) in [(3, l1), (4, l2)] {
-            d[(lc.thigh, col)] += 1.0;
-            d[(self.layout.trunk, col)] -= 1.0;
+            d[(lc.thigh, col)] += one;
+            d[(self.layout.trunk, col)] -= one;
         }
         // knee: the motor's linear form in (q_shin, q_thigh, q_b, q_d)
         for (col, lc) in [(2, l1), (5, l2)] {
-            d[(lc.shin, col)] += form[0];
-            d[(lc.thigh, col)] += form[1];
+            d[(lc.shin, col)] += T::cst(form[0]);
+            d[(lc.thigh, col)] += T::cst(form[1]);
             if let Some([ib, id]) = lc.bars {
-                d[(ib, col)] += form[2];
-                d[(id, col)] += form[3];
+                d[(ib, col)] += T::cst(form[2]);
+                d[(id, col)] += T::cst(form[3]);
             }
         }
     }
@@ -557,13 +564,13 @@ impl Biped {
     }
 
     /// [`Biped::contact_into`] from the [`Trig`] table of `x` (the same values).
-    pub(crate) fn contact_into_trig(
+    pub(crate) fn contact_into_trig<T: Real>(
         &self,
         c: Contact,
-        t: &Trig,
-        xd: &[f64],
-        jac: &mut DMatrix<f64>,
-        jdxd: &mut DVector<f64>,
+        t: &Trig<T>,
+        xd: &[T],
+        jac: &mut DMatrix<T>,
+        jdxd: &mut DVector<T>,
         row: usize,
     ) {
         let (chain, flat) = self.contact_chain(c);
@@ -573,10 +580,10 @@ impl Biped {
         jdxd[row + 1] = jd.y;
         if flat {
             for j in 0..jac.ncols() {
-                jac[(row + 2, j)] = 0.0;
+                jac[(row + 2, j)] = T::zero();
             }
-            jac[(row + 2, self.layout.legs[c.leg()].foot)] = 1.0;
-            jdxd[row + 2] = 0.0;
+            jac[(row + 2, self.layout.legs[c.leg()].foot)] = T::one();
+            jdxd[row + 2] = T::zero();
         }
     }
 
@@ -594,12 +601,12 @@ impl Biped {
     }
 
     /// [`Biped::contact_jacobian`] from the [`Trig`] table of `x`.
-    pub(crate) fn contact_jacobian_trig(
+    pub(crate) fn contact_jacobian_trig<T: Real>(
         &self,
         c: Contact,
-        t: &Trig,
-        xd: &[f64],
-    ) -> (DMatrix<f64>, DVector<f64>) {
+        t: &Trig<T>,
+        xd: &[T],
+    ) -> (DMatrix<T>, DVector<T>) {
         let mut j = DMatrix::zeros(c.rows(), self.n());
         let mut jd = DVector::zeros(c.rows());
         self.contact_into_trig(c, t, xd, &mut j, &mut jd, 0);
@@ -662,29 +669,29 @@ impl Biped {
     /// Acceleration of the robot's centre of mass.
     ///
     /// Panics unless `x`, `xd`, `xdd` have [`Biped::n`] entries (check with [`Biped::check_state`]).
-    pub fn com_acceleration(&self, x: &[f64], xd: &[f64], xdd: &[f64]) -> Vec2 {
+    pub fn com_acceleration<T: Real>(&self, x: &[T], xd: &[T], xdd: &[T]) -> V2<T> {
         self.assert_len("x", x);
         self.assert_len("xd", xd);
         self.assert_len("xdd", xdd);
-        let mut s = Vec2::zeros();
+        let mut s = V2::zeros();
         for b in &self.bodies {
-            s += b.com.acceleration(x, xd, xdd) * b.mass;
+            s += b.com.acceleration(x, xd, xdd) * T::cst(b.mass);
         }
-        s / self.total_mass
+        s / T::cst(self.total_mass)
     }
 
     /// Kinetic energy `1/2 sum (m |v|² + I ω²)`.
     ///
     /// Panics unless `x`, `xd` have [`Biped::n`] entries (check with [`Biped::check_state`]).
-    pub fn kinetic_energy(&self, x: &[f64], xd: &[f64]) -> f64 {
+    pub fn kinetic_energy<T: Real>(&self, x: &[T], xd: &[T]) -> T {
         self.assert_len("x", x);
         self.assert_len("xd", xd);
-        let mut t = 0.0;
+        let mut t = T::zero();
         for b in &self.bodies {
             let vc = b.com.velocity(x, xd);
-            t += 0.5 * b.mass * vc.norm_squared();
+            t += T::cst(0.5 * b.mass) * vc.norm_squared();
             if let Some(k) = b.angle {
-                t += 0.5 * b.inertia * xd[k] * xd[k];
+                t += T::cst(0.5 * b.inertia) * xd[k] * xd[k];
             }
         }
         t
@@ -773,7 +780,7 @@ impl Biped {
     /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
     pub fn joint_variables(&self, x: &[f64]) -> [f64; 6] {
         self.assert_len("x", x);
-        let mut d = DMatrix::zeros(self.n(), 6);
+        let mut d = DMatrix::<f64>::zeros(self.n(), 6);
         self.actuation_into(&mut d);
         let mut out = [0.0; 6];
         for (i, o) in out.iter_mut().enumerate() {

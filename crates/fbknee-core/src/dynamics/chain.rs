@@ -7,12 +7,20 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::math::{perp, u, v, Vec2};
+use crate::math::{perp, Vec2, V2};
+use crate::scalar::Real;
 
 /// `R(q) r = r.x u(q) + r.y v(q)`.
 #[inline]
-pub fn rot(q: f64, r: &Vec2) -> Vec2 {
-    u(q) * r.x + v(q) * r.y
+pub fn rot<T: Real>(q: T, r: &Vec2) -> V2<T> {
+    rot_cs(q.cos(), q.sin(), r)
+}
+
+/// `R(q) r` from `cos q`, `sin q` (the same rounding as [`rot`] for `f64`).
+#[inline]
+fn rot_cs<T: Real>(c: T, s: T, r: &Vec2) -> V2<T> {
+    let (rx, ry) = (T::cst(r.x), T::cst(r.y));
+    V2::new(c * rx + -s * ry, s * rx + c * ry)
 }
 
 /// Maximum number of angle terms in a chain.
@@ -26,18 +34,18 @@ pub const MAX_COORDS: usize = 16;
 /// share them instead of calling `sin`/`cos` per term. Results are bitwise identical to
 /// the per-term evaluation ([`rot`]).
 #[derive(Debug, Clone, Copy)]
-pub struct Trig {
-    cos: [f64; MAX_COORDS],
-    sin: [f64; MAX_COORDS],
+pub struct Trig<T: Real = f64> {
+    cos: [T; MAX_COORDS],
+    sin: [T; MAX_COORDS],
 }
 
-impl Trig {
+impl<T: Real> Trig<T> {
     /// The table of `x` (at most [`MAX_COORDS`] entries).
-    pub fn new(x: &[f64]) -> Trig {
+    pub fn new(x: &[T]) -> Trig<T> {
         assert!(x.len() <= MAX_COORDS, "Trig: {} coordinates", x.len());
         let mut t = Trig {
-            cos: [1.0; MAX_COORDS],
-            sin: [0.0; MAX_COORDS],
+            cos: [T::one(); MAX_COORDS],
+            sin: [T::zero(); MAX_COORDS],
         };
         for (k, q) in x.iter().enumerate() {
             t.cos[k] = q.cos();
@@ -48,9 +56,8 @@ impl Trig {
 
     /// `R(x_k) r`, as [`rot`] computes it.
     #[inline]
-    pub fn rot(&self, k: usize, r: &Vec2) -> Vec2 {
-        let (c, s) = (self.cos[k], self.sin[k]);
-        Vec2::new(c, s) * r.x + Vec2::new(-s, c) * r.y
+    pub fn rot(&self, k: usize, r: &Vec2) -> V2<T> {
+        rot_cs(self.cos[k], self.sin[k], r)
     }
 }
 
@@ -126,10 +133,10 @@ impl Chain {
     }
 
     /// Position at `x`.
-    pub fn position(&self, x: &[f64]) -> Vec2 {
+    pub fn position<T: Real>(&self, x: &[T]) -> V2<T> {
         let mut p = match self.hip {
-            Some((ix, iy)) => Vec2::new(x[ix], x[iy]),
-            None => Vec2::zeros(),
+            Some((ix, iy)) => V2::new(x[ix], x[iy]),
+            None => V2::zeros(),
         };
         for &(k, r) in self.terms() {
             p += rot(x[k], &r);
@@ -138,10 +145,10 @@ impl Chain {
     }
 
     /// Velocity `J ẋ`.
-    pub fn velocity(&self, x: &[f64], xd: &[f64]) -> Vec2 {
+    pub fn velocity<T: Real>(&self, x: &[T], xd: &[T]) -> V2<T> {
         let mut p = match self.hip {
-            Some((ix, iy)) => Vec2::new(xd[ix], xd[iy]),
-            None => Vec2::zeros(),
+            Some((ix, iy)) => V2::new(xd[ix], xd[iy]),
+            None => V2::zeros(),
         };
         for &(k, r) in self.terms() {
             p += rot(x[k], &perp(&r)) * xd[k];
@@ -150,51 +157,51 @@ impl Chain {
     }
 
     /// `J̇ ẋ = -sum_k q̇_k² R(q_k) r_k`.
-    pub fn jdot_xd(&self, x: &[f64], xd: &[f64]) -> Vec2 {
+    pub fn jdot_xd<T: Real>(&self, x: &[T], xd: &[T]) -> V2<T> {
         self.jdot_xd_with(|k, r| rot(x[k], r), xd)
     }
 
     /// Acceleration `J ẍ + J̇ ẋ`.
-    pub fn acceleration(&self, x: &[f64], xd: &[f64], xdd: &[f64]) -> Vec2 {
+    pub fn acceleration<T: Real>(&self, x: &[T], xd: &[T], xdd: &[T]) -> V2<T> {
         self.velocity(x, xdd) + self.jdot_xd(x, xd)
     }
 
     /// [`Chain::jdot_xd`] from a [`Trig`] table of `x`.
-    pub fn jdot_xd_trig(&self, t: &Trig, xd: &[f64]) -> Vec2 {
+    pub fn jdot_xd_trig<T: Real>(&self, t: &Trig<T>, xd: &[T]) -> V2<T> {
         self.jdot_xd_with(|k, r| t.rot(k, r), xd)
     }
 
     /// [`Chain::jacobian_into`] from a [`Trig`] table of `x`.
-    pub fn jacobian_into_trig(&self, t: &Trig, jac: &mut DMatrix<f64>, row: usize) {
+    pub fn jacobian_into_trig<T: Real>(&self, t: &Trig<T>, jac: &mut DMatrix<T>, row: usize) {
         self.jacobian_with(|k, r| t.rot(k, r), jac, row);
     }
 
     /// Writes the 2×n Jacobian into rows `row`, `row + 1` of `jac` (other columns zeroed).
-    pub fn jacobian_into(&self, x: &[f64], jac: &mut DMatrix<f64>, row: usize) {
+    pub fn jacobian_into<T: Real>(&self, x: &[T], jac: &mut DMatrix<T>, row: usize) {
         self.jacobian_with(|k, r| rot(x[k], r), jac, row);
     }
 
-    fn jdot_xd_with(&self, rot: impl Fn(usize, &Vec2) -> Vec2, xd: &[f64]) -> Vec2 {
-        let mut p = Vec2::zeros();
+    fn jdot_xd_with<T: Real>(&self, rot: impl Fn(usize, &Vec2) -> V2<T>, xd: &[T]) -> V2<T> {
+        let mut p = V2::zeros();
         for &(k, r) in self.terms() {
             p -= rot(k, &r) * (xd[k] * xd[k]);
         }
         p
     }
 
-    fn jacobian_with(
+    fn jacobian_with<T: Real>(
         &self,
-        rot: impl Fn(usize, &Vec2) -> Vec2,
-        jac: &mut DMatrix<f64>,
+        rot: impl Fn(usize, &Vec2) -> V2<T>,
+        jac: &mut DMatrix<T>,
         row: usize,
     ) {
         for j in 0..jac.ncols() {
-            jac[(row, j)] = 0.0;
-            jac[(row + 1, j)] = 0.0;
+            jac[(row, j)] = T::zero();
+            jac[(row + 1, j)] = T::zero();
         }
         if let Some((ix, iy)) = self.hip {
-            jac[(row, ix)] = 1.0;
-            jac[(row + 1, iy)] = 1.0;
+            jac[(row, ix)] = T::one();
+            jac[(row + 1, iy)] = T::one();
         }
         for &(k, r) in self.terms() {
             let c = rot(k, &perp(&r));
@@ -208,30 +215,31 @@ impl Chain {
     /// into `grav`. Only the structurally non-zero columns are visited. `t` is the
     /// [`Trig`] table of the state's positions.
     #[allow(clippy::too_many_arguments)]
-    pub fn add_point_mass(
+    pub fn add_point_mass<T: Real>(
         &self,
         m: f64,
         gravity: f64,
-        t: &Trig,
-        xd: &[f64],
-        a: &mut DMatrix<f64>,
-        h: &mut DVector<f64>,
-        grav: &mut DVector<f64>,
+        t: &Trig<T>,
+        xd: &[T],
+        a: &mut DMatrix<T>,
+        h: &mut DVector<T>,
+        grav: &mut DVector<T>,
     ) {
         // Columns of J: (index, 2-vector).
-        let mut cols: [(usize, Vec2); MAX_TERMS + 2] = [(0, Vec2::zeros()); MAX_TERMS + 2];
+        let mut cols: [(usize, V2<T>); MAX_TERMS + 2] = [(0, V2::zeros()); MAX_TERMS + 2];
         let mut nc = 0;
         if let Some((ix, iy)) = self.hip {
-            cols[0] = (ix, Vec2::new(1.0, 0.0));
-            cols[1] = (iy, Vec2::new(0.0, 1.0));
+            cols[0] = (ix, V2::new(T::one(), T::zero()));
+            cols[1] = (iy, V2::new(T::zero(), T::one()));
             nc = 2;
         }
+        let m = T::cst(m);
         for &(k, r) in self.terms() {
             cols[nc] = (k, t.rot(k, &perp(&r)));
             nc += 1;
         }
         let jdxd = self.jdot_xd_trig(t, xd);
-        let g = Vec2::new(0.0, gravity);
+        let g = V2::new(T::zero(), T::cst(gravity));
         for i in 0..nc {
             let (ki, ci) = cols[i];
             for &(kj, cj) in &cols[..nc] {

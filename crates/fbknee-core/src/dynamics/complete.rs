@@ -8,20 +8,20 @@ use nalgebra::{DMatrix, DVector};
 
 use super::biped::{Biped, Contact};
 use super::chain::Trig;
-use super::small_lu::SmallLu;
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::kinematics::leg::FlexionBranch;
-use crate::math::Vec2;
+use crate::math::{lift2, Vec2, V2};
+use crate::scalar::{LinearSystem, Real};
 
-/// A full state.
+/// A full state (generic over the kernel's scalar).
 #[derive(Debug, Clone, PartialEq)]
-pub struct State {
+pub struct State<T: Real = f64> {
     /// Positions `x` (SPEC order).
-    pub x: Vec<f64>,
+    pub x: Vec<T>,
     /// Velocities `ẋ`.
-    pub xd: Vec<f64>,
+    pub xd: Vec<T>,
     /// Accelerations `ẍ`.
-    pub xdd: Vec<f64>,
+    pub xdd: Vec<T>,
 }
 
 /// Names of the single-support independent coordinates.
@@ -32,13 +32,13 @@ pub const SINGLE_SUPPORT_COORDS: [&str; 6] = [
 pub const DOUBLE_SUPPORT_COORDS: [&str; 5] =
     ["q_foot1", "q_foot2", "q_shin1", "q_thigh1", "q_trunk"];
 
-fn check3(what: &str, q: &[f64], qd: &[f64], qdd: &[f64], n: usize) -> Result<()> {
+fn check3<T: Real>(what: &str, q: &[T], qd: &[T], qdd: &[T], n: usize) -> Result<()> {
     for (suffix, a) in [("", q), ("d", qd), ("dd", qdd)] {
         // The name is only built for an error: this runs for every gait sample.
-        if a.len() != n || a.iter().any(|v| !v.is_finite()) {
+        if a.len() != n || a.iter().any(|v| !v.re().is_finite()) {
             let name = format!("{what}{suffix}");
             check_len(&name, a, n)?;
-            check_finite(&name, a)?;
+            check_finite(&name, &crate::scalar::re_vec(a))?;
         }
     }
     Ok(())
@@ -46,7 +46,13 @@ fn check3(what: &str, q: &[f64], qd: &[f64], qdd: &[f64], n: usize) -> Result<()
 
 impl Biped {
     /// Sets the bar angles of `leg` (and their rates) from its shin and thigh.
-    fn fill_bars(&self, leg: usize, x: &mut [f64], xd: &mut [f64], xdd: &mut [f64]) -> Result<()> {
+    fn fill_bars<T: Real>(
+        &self,
+        leg: usize,
+        x: &mut [T],
+        xd: &mut [T],
+        xdd: &mut [T],
+    ) -> Result<()> {
         let lc = self.layout().legs[leg];
         let Some([ib, id]) = lc.bars else {
             return Ok(());
@@ -64,10 +70,10 @@ impl Biped {
     }
 
     /// Places the hip so that the chain `anchor` sits at `target` (position only).
-    fn place_hip(&self, anchor: &super::chain::Chain, target: Vec2, x: &mut [f64]) {
+    fn place_hip<T: Real>(&self, anchor: &super::chain::Chain, target: V2<T>, x: &mut [T]) {
         let (ix, iy) = (self.layout().hip_x, self.layout().hip_y);
-        x[ix] = 0.0;
-        x[iy] = 0.0;
+        x[ix] = T::zero();
+        x[iy] = T::zero();
         let p0 = anchor.position(x);
         x[ix] = target.x - p0.x;
         x[iy] = target.y - p0.y;
@@ -76,23 +82,23 @@ impl Biped {
     /// Stacks the loop rows and the contacts' rows: `(J, J̇ ẋ)`.
     ///
     /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
-    pub fn constraint_jacobian(
+    pub fn constraint_jacobian<T: Real>(
         &self,
-        x: &[f64],
-        xd: &[f64],
+        x: &[T],
+        xd: &[T],
         contacts: &[Contact],
-    ) -> (DMatrix<f64>, DVector<f64>) {
+    ) -> (DMatrix<T>, DVector<T>) {
         self.assert_len("x", x);
         self.constraint_jacobian_trig(&Trig::new(x), xd, contacts)
     }
 
     /// [`Biped::constraint_jacobian`] from the [`Trig`] table of `x`.
-    fn constraint_jacobian_trig(
+    fn constraint_jacobian_trig<T: Real>(
         &self,
-        t: &Trig,
-        xd: &[f64],
+        t: &Trig<T>,
+        xd: &[T],
         contacts: &[Contact],
-    ) -> (DMatrix<f64>, DVector<f64>) {
+    ) -> (DMatrix<T>, DVector<T>) {
         let nl = self.n_loop();
         let m = nl + contacts.iter().map(|c| c.rows()).sum::<usize>();
         let mut j = DMatrix::zeros(m, self.n());
@@ -110,19 +116,19 @@ impl Biped {
     /// `contacts` (and the loops) for the dependent entries `dep`.
     ///
     /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
-    pub fn complete_rates(
+    pub fn complete_rates<T: Real>(
         &self,
-        x: &[f64],
+        x: &[T],
         contacts: &[Contact],
         dep: &[usize],
-        xd: &mut [f64],
-        xdd: &mut [f64],
+        xd: &mut [T],
+        xdd: &mut [T],
     ) -> Result<()> {
         self.assert_len("x", x);
         let n = self.n();
         for &i in dep {
-            xd[i] = 0.0;
-            xdd[i] = 0.0;
+            xd[i] = T::zero();
+            xdd[i] = T::zero();
         }
         // One trig table for both passes (J does not depend on ẋ; J̇ ẋ needs the full ẋ).
         let t = Trig::new(x);
@@ -135,13 +141,7 @@ impl Biped {
             });
         }
         let nd = dep.len();
-        let mut lu = SmallLu::for_system(nd, "dependent coordinates")?;
-        for (c, &k) in dep.iter().enumerate() {
-            for r in 0..nd {
-                lu.set(r, c, j[(r, k)]);
-            }
-        }
-        lu.factor();
+        let lu = LinearSystem::new(nd, |r, c| j[(r, dep[c])]);
         let singular = || Error::Singular {
             what:
                 "constraint Jacobian of the dependent coordinates (a straight leg or aligned bars)"
@@ -149,7 +149,7 @@ impl Biped {
         };
         // Velocity: J ẋ = 0 with the dependent part zero so far.
         let mut sol = -(&j * DVector::from_column_slice(xd));
-        if !lu.solve(sol.as_mut_slice()) || sol.iter().any(|v| !v.is_finite()) {
+        if !lu.solve(sol.as_mut_slice()) {
             return Err(singular());
         }
         for (k, &i) in dep.iter().enumerate() {
@@ -170,13 +170,19 @@ impl Biped {
 
     /// Single support on the flat foot of leg 1, its ankle at `(0, H_p)` (SPEC §1):
     /// `q = [q_foot2, q_shin1, q_thigh1, q_thigh2, q_shin2, q_trunk]` and rates.
-    pub fn complete_single_support(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> Result<State> {
+    pub fn complete_single_support<T: Real>(
+        &self,
+        q: &[T],
+        qd: &[T],
+        qdd: &[T],
+    ) -> Result<State<T>> {
         check3("q", q, qd, qdd, 6)?;
         let n = self.n();
         let lay = *self.layout();
         let [l1, l2] = lay.legs;
         let idx = [l2.foot, l1.shin, l1.thigh, l2.thigh, l2.shin, lay.trunk];
-        let (mut x, mut xd, mut xdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let z = T::zero();
+        let (mut x, mut xd, mut xdd) = (vec![z; n], vec![z; n], vec![z; n]);
         for (k, &i) in idx.iter().enumerate() {
             x[i] = q[k];
             xd[i] = qd[k];
@@ -185,7 +191,11 @@ impl Biped {
         self.fill_bars(0, &mut x, &mut xd, &mut xdd)?;
         self.fill_bars(1, &mut x, &mut xd, &mut xdd)?;
         let hp = self.model().foot.ankle_height;
-        self.place_hip(&self.leg_points(0).ankle, Vec2::new(0.0, hp), &mut x);
+        self.place_hip(
+            &self.leg_points(0).ankle,
+            lift2(&Vec2::new(0.0, hp)),
+            &mut x,
+        );
         let mut dep = vec![l1.foot, lay.hip_x, lay.hip_y];
         for l in [l1, l2] {
             if let Some(b) = l.bars {
@@ -200,16 +210,16 @@ impl Biped {
     /// the rear foot (leg 2) on its toe at `(L_p - l_p - step, 0)`;
     /// `q = [q_foot1, q_foot2, q_shin1, q_thigh1, q_trunk]` and rates. The rear leg closes
     /// by inverse kinematics with its knee flexion on `rear_branch`.
-    pub fn complete_double_support(
+    pub fn complete_double_support<T: Real>(
         &self,
-        q: &[f64],
-        qd: &[f64],
-        qdd: &[f64],
-        step: f64,
+        q: &[T],
+        qd: &[T],
+        qdd: &[T],
+        step: T,
         rear_branch: FlexionBranch,
-    ) -> Result<State> {
+    ) -> Result<State<T>> {
         check3("q", q, qd, qdd, 5)?;
-        if !step.is_finite() {
+        if !step.re().is_finite() {
             return Err(Error::NotFinite {
                 what: "step".into(),
             });
@@ -219,7 +229,8 @@ impl Biped {
         let [l1, l2] = lay.legs;
         let f = &self.model().foot;
         let idx = [l1.foot, l2.foot, l1.shin, l1.thigh, lay.trunk];
-        let (mut x, mut xd, mut xdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let z = T::zero();
+        let (mut x, mut xd, mut xdd) = (vec![z; n], vec![z; n], vec![z; n]);
         for (k, &i) in idx.iter().enumerate() {
             x[i] = q[k];
             xd[i] = qd[k];
@@ -228,23 +239,23 @@ impl Biped {
         self.fill_bars(0, &mut x, &mut xd, &mut xdd)?;
         self.place_hip(
             &self.leg_points(0).heel,
-            Vec2::new(-f.heel_to_ankle, 0.0),
+            lift2(&Vec2::new(-f.heel_to_ankle, 0.0)),
             &mut x,
         );
         // Rear leg: toe fixed, foot angle given, so the ankle is known.
-        let toe = Vec2::new(f.length - f.heel_to_ankle - step, 0.0);
+        let toe = V2::new(T::cst(f.length - f.heel_to_ankle) - step, T::zero());
         let ankle2 = toe
             - super::chain::rot(
                 x[l2.foot],
                 &Vec2::new(f.length - f.heel_to_ankle, -f.ankle_height),
             );
-        let hip = Vec2::new(x[lay.hip_x], x[lay.hip_y]);
+        let hip = V2::new(x[lay.hip_x], x[lay.hip_y]);
         let (qs2, qt2) = self.leg().inverse(hip, ankle2, rear_branch)?;
         x[l2.shin] = qs2;
         x[l2.thigh] = qt2;
         // Bars of leg 2 (positions only: rates come from the linear solve).
-        let mut zero = vec![0.0; n];
-        let mut zero2 = vec![0.0; n];
+        let mut zero = vec![z; n];
+        let mut zero2 = vec![z; n];
         self.fill_bars(1, &mut x, &mut zero, &mut zero2)?;
         let mut dep = vec![l2.shin, l2.thigh, lay.hip_x, lay.hip_y];
         for l in [l1, l2] {

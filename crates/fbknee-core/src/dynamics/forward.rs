@@ -47,13 +47,13 @@ impl Biped {
     /// The constrained system's KKT matrix `[A -J^T; J 0]` at `(x, ẋ)` (`J` the loops' and
     /// `contacts`' rows; `data` filled at `(x, ẋ)`) and `J̇ ẋ`, shared by the forward
     /// dynamics and the impacts (whose matrix does not depend on `ẋ`).
-    pub(crate) fn kkt_matrix(
+    pub(crate) fn kkt_matrix<T: crate::scalar::Real>(
         &self,
-        x: &[f64],
-        xd: &[f64],
+        x: &[T],
+        xd: &[T],
         contacts: &[Contact],
-        data: &mut BipedData,
-    ) -> Result<(DMatrix<f64>, DVector<f64>)> {
+        data: &mut BipedData<T>,
+    ) -> Result<(DMatrix<T>, DVector<T>)> {
         self.compute(x, xd, data)?;
         let n = self.n();
         let (j, jd) = self.constraint_jacobian(x, xd, contacts);

@@ -9,32 +9,33 @@ use nalgebra::{DMatrix, DVector};
 use super::biped::{Biped, BipedData, Contact};
 use super::small_lu::SmallLu;
 use crate::error::{Error, Result};
+use crate::scalar::{LinearSystem, Real};
 
 /// Forces of single support on the flat foot of leg 1.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SingleSupportForces {
+pub struct SingleSupportForces<T: Real = f64> {
     /// The six torques (SPEC §5 order).
-    pub torques: [f64; 6],
+    pub torques: [T; 6],
     /// Loop multipliers (force on the `d` bar's free end, x and y, per knee).
-    pub loop_forces: Vec<f64>,
+    pub loop_forces: Vec<T>,
     /// Ground reaction `(fx, fy, m)`: world force and couple about the sole point below
     /// the stance ankle.
-    pub reaction: [f64; 3],
+    pub reaction: [T; 3],
     /// Centre of pressure relative to the stance ankle, `m / fy`.
-    pub zmp_x: f64,
+    pub zmp_x: T,
 }
 
 /// Forces of double support on the front heel (leg 1) and the rear toe (leg 2).
 #[derive(Debug, Clone, PartialEq)]
-pub struct DoubleSupportForces {
+pub struct DoubleSupportForces<T: Real = f64> {
     /// The six torques.
-    pub torques: [f64; 6],
+    pub torques: [T; 6],
     /// Loop multipliers.
-    pub loop_forces: Vec<f64>,
+    pub loop_forces: Vec<T>,
     /// Front heel reaction `(fx, fy)`.
-    pub front_heel: [f64; 2],
+    pub front_heel: [T; 2],
     /// Rear toe reaction `(fx, fy)`; `fx` is the prescribed one.
-    pub rear_toe: [f64; 2],
+    pub rear_toe: [T; 2],
 }
 
 /// The reduced single-support model (paper Eq. (22)) at one state: coordinates `x` without
@@ -91,28 +92,72 @@ fn set_columns_t(lu: &mut SmallLu, c0: usize, m: &DMatrix<f64>) {
     }
 }
 
+/// Solves the `n x n` system whose column `c` is `col(c)` (a slice of `n` rows) for `rhs`
+/// ([`LinearSystem`]: the stack LU for `f64`, tangents by the implicit rule otherwise).
+fn solve_columns<T: Real>(
+    n: usize,
+    col: impl Fn(usize, usize) -> T,
+    mut rhs: DVector<T>,
+    what: &str,
+) -> Result<DVector<T>> {
+    if n > super::small_lu::SMALL {
+        return Err(Error::DimensionMismatch {
+            what: format!("{what} (at most {} unknowns)", super::small_lu::SMALL),
+            expected: super::small_lu::SMALL,
+            got: n,
+        });
+    }
+    let lu = LinearSystem::new(n, col);
+    if !lu.solve(rhs.as_mut_slice()) {
+        return Err(Error::Singular { what: what.into() });
+    }
+    Ok(rhs)
+}
+
+/// Entry `(r, c)` of the inverse-dynamics matrix `[D_Gamma | J_loop^T | J_1^T | J_2^T ...]`
+/// (the contact blocks' rows, transposed, in order).
+fn system_entry<T: Real>(
+    d: &BipedData<T>,
+    contacts: &[nalgebra::DMatrixView<'_, T>],
+    r: usize,
+    c: usize,
+) -> T {
+    let nl = d.loop_jacobian.nrows();
+    if c < 6 {
+        return d.actuation[(r, c)];
+    }
+    if c < 6 + nl {
+        return d.loop_jacobian[(c - 6, r)];
+    }
+    let mut k = c - 6 - nl;
+    for j in contacts {
+        if k < j.nrows() {
+            return j[(k, r)];
+        }
+        k -= j.nrows();
+    }
+    T::zero()
+}
+
 impl Biped {
     /// Full-model single-support inverse dynamics: solves
     /// `[D_Gamma | J_loop^T | J_c1^T] [Gamma; f_loop; r1] = A ẍ + h` (n×n).
-    pub fn inverse_dynamics_single_support(
+    pub fn inverse_dynamics_single_support<T: Real>(
         &self,
-        x: &[f64],
-        xd: &[f64],
-        xdd: &[f64],
-        data: &mut BipedData,
-    ) -> Result<SingleSupportForces> {
+        x: &[T],
+        xd: &[T],
+        xdd: &[T],
+        data: &mut BipedData<T>,
+    ) -> Result<SingleSupportForces<T>> {
         let t = self.compute_with_trig(x, xd, data)?;
         self.check_state("xdd", xdd)?;
         let n = self.n();
         let nl = self.n_loop();
         let (jc, _) = self.contact_jacobian_trig(Contact::Flat(0), &t, xd);
-        let fill = |lu: &mut SmallLu| {
-            set_columns(lu, 0, &data.actuation);
-            set_columns_t(lu, 6, &data.loop_jacobian);
-            set_columns_t(lu, 6 + nl, &jc);
-        };
-        let rhs = &data.mass_matrix * DVector::from_column_slice(xdd) + &data.bias;
-        let z = solve_square(n, fill, rhs, "single-support inverse dynamics")?;
+        let d = &*data;
+        let col = |r: usize, c: usize| system_entry(d, &[jc.rows(0, 3)], r, c);
+        let rhs = &d.mass_matrix * DVector::from_column_slice(xdd) + &d.bias;
+        let z = solve_columns(n, col, rhs, "single-support inverse dynamics")?;
         let torques = [z[0], z[1], z[2], z[3], z[4], z[5]];
         let reaction = [z[6 + nl], z[7 + nl], z[8 + nl]];
         Ok(SingleSupportForces {
@@ -205,17 +250,17 @@ impl Biped {
 
     /// Double-support inverse dynamics (front heel of leg 1, rear toe of leg 2) with the
     /// rear toe's horizontal reaction `rear_toe_fx` prescribed (paper Eq. (36)).
-    pub fn inverse_dynamics_double_support(
+    pub fn inverse_dynamics_double_support<T: Real>(
         &self,
-        x: &[f64],
-        xd: &[f64],
-        xdd: &[f64],
-        rear_toe_fx: f64,
-        data: &mut BipedData,
-    ) -> Result<DoubleSupportForces> {
+        x: &[T],
+        xd: &[T],
+        xdd: &[T],
+        rear_toe_fx: T,
+        data: &mut BipedData<T>,
+    ) -> Result<DoubleSupportForces<T>> {
         let t = self.compute_with_trig(x, xd, data)?;
         self.check_state("xdd", xdd)?;
-        if !rear_toe_fx.is_finite() {
+        if !rear_toe_fx.re().is_finite() {
             return Err(Error::NotFinite {
                 what: "rear_toe_fx".into(),
             });
@@ -224,17 +269,12 @@ impl Biped {
         let nl = self.n_loop();
         let (jh, _) = self.contact_jacobian_trig(Contact::Heel(0), &t, xd);
         let (jt, _) = self.contact_jacobian_trig(Contact::Toe(1), &t, xd);
-        let fill = |lu: &mut SmallLu| {
-            set_columns(lu, 0, &data.actuation);
-            set_columns_t(lu, 6, &data.loop_jacobian);
-            set_columns_t(lu, 6 + nl, &jh);
-            for r in 0..n {
-                lu.set(r, 8 + nl, jt[(1, r)]);
-            }
-        };
-        let rhs = &data.mass_matrix * DVector::from_column_slice(xdd) + &data.bias
+        let d = &*data;
+        // The rear toe's horizontal reaction is prescribed: only its vertical row is unknown.
+        let col = |r: usize, c: usize| system_entry(d, &[jh.rows(0, 2), jt.rows(1, 1)], r, c);
+        let rhs = &d.mass_matrix * DVector::from_column_slice(xdd) + &d.bias
             - jt.row(0).transpose() * rear_toe_fx;
-        let z = solve_square(n, fill, rhs, "double-support inverse dynamics")?;
+        let z = solve_columns(n, col, rhs, "double-support inverse dynamics")?;
         Ok(DoubleSupportForces {
             torques: [z[0], z[1], z[2], z[3], z[4], z[5]],
             loop_forces: z.rows(6, nl).iter().copied().collect(),

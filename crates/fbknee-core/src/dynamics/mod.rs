@@ -7,7 +7,7 @@ pub mod chain;
 pub mod complete;
 pub mod forward;
 pub mod inverse;
-mod small_lu;
+pub(crate) mod small_lu;
 
 pub use biped::{coordinate_names, Biped, BipedData, Body, Contact, Layout, Leg, TORQUE_NAMES};
 pub use complete::{State, DOUBLE_SUPPORT_COORDS, SINGLE_SUPPORT_COORDS};

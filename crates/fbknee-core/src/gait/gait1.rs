@@ -14,7 +14,8 @@ use super::{relabel, ss_coords, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecor
 use crate::dynamics::{Biped, Contact, State};
 use crate::error::{Error, Result};
 use crate::kinematics::leg::FlexionBranch;
-use crate::math::Vec2;
+use crate::math::{lift2, Vec2, V2};
+use crate::scalar::Real;
 
 /// Parameter names of gait 1.
 pub const PARAM_NAMES: [&str; 16] = [
@@ -39,53 +40,63 @@ pub const PARAM_NAMES: [&str; 16] = [
 /// The end configuration of a step with both feet flat: the hip at `(x_h, y_h)` from the
 /// stance ankle, the swing ankle `d` ahead, the trunk at `q_trunk`; returns the six
 /// single-support coordinates.
-pub fn end_configuration_flat(
+pub fn end_configuration_flat<T: Real>(
     gait: &Gait,
-    x_h: f64,
-    y_h: f64,
-    d: f64,
-    q_trunk: f64,
-) -> Result<[f64; 6]> {
+    x_h: T,
+    y_h: T,
+    d: T,
+    q_trunk: T,
+) -> Result<[T; 6]> {
     let hp = gait.biped().model().foot.ankle_height;
-    let hip = Vec2::new(x_h, y_h + hp);
+    let hip = V2::new(x_h, y_h + T::cst(hp));
     let leg = gait.leg();
-    let (qs1, qt1) = leg.inverse(hip, Vec2::new(0.0, hp), FlexionBranch::SmallestNonNegative)?;
-    let (qs2, qt2) = leg.inverse(hip, Vec2::new(d, hp), FlexionBranch::SmallestNonNegative)?;
-    Ok([0.0, qs1, qt1, qt2, qs2, q_trunk])
+    let (qs1, qt1) = leg.inverse(
+        hip,
+        lift2(&Vec2::new(0.0, hp)),
+        FlexionBranch::SmallestNonNegative,
+    )?;
+    let (qs2, qt2) = leg.inverse(
+        hip,
+        V2::new(d, T::cst(hp)),
+        FlexionBranch::SmallestNonNegative,
+    )?;
+    Ok([T::zero(), qs1, qt1, qt2, qs2, q_trunk])
 }
 
 /// Samples a single-support phase on `[t0, t0 + dur]` (splines through `start`, `mid`,
 /// `end` with end velocities `v0`, `vn`): inverse dynamics, constraints, record. Returns
 /// `int sum Gamma² dt` and the state at the end.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn single_support_phase(
-    ctx: &mut Ctx,
-    t0: f64,
-    dur: f64,
-    start: &[f64; 6],
-    mid: &[f64],
-    end: &[f64; 6],
-    v0: &[f64; 6],
-    vn: &[f64],
-) -> Result<(f64, State)> {
+pub(crate) fn single_support_phase<T: Real>(
+    ctx: &mut Ctx<T>,
+    t0: T,
+    dur: T,
+    start: &[T; 6],
+    mid: &[T],
+    end: &[T; 6],
+    v0: &[T; 6],
+    vn: &[T],
+) -> Result<(T, State<T>)> {
     let gait = ctx.gait;
     let b = gait.biped();
     let n = gait.settings().samples_ss;
-    let knots = [t0, t0 + 0.5 * dur, t0 + dur];
-    let splines: Vec<CubicSpline> = (0..6)
+    let c = T::cst;
+    let knots = [t0, t0 + c(0.5) * dur, t0 + dur];
+    let splines: Vec<CubicSpline<T>> = (0..6)
         .map(|i| CubicSpline::new(&knots, &[start[i], mid[i], end[i]], v0[i], vn[i]))
         .collect::<Result<_>>()?;
-    let w = simpson_weights(n, dur / n as f64);
+    let w = simpson_weights(n, dur / c(n as f64));
     let m = b.model();
     let f = &m.foot;
-    let weight = b.total_mass() * m.gravity;
-    let mu = m.run.friction;
-    let clearance = m.run.clearance;
-    let mut integral = 0.0;
+    let weight = c(b.total_mass() * m.gravity);
+    let mu = c(m.run.friction);
+    let clearance = c(m.run.clearance);
+    let mut integral = T::zero();
     let mut last = None;
     for (k, wk) in w.iter().enumerate() {
-        let t = t0 + dur * k as f64 / n as f64;
-        let (mut q, mut qd, mut qdd) = ([0.0; 6], [0.0; 6], [0.0; 6]);
+        let t = t0 + dur * c(k as f64) / c(n as f64);
+        let z = T::zero();
+        let (mut q, mut qd, mut qdd) = ([z; 6], [z; 6], [z; 6]);
         for i in 0..6 {
             let e = splines[i].eval(t);
             q[i] = e[0];
@@ -95,7 +106,11 @@ pub(crate) fn single_support_phase(
         let s = b.complete_single_support(&q, &qd, &qdd)?;
         let fr = b.inverse_dynamics_single_support(&s.x, &s.xd, &s.xdd, &mut ctx.data)?;
         let speeds = ctx.joint_speeds(&s.xd);
-        integral += wk * fr.torques.iter().map(|g| g * g).sum::<f64>();
+        let mut sq = T::zero();
+        for g in &fr.torques {
+            sq += *g * *g;
+        }
+        integral += *wk * sq;
         ctx.weights.push(*wk);
         ctx.torques.extend_from_slice(&fr.torques);
         let [fx, fy, mc] = fr.reaction;
@@ -108,13 +123,13 @@ pub(crate) fn single_support_phase(
         });
         // CoP inside the foot, multiplied by fy (>= 0 by the friction pair).
         sink.push(
-            (mc - (f.length - f.heel_to_ankle) * fy) / (weight * f.length),
+            (mc - c(f.length - f.heel_to_ankle) * fy) / (weight * c(f.length)),
             "ss",
             t,
             || format!("ss.zmp_toe[{k}]"),
         );
         sink.push(
-            (-f.heel_to_ankle * fy - mc) / (weight * f.length),
+            (c(-f.heel_to_ankle) * fy - mc) / (weight * c(f.length)),
             "ss",
             t,
             || format!("ss.zmp_heel[{k}]"),
@@ -136,7 +151,7 @@ pub(crate) fn single_support_phase(
             &s,
             fr.torques,
             speeds,
-            fr.reaction.to_vec(),
+            &fr.reaction,
             Some(fr.zmp_x),
         );
         last = Some(s);
@@ -146,12 +161,12 @@ pub(crate) fn single_support_phase(
 }
 
 /// Pushes the constraints of a flat-foot impulse (friction cone, CoP under the foot).
-pub(crate) fn flat_impulse_constraints(
-    ctx: &mut Ctx,
+pub(crate) fn flat_impulse_constraints<T: Real>(
+    ctx: &mut Ctx<T>,
     phase: &'static str,
-    t: f64,
+    t: T,
     tag: &str,
-    imp: &[f64],
+    imp: &[T],
 ) {
     let [fp, fm, toe, heel] = flat_impulse_rows(ctx.gait.biped(), imp);
     let sink = &mut ctx.sink;
@@ -164,66 +179,70 @@ pub(crate) fn flat_impulse_constraints(
 /// The rows of a flat-foot impulse `(ix, iy, c)`, each `<= 0`: friction `+`, `-`, CoP
 /// behind the toe, CoP ahead of the heel (impulses scaled by `m * (1 m/s)`, the CoP rows
 /// also by the foot's length). Linear in the impulse.
-pub(crate) fn flat_impulse_rows(b: &Biped, imp: &[f64]) -> [f64; 4] {
+pub(crate) fn flat_impulse_rows<T: Real>(b: &Biped, imp: &[T]) -> [T; 4] {
     let m = b.model();
     let f = &m.foot;
-    let mu = m.run.friction;
-    let scale = b.total_mass();
+    let k = T::cst;
+    let mu = k(m.run.friction);
+    let scale = k(b.total_mass());
     let (ix, iy, c) = (imp[0], imp[1], imp[2]);
     [
         (ix - mu * iy) / scale,
         (-ix - mu * iy) / scale,
-        (c - (f.length - f.heel_to_ankle) * iy) / (scale * f.length),
-        (-f.heel_to_ankle * iy - c) / (scale * f.length),
+        (c - k(f.length - f.heel_to_ankle) * iy) / k(b.total_mass() * f.length),
+        (k(-f.heel_to_ankle) * iy - c) / k(b.total_mass() * f.length),
     ]
 }
 
 /// A gait-1 step in configuration form: the end configuration (both feet flat), step
 /// length, mid-step configuration and end velocities.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Gait1Config {
+pub struct Gait1Config<T: Real = f64> {
     /// Six single-support coordinates at `T` (`q_foot2 = 0`).
-    pub end: [f64; 6],
+    pub end: [T; 6],
     /// Step length, ankle to ankle (m).
-    pub d: f64,
+    pub d: T,
     /// Configuration at `T/2`.
-    pub mid: [f64; 6],
+    pub mid: [T; 6],
     /// Velocities at `T⁻`.
-    pub vn: [f64; 6],
+    pub vn: [T; 6],
 }
 
 /// The joint-space chart of the end configuration (SPEC §9, "Conditioning"): stance shin
 /// angle, both knee flexions and the trunk angle at `T`. Returns the configuration and the
 /// step length.
-pub fn end_from_chart(
+pub fn end_from_chart<T: Real>(
     gait: &Gait,
-    q_shin1: f64,
-    theta1: f64,
-    theta2: f64,
-    q_trunk: f64,
-) -> Result<([f64; 6], f64)> {
+    q_shin1: T,
+    theta1: T,
+    theta2: T,
+    q_trunk: T,
+) -> Result<([T; 6], T)> {
     let hp = gait.biped().model().foot.ankle_height;
     let leg = gait.leg();
     let (w1, _, _) = leg.hip_to_ankle(theta1)?;
-    let hip = Vec2::new(0.0, hp) - crate::dynamics::chain::rot(q_shin1, &w1);
+    // R(q) w for a vector w of T: (c w.x - s w.y, s w.x + c w.y).
+    let (cq, sq) = (q_shin1.cos(), q_shin1.sin());
+    let rw1 = V2::new(cq * w1.x + -sq * w1.y, sq * w1.x + cq * w1.y);
+    let hip = lift2::<T>(&Vec2::new(0.0, hp)) - rw1;
     let (w2, _, _) = leg.hip_to_ankle(theta2)?;
     let l2 = w2.norm();
-    let h = hip.y - hp;
-    if h > l2 || h <= 0.0 {
+    let h = hip.y - T::cst(hp);
+    if h.re() > l2.re() || h.re() <= 0.0 {
         return Err(Error::OutOfReach {
             what: "swing leg length at the end of the step".into(),
-            value: h,
+            value: h.re(),
             lo: 0.0,
-            hi: l2,
+            hi: l2.re(),
         });
     }
-    let ankle2 = hip + Vec2::new((l2 * l2 - h * h).sqrt(), -h);
+    let ankle2 = hip + V2::new((l2 * l2 - h * h).sqrt(), -h);
     let q_shin2 = crate::math::wrap_angle(
         crate::math::angle_of_v(&(ankle2 - hip)) - crate::math::angle_of_v(&w2),
     );
     Ok((
         [
-            0.0,
+            T::zero(),
             q_shin1,
             q_shin1 + theta1,
             q_shin2 + theta2,
@@ -271,23 +290,28 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
     evaluate_config(gait, &cfg, p.to_vec(), record)
 }
 
-/// Evaluates a gait-1 configuration (`params`: its public parameters, for the record).
-pub fn evaluate_config(
+/// The step of a gait-1 configuration on the kernel's scalar: samples into `ctx`
+/// (constraints, torques, record), returns `(C_W, the impact's pre-impact state, the
+/// impact)`.
+fn step<T: Real>(
     gait: &Gait,
-    cfg: &Gait1Config,
-    params: Vec<f64>,
-    record: bool,
-) -> Result<GaitEvaluation> {
+    cfg: &Gait1Config<T>,
+    ctx: &mut Ctx<T>,
+) -> Result<(T, State<T>, crate::impact::Impact<T>)> {
     let b = gait.biped();
     let d = cfg.d;
-    if d.is_nan() || d <= 0.0 {
-        return Err(Error::invalid("d", d, "the step length must be positive"));
+    if d.re().is_nan() || d.re() <= 0.0 {
+        return Err(Error::invalid(
+            "d",
+            d.re(),
+            "the step length must be positive",
+        ));
     }
-    let dur = d / gait.settings().speed;
+    let dur = d / T::cst(gait.settings().speed);
     let (end, mid, vn) = (&cfg.end, &cfg.mid, &cfg.vn);
-    let mut ctx = Ctx::new(gait, record);
+    let z = [T::zero(); 6];
     // The impact at T, from the end configuration and velocity.
-    let pre = b.complete_single_support(end, vn, &[0.0; 6])?;
+    let pre = b.complete_single_support(end, vn, &z)?;
     let imp = b.impact(
         &pre.x,
         &pre.xd,
@@ -297,12 +321,12 @@ pub fn evaluate_config(
     )?;
     // The step starts from the relabelled post-impact state.
     let x0 = relabel(b, &pre.x, d);
-    let xd0 = relabel(b, &imp.xd_plus, 0.0);
+    let xd0 = relabel(b, &imp.xd_plus, T::zero());
     let start = ss_coords(b, &x0);
     let v0 = ss_coords(b, &xd0);
-    let (integral, _) = single_support_phase(&mut ctx, 0.0, dur, &start, mid, end, &v0, vn)?;
+    let (integral, _) = single_support_phase(ctx, T::zero(), dur, &start, mid, end, &v0, vn)?;
     // Impact constraints.
-    flat_impulse_constraints(&mut ctx, "impact", dur, "flat", &imp.contacts[0].impulse);
+    flat_impulse_constraints(ctx, "impact", dur, "flat", &imp.contacts[0].impulse);
     let [[h1, t1], _] = imp.foot_vy_plus;
     ctx.sink
         .push(-h1, "impact", dur, || "impact.heel1_leaves_up".into());
@@ -311,7 +335,36 @@ pub fn evaluate_config(
     let approach = b.leg_points(1).sole.velocity(&pre.x, &pre.xd).y;
     ctx.sink
         .push(approach, "impact", dur, || "impact.foot2_approaches".into());
-    let criterion = integral / d;
+    Ok((integral / d, pre, imp))
+}
+
+/// `(C_W, constraints, residuals)` of a gait-1 configuration on the kernel's scalar (no
+/// record): with dual numbers, their exact derivatives.
+pub(crate) fn evaluate_kernel<T: Real>(
+    gait: &Gait,
+    cfg: &Gait1Config<T>,
+) -> Result<super::KernelValues<T>> {
+    let mut ctx = Ctx::new(gait, false);
+    let (criterion, _, _) = step(gait, cfg, &mut ctx)?;
+    Ok(super::KernelValues {
+        criterion,
+        residuals: ctx.residuals(cfg.d),
+        constraints: ctx.sink.values,
+    })
+}
+
+/// Evaluates a gait-1 configuration (`params`: its public parameters, for the record).
+pub fn evaluate_config(
+    gait: &Gait,
+    cfg: &Gait1Config,
+    params: Vec<f64>,
+    record: bool,
+) -> Result<GaitEvaluation> {
+    let b = gait.biped();
+    let d = cfg.d;
+    let mut ctx = Ctx::new(gait, record);
+    let (criterion, pre, imp) = step(gait, cfg, &mut ctx)?;
+    let dur = d / gait.settings().speed;
     let constraints = std::mem::take(&mut ctx.sink.values);
     let residuals = ctx.residuals(d);
     let record = if record {

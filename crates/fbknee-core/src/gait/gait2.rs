@@ -19,8 +19,15 @@ use super::{
 use crate::dynamics::{Biped, BipedData, Contact, State};
 use crate::error::{Error, Result};
 use crate::kinematics::leg::FlexionBranch;
-use crate::math::Vec2;
+use crate::math::{lift2, Vec2, V2};
 use crate::model::HeelStrike;
+use crate::scalar::Real;
+
+/// `R(q) w` for a vector `w` of the kernel's scalar (the rounding of [`crate::dynamics::chain::rot`]).
+fn rot_t<T: Real>(q: T, w: &V2<T>) -> V2<T> {
+    let (c, s) = (q.cos(), q.sin());
+    V2::new(c * w.x + -s * w.y, s * w.x + c * w.y)
+}
 
 /// Parameter names of gait 2.
 pub const PARAM_NAMES: [&str; 30] = [
@@ -67,23 +74,23 @@ pub const MIN_T_SS: f64 = 0.05;
 /// The heel-strike configuration: hip at `(x_h, y_h)` from the stance ankle, swing heel on
 /// the ground at `d - l_p` with foot angle `q_foot2`; returns the six single-support
 /// coordinates.
-pub fn end_configuration_heel(
+pub fn end_configuration_heel<T: Real>(
     gait: &Gait,
-    x_h: f64,
-    y_h: f64,
-    q_trunk: f64,
-    d: f64,
-    q_foot2: f64,
-) -> Result<[f64; 6]> {
+    x_h: T,
+    y_h: T,
+    q_trunk: T,
+    d: T,
+    q_foot2: T,
+) -> Result<[T; 6]> {
     let f = &gait.biped().model().foot;
-    let hip = Vec2::new(x_h, y_h + f.ankle_height);
+    let hip = V2::new(x_h, y_h + T::cst(f.ankle_height));
     let leg = gait.leg();
     let (qs1, qt1) = leg.inverse(
         hip,
-        Vec2::new(0.0, f.ankle_height),
+        lift2(&Vec2::new(0.0, f.ankle_height)),
         FlexionBranch::SmallestNonNegative,
     )?;
-    let heel = Vec2::new(d - f.heel_to_ankle, 0.0);
+    let heel = V2::new(d - T::cst(f.heel_to_ankle), T::zero());
     let ankle2 =
         heel - crate::dynamics::chain::rot(q_foot2, &Vec2::new(-f.heel_to_ankle, -f.ankle_height));
     let (qs2, qt2) = leg.inverse(hip, ankle2, FlexionBranch::SmallestNonNegative)?;
@@ -101,31 +108,33 @@ pub fn rear_branch(gait: &Gait, rear_flexion: f64) -> FlexionBranch {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn double_support_phase(
-    ctx: &mut Ctx,
-    dur: f64,
-    step: f64,
+fn double_support_phase<T: Real>(
+    ctx: &mut Ctx<T>,
+    dur: T,
+    step: T,
     branch: FlexionBranch,
-    start: &[f64; 5],
-    v0: &[f64; 5],
-    end: &[f64; 5],
-    vn: &[f64],
-    rx: [f64; 3],
-) -> Result<f64> {
+    start: &[T; 5],
+    v0: &[T; 5],
+    end: &[T; 5],
+    vn: &[T],
+    rx: [T; 3],
+) -> Result<T> {
     let gait = ctx.gait;
     let b = gait.biped();
     let n = gait.settings().samples_ds;
-    let splines: Vec<CubicSpline> = (0..5)
-        .map(|i| CubicSpline::new(&[0.0, dur], &[start[i], end[i]], v0[i], vn[i]))
+    let c = T::cst;
+    let splines: Vec<CubicSpline<T>> = (0..5)
+        .map(|i| CubicSpline::new(&[T::zero(), dur], &[start[i], end[i]], v0[i], vn[i]))
         .collect::<Result<_>>()?;
-    let w = simpson_weights(n, dur / n as f64);
+    let w = simpson_weights(n, dur / c(n as f64));
     let m = b.model();
-    let weight = b.total_mass() * m.gravity;
-    let mu = m.run.friction;
-    let mut integral = 0.0;
+    let weight = c(b.total_mass() * m.gravity);
+    let mu = c(m.run.friction);
+    let mut integral = T::zero();
     for (k, wk) in w.iter().enumerate() {
-        let t = dur * k as f64 / n as f64;
-        let (mut q, mut qd, mut qdd) = ([0.0; 5], [0.0; 5], [0.0; 5]);
+        let t = dur * c(k as f64) / c(n as f64);
+        let z = T::zero();
+        let (mut q, mut qd, mut qdd) = ([z; 5], [z; 5], [z; 5]);
         for i in 0..5 {
             let e = splines[i].eval(t);
             q[i] = e[0];
@@ -136,7 +145,11 @@ fn double_support_phase(
         let r2x = rx[0] + rx[1] * t + rx[2] * t * t;
         let fr = b.inverse_dynamics_double_support(&s.x, &s.xd, &s.xdd, r2x, &mut ctx.data)?;
         let speeds = ctx.joint_speeds(&s.xd);
-        integral += wk * fr.torques.iter().map(|g| g * g).sum::<f64>();
+        let mut sq = T::zero();
+        for g in &fr.torques {
+            sq += *g * *g;
+        }
+        integral += *wk * sq;
         ctx.weights.push(*wk);
         ctx.torques.extend_from_slice(&fr.torques);
         let lay = *b.layout();
@@ -165,46 +178,48 @@ fn double_support_phase(
         }
         // The rear knee stays on its side of the fold (maximum reach) with a margin.
         let (ts, _) = gait.leg().max_reach();
-        let th2 = b.flexions(&s.x)[1];
+        let l2 = lay.legs[1];
+        let th2 = s.x[l2.thigh] - s.x[l2.shin];
         let side = if branch == FlexionBranch::Extended {
             -1.0
         } else {
             1.0
         };
-        ctx.sink.push(side * (ts - th2) + FOLD_MARGIN, "ds", t, || {
-            format!("ds.rear_knee_fold[{k}]")
-        });
+        ctx.sink
+            .push(c(side) * (c(ts) - th2) + c(FOLD_MARGIN), "ds", t, || {
+                format!("ds.rear_knee_fold[{k}]")
+            });
         ctx.joint_constraints("ds", t, k, &s.x, &fr.torques, &speeds)?;
-        let reaction = vec![
+        let reaction = [
             fr.front_heel[0],
             fr.front_heel[1],
             fr.rear_toe[0],
             fr.rear_toe[1],
         ];
-        ctx.record(t, "ds", &s, fr.torques, speeds, reaction, None);
+        ctx.record(t, "ds", &s, fr.torques, speeds, &reaction, None);
     }
     Ok(integral)
 }
 
 /// A gait-2 step in configuration form.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Gait2Config {
+pub struct Gait2Config<T: Real = f64> {
     /// Six single-support coordinates at heel strike.
-    pub ss_end: [f64; 6],
+    pub ss_end: [T; 6],
     /// Step length between successive flat stance ankles (m).
-    pub d: f64,
+    pub d: T,
     /// Double-support end `[q_foot2, q_shin1, q_thigh1, q_trunk]` (front foot flat).
-    pub ds_end: [f64; 4],
+    pub ds_end: [T; 4],
     /// Double-support end velocities `[q_foot1, q_foot2, q_shin1, q_thigh1, q_trunk]`.
-    pub ds_vn: [f64; 5],
+    pub ds_vn: [T; 5],
     /// Double-support duration (s).
-    pub t_ds: f64,
+    pub t_ds: T,
     /// Rear toe horizontal reaction polynomial `[d0, d1, d2]`.
-    pub rx: [f64; 3],
+    pub rx: [T; 3],
     /// Single-support middle configuration.
-    pub mid: [f64; 6],
+    pub mid: [T; 6],
     /// Single-support end velocities.
-    pub ss_vn: [f64; 6],
+    pub ss_vn: [T; 6],
     /// The rear leg's flexion branch in double support (`None`: the side its knee starts on).
     pub branch: Option<FlexionBranch>,
 }
@@ -263,32 +278,32 @@ impl Gait2Config {
 /// The joint-space chart of heel strike: stance shin angle, both flexions, trunk and swing
 /// foot angles; the swing heel on the ground ahead. Returns the configuration and the step
 /// length (stance ankle to the swing ankle once its foot is flat).
-pub fn heel_from_chart(
+pub fn heel_from_chart<T: Real>(
     gait: &Gait,
-    q_shin1: f64,
-    theta1: f64,
-    theta2: f64,
-    q_trunk: f64,
-    q_foot2: f64,
-) -> Result<([f64; 6], f64)> {
+    q_shin1: T,
+    theta1: T,
+    theta2: T,
+    q_trunk: T,
+    q_foot2: T,
+) -> Result<([T; 6], T)> {
     let f = &gait.biped().model().foot;
     let leg = gait.leg();
     let (w1, _, _) = leg.hip_to_ankle(theta1)?;
-    let hip = Vec2::new(0.0, f.ankle_height) - crate::dynamics::chain::rot(q_shin1, &w1);
+    let hip = lift2::<T>(&Vec2::new(0.0, f.ankle_height)) - rot_t(q_shin1, &w1);
     let (w2, _, _) = leg.hip_to_ankle(theta2)?;
     let l2 = w2.norm();
     let heel_off =
         crate::dynamics::chain::rot(q_foot2, &Vec2::new(-f.heel_to_ankle, -f.ankle_height));
     let h = hip.y + heel_off.y;
-    if h > l2 || h <= 0.0 {
+    if h.re() > l2.re() || h.re() <= 0.0 {
         return Err(Error::OutOfReach {
             what: "swing leg length at heel strike".into(),
-            value: h,
+            value: h.re(),
             lo: 0.0,
-            hi: l2,
+            hi: l2.re(),
         });
     }
-    let ankle2 = hip + Vec2::new((l2 * l2 - h * h).sqrt(), -h);
+    let ankle2 = hip + V2::new((l2 * l2 - h * h).sqrt(), -h);
     let q_shin2 = crate::math::wrap_angle(
         crate::math::angle_of_v(&(ankle2 - hip)) - crate::math::angle_of_v(&w2),
     );
@@ -302,7 +317,7 @@ pub fn heel_from_chart(
             q_shin2,
             q_trunk,
         ],
-        heel_x + f.heel_to_ankle,
+        heel_x + T::cst(f.heel_to_ankle),
     ))
 }
 
@@ -312,40 +327,50 @@ pub(crate) fn evaluate(gait: &Gait, p: &[f64], record: bool) -> Result<GaitEvalu
     evaluate_config(gait, &cfg, p.to_vec(), record)
 }
 
-/// Evaluates a gait-2 configuration (`params`: its public parameters, for the record).
-pub fn evaluate_config(
-    gait: &Gait,
-    cfg: &Gait2Config,
-    params: Vec<f64>,
-    record: bool,
-) -> Result<GaitEvaluation> {
+/// What the record of a gait-2 step needs beyond the constraints: the two integrals, the
+/// pre-impact states and the impacts.
+struct Step2<T: Real> {
+    integral_ds: T,
+    integral_ss: T,
+    pre_toe: State<T>,
+    toe: crate::impact::Impact<T>,
+    pre_heel: State<T>,
+    heel: crate::impact::Impact<T>,
+}
+
+/// The step of a gait-2 configuration on the kernel's scalar: samples into `ctx`.
+fn step<T: Real>(gait: &Gait, cfg: &Gait2Config<T>, ctx: &mut Ctx<T>) -> Result<Step2<T>> {
     let b = gait.biped();
     let t_ds = cfg.t_ds;
     let d = cfg.d;
-    if d.is_nan() || d <= 0.0 {
-        return Err(Error::invalid("d", d, "the step length must be positive"));
+    let k = T::cst;
+    if d.re().is_nan() || d.re() <= 0.0 {
+        return Err(Error::invalid(
+            "d",
+            d.re(),
+            "the step length must be positive",
+        ));
     }
-    if t_ds.is_nan() || t_ds <= 1e-4 {
+    if t_ds.re().is_nan() || t_ds.re() <= 1e-4 {
         return Err(Error::invalid(
             "T_DS",
-            t_ds,
+            t_ds.re(),
             "the double support must last (T_DS > 0)",
         ));
     }
-    let dur = d / gait.settings().speed;
+    let dur = d / k(gait.settings().speed);
     let t_ss = dur - t_ds;
-    if t_ss <= 1e-3 {
+    if t_ss.re() <= 1e-3 {
         return Err(Error::invalid(
             "T_DS",
-            t_ds,
-            format!("leaves no single support (step lasts {dur} s)"),
+            t_ds.re(),
+            format!("leaves no single support (step lasts {} s)", dur.re()),
         ));
     }
-    let mut ctx = Ctx::new(gait, record);
     // Heel strike at T, both feet staying.
     let ss_end = cfg.ss_end;
     let ss_vn = &cfg.ss_vn;
-    let pre_heel = b.complete_single_support(&ss_end, ss_vn, &[0.0; 6])?;
+    let pre_heel = b.complete_single_support(&ss_end, ss_vn, &[T::zero(); 6])?;
     let heel = b.impact(
         &pre_heel.x,
         &pre_heel.xd,
@@ -355,24 +380,25 @@ pub fn evaluate_config(
     )?;
     // The step starts with the relabelled state: front heel at (-l_p, 0), rear foot flat.
     let x0 = relabel(b, &pre_heel.x, d);
-    let xd0 = relabel(b, &heel.xd_plus, 0.0);
+    let xd0 = relabel(b, &heel.xd_plus, T::zero());
     let ds_start = ds_coords(b, &x0);
     let ds_v0 = ds_coords(b, &xd0);
-    let branch = cfg
-        .branch
-        .unwrap_or_else(|| rear_branch(gait, b.flexions(&x0)[1]));
+    let branch = cfg.branch.unwrap_or_else(|| {
+        let l2 = b.layout().legs[1];
+        rear_branch(gait, (x0[l2.thigh] - x0[l2.shin]).re())
+    });
     // Double-support end (front foot flat).
     let ds_end = [
-        0.0,
+        T::zero(),
         cfg.ds_end[0],
         cfg.ds_end[1],
         cfg.ds_end[2],
         cfg.ds_end[3],
     ];
     let ds_vn = &cfg.ds_vn;
-    let pre_toe = b.complete_double_support(&ds_end, ds_vn, &[0.0; 5], d, branch)?;
+    let pre_toe = b.complete_double_support(&ds_end, ds_vn, &[T::zero(); 5], d, branch)?;
     let integral_ds = double_support_phase(
-        &mut ctx, t_ds, d, branch, &ds_start, &ds_v0, &ds_end, ds_vn, cfg.rx,
+        ctx, t_ds, d, branch, &ds_start, &ds_v0, &ds_end, ds_vn, cfg.rx,
     )?;
     // Toe impact: the front foot becomes flat, the rear foot leaves from its toe.
     let toe = b.impact(
@@ -382,13 +408,7 @@ pub fn evaluate_config(
         &[Contact::Toe(1)],
         &mut ctx.data,
     )?;
-    flat_impulse_constraints(
-        &mut ctx,
-        "toe_impact",
-        t_ds,
-        "flat1",
-        &toe.contacts[0].impulse,
-    );
+    flat_impulse_constraints(ctx, "toe_impact", t_ds, "flat1", &toe.contacts[0].impulse);
     let toe2_vy = toe.foot_vy_plus[1][1];
     ctx.sink.push(-toe2_vy, "toe_impact", t_ds, || {
         "toe_impact.toe2_leaves_up".into()
@@ -400,19 +420,12 @@ pub fn evaluate_config(
     // Single support from the post-impact state.
     let ss_start = ss_coords(b, &pre_toe.x);
     let ss_v0 = ss_coords(b, &toe.xd_plus);
-    let (integral_ss, _) = single_support_phase(
-        &mut ctx, t_ds, t_ss, &ss_start, &cfg.mid, &ss_end, &ss_v0, ss_vn,
-    )?;
+    let (integral_ss, _) =
+        single_support_phase(ctx, t_ds, t_ss, &ss_start, &cfg.mid, &ss_end, &ss_v0, ss_vn)?;
     match b.model().run.heel_strike {
         HeelStrike::Impact => {
             // Heel impact constraints: the stance foot's flat impulse and the heel's impulse.
-            flat_impulse_constraints(
-                &mut ctx,
-                "heel_impact",
-                dur,
-                "flat1",
-                &heel.contacts[0].impulse,
-            );
+            flat_impulse_constraints(ctx, "heel_impact", dur, "flat1", &heel.contacts[0].impulse);
             let [fp, fm] = pivot_impulse_rows(b, &heel.contacts[1].impulse);
             ctx.sink.push(fp, "heel_impact", dur, || {
                 "heel_impact.heel2_friction+".into()
@@ -436,10 +449,58 @@ pub fn evaluate_config(
             sink.push(-v.y, "heel_impact", dur, || "heel_impact.heel2_vy-".into());
         }
     }
-    ctx.sink
-        .push(MIN_T_DS - t_ds, "gait", 0.0, || "gait.T_DS_min".into());
-    ctx.sink
-        .push(MIN_T_SS - t_ss, "gait", 0.0, || "gait.T_SS_min".into());
+    ctx.sink.push(k(MIN_T_DS) - t_ds, "gait", T::zero(), || {
+        "gait.T_DS_min".into()
+    });
+    ctx.sink.push(k(MIN_T_SS) - t_ss, "gait", T::zero(), || {
+        "gait.T_SS_min".into()
+    });
+    Ok(Step2 {
+        integral_ds,
+        integral_ss,
+        pre_toe,
+        toe,
+        pre_heel,
+        heel,
+    })
+}
+
+/// `(C_W, constraints, residuals)` of a gait-2 configuration on the kernel's scalar (no
+/// record): with dual numbers, their exact derivatives.
+pub(crate) fn evaluate_kernel<T: Real>(
+    gait: &Gait,
+    cfg: &Gait2Config<T>,
+) -> Result<super::KernelValues<T>> {
+    let mut ctx = Ctx::new(gait, false);
+    let st = step(gait, cfg, &mut ctx)?;
+    let d = cfg.d;
+    Ok(super::KernelValues {
+        criterion: st.integral_ds / d + st.integral_ss / d,
+        residuals: ctx.residuals(d),
+        constraints: ctx.sink.values,
+    })
+}
+
+/// Evaluates a gait-2 configuration (`params`: its public parameters, for the record).
+pub fn evaluate_config(
+    gait: &Gait,
+    cfg: &Gait2Config,
+    params: Vec<f64>,
+    record: bool,
+) -> Result<GaitEvaluation> {
+    let b = gait.biped();
+    let (t_ds, d) = (cfg.t_ds, cfg.d);
+    let mut ctx = Ctx::new(gait, record);
+    let Step2 {
+        integral_ds,
+        integral_ss,
+        pre_toe,
+        toe,
+        pre_heel,
+        heel,
+    } = step(gait, cfg, &mut ctx)?;
+    let dur = d / gait.settings().speed;
+    let t_ss = dur - t_ds;
     let criterion_ds = integral_ds / d;
     let criterion_ss = integral_ss / d;
     let criterion = criterion_ds + criterion_ss;
@@ -512,56 +573,63 @@ pub fn evaluate_config(
 /// magnitude across `q_foot2 = 0`, a cliff that stalled the SQP on the gait-2 optima
 /// whose rear foot stays flat). Returns `[q_foot2, q_shin1, q_thigh1, q_trunk]` (the
 /// public double-support end parameters).
-pub fn ds_end_from_chart(
+pub fn ds_end_from_chart<T: Real>(
     gait: &Gait,
-    q_shin1: f64,
-    theta1: f64,
-    q_trunk: f64,
-    theta_rear: f64,
-    step: f64,
+    q_shin1: T,
+    theta1: T,
+    q_trunk: T,
+    theta_rear: T,
+    step: T,
     branch: FlexionBranch,
-) -> Result<[f64; 4]> {
+) -> Result<[T; 4]> {
     let (ts, _) = gait.leg().max_reach();
     let on_side = match branch {
-        FlexionBranch::Extended => theta_rear <= ts,
-        _ => theta_rear >= ts,
+        FlexionBranch::Extended => theta_rear.re() <= ts,
+        _ => theta_rear.re() >= ts,
     };
     if !on_side {
         return Err(Error::invalid(
             "theta_rear",
-            theta_rear,
+            theta_rear.re(),
             format!("is on the other side of the fold ({ts} rad) than the {branch:?} branch"),
         ));
     }
     let f = &gait.biped().model().foot;
     let leg = gait.leg();
     let (w1, _, _) = leg.hip_to_ankle(theta1)?;
-    let hip = Vec2::new(0.0, f.ankle_height) - crate::dynamics::chain::rot(q_shin1, &w1);
+    let hip = lift2::<T>(&Vec2::new(0.0, f.ankle_height)) - rot_t(q_shin1, &w1);
     let len = leg.length(theta_rear)?;
-    let toe = Vec2::new(f.length - f.heel_to_ankle - step, 0.0);
+    let toe = V2::new(T::cst(f.length - f.heel_to_ankle) - step, T::zero());
     let r = Vec2::new(f.length - f.heel_to_ankle, -f.ankle_height);
     let rt = r.norm();
     // Circles (hip, len) and (toe, rt).
     let delta = toe - hip;
     let l = delta.norm();
-    if l > len + rt || l < (len - rt).abs() || l == 0.0 {
+    let (lr, lenr) = (l.re(), len.re());
+    if lr > lenr + rt || lr < (lenr - rt).abs() || lr == 0.0 {
         return Err(Error::OutOfReach {
             what: "rear leg length in double support".into(),
-            value: l,
-            lo: (len - rt).abs(),
-            hi: len + rt,
+            value: lr,
+            lo: (lenr - rt).abs(),
+            hi: lenr + rt,
         });
     }
     let e = delta / l;
-    let a = (l * l + len * len - rt * rt) / (2.0 * l);
-    let h = (len * len - a * a).max(0.0).sqrt();
+    let a = (l * l + len * len - T::cst(rt * rt)) / (T::cst(2.0) * l);
+    let h2 = len * len - a * a;
+    let h = if h2.re() > 0.0 { h2.sqrt() } else { T::zero() };
+    let ry_rx = r.y.atan2(r.x);
     let [q_a, q_b] = [1.0, -1.0].map(|s| {
-        let ankle = hip + e * a + crate::math::perp(&e) * (s * h);
+        let ankle = hip + e * a + crate::math::perp(&e) * (T::cst(s) * h);
         // toe - ankle = R(q_foot2) r.
         let tv = toe - ankle;
-        crate::math::wrap_angle(tv.y.atan2(tv.x) - r.y.atan2(r.x))
+        crate::math::wrap_angle(tv.y.atan2(tv.x) - T::cst(ry_rx))
     });
-    let q_foot2 = if q_b.abs() < q_a.abs() { q_b } else { q_a };
+    let q_foot2 = if q_b.re().abs() < q_a.re().abs() {
+        q_b
+    } else {
+        q_a
+    };
     Ok([q_foot2, q_shin1, q_shin1 + theta1, q_trunk])
 }
 
@@ -599,9 +667,9 @@ pub fn heel_strike_cone(b: &Biped, pre: &State, data: &mut BipedData) -> Result<
 
 /// The friction rows of a pivot's impulse `(ix, iy)`, `+` and `-`, each `<= 0` (scaled by
 /// `m * (1 m/s)`). Linear in the impulse.
-fn pivot_impulse_rows(b: &Biped, imp: &[f64]) -> [f64; 2] {
-    let mu = b.model().run.friction;
-    let scale = b.total_mass();
+fn pivot_impulse_rows<T: Real>(b: &Biped, imp: &[T]) -> [T; 2] {
+    let mu = T::cst(b.model().run.friction);
+    let scale = T::cst(b.total_mass());
     [
         (imp[0] - mu * imp[1]) / scale,
         (-imp[0] - mu * imp[1]) / scale,

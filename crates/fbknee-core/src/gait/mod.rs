@@ -22,6 +22,7 @@ use crate::error::{check_finite, check_len, Error, Result};
 use crate::impact::Impact;
 use crate::kinematics::leg::LegGeometry;
 use crate::model::Model;
+use crate::scalar::{re_vec, Real};
 
 /// Which gait.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -69,16 +70,17 @@ pub struct ConstraintInfo {
     pub time: f64,
 }
 
-/// Collects constraint values, and their names when asked to.
+/// Collects constraint values, and their names when asked to (generic over the kernel's
+/// scalar; names and times are recorded from real parts).
 #[derive(Debug, Default)]
-pub struct ConstraintSink {
+pub struct ConstraintSink<T: Real = f64> {
     /// Values (`<= 0` is feasible).
-    pub values: Vec<f64>,
+    pub values: Vec<T>,
     /// Names, times, phases (only when built with names).
     pub info: Option<Vec<ConstraintInfo>>,
 }
 
-impl ConstraintSink {
+impl<T: Real> ConstraintSink<T> {
     /// A sink that records names too when `named`.
     pub fn new(named: bool) -> Self {
         ConstraintSink {
@@ -89,19 +91,13 @@ impl ConstraintSink {
 
     /// Adds one constraint `value <= 0`.
     #[inline]
-    pub fn push(
-        &mut self,
-        value: f64,
-        phase: &'static str,
-        time: f64,
-        name: impl FnOnce() -> String,
-    ) {
+    pub fn push(&mut self, value: T, phase: &'static str, time: T, name: impl FnOnce() -> String) {
         self.values.push(value);
         if let Some(info) = &mut self.info {
             info.push(ConstraintInfo {
                 name: name(),
                 phase,
-                time,
+                time: time.re(),
             });
         }
     }
@@ -249,6 +245,18 @@ pub struct GaitEvaluation {
     pub params: Vec<f64>,
     /// The record, when asked for.
     pub record: Option<GaitRecord>,
+}
+
+/// The kernel's outcome of one evaluation, on its scalar (no record): `C_W`, the
+/// constraint values and the least-squares residuals, as in [`GaitEvaluation`].
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct KernelValues<T: Real> {
+    /// `C_W`.
+    pub criterion: T,
+    /// Constraint values.
+    pub constraints: Vec<T>,
+    /// Residuals `sqrt(w_k / d) Gamma_i(t_k)`.
+    pub residuals: Vec<T>,
 }
 
 /// Run settings of a gait, resolved from the model's run defaults.
@@ -428,19 +436,20 @@ impl Gait {
     }
 }
 
-/// Context shared by the phases of one evaluation.
-pub(crate) struct Ctx<'a> {
+/// Context shared by the phases of one evaluation (generic over the kernel's scalar: the
+/// record, when asked for, holds real parts).
+pub(crate) struct Ctx<'a, T: Real = f64> {
     pub gait: &'a Gait,
-    pub data: BipedData,
-    pub sink: ConstraintSink,
+    pub data: BipedData<T>,
+    pub sink: ConstraintSink<T>,
     pub samples: Option<Vec<Sample>>,
     /// Quadrature weights of every sample, in order.
-    pub weights: Vec<f64>,
+    pub weights: Vec<T>,
     /// Torques of every sample, 6 per sample.
-    pub torques: Vec<f64>,
+    pub torques: Vec<T>,
 }
 
-impl<'a> Ctx<'a> {
+impl<'a, T: Real> Ctx<'a, T> {
     pub fn new(gait: &'a Gait, record: bool) -> Self {
         Ctx {
             gait,
@@ -453,21 +462,26 @@ impl<'a> Ctx<'a> {
     }
 
     /// The least-squares residuals `sqrt(w_k / d) Gamma` of the samples so far.
-    pub fn residuals(&self, d: f64) -> Vec<f64> {
+    pub fn residuals(&self, d: T) -> Vec<T> {
         let mut r = Vec::with_capacity(self.torques.len());
         for (k, w) in self.weights.iter().enumerate() {
-            let s = (w / d).sqrt();
-            r.extend(self.torques[6 * k..6 * k + 6].iter().map(|g| s * g));
+            let s = (*w / d).sqrt();
+            r.extend(self.torques[6 * k..6 * k + 6].iter().map(|g| s * *g));
         }
         r
     }
 
-    /// Joint speeds `D_Gamma^T ẋ`.
-    pub fn joint_speeds(&self, xd: &[f64]) -> [f64; 6] {
+    /// Joint speeds `D_Gamma^T ẋ` (`D_Gamma` is constant: its entries are -1, 0, 1).
+    pub fn joint_speeds(&self, xd: &[T]) -> [T; 6] {
         let d = &self.data.actuation;
-        let mut w = [0.0; 6];
+        let mut w = [T::zero(); 6];
         for (i, wi) in w.iter_mut().enumerate() {
-            *wi = (0..xd.len()).map(|j| d[(j, i)] * xd[j]).sum();
+            // The same sum, in the same order, as the f64 kernel always computed.
+            let mut acc = T::zero();
+            for (j, x) in xd.iter().enumerate() {
+                acc += d[(j, i)] * *x;
+            }
+            *wi = acc;
         }
         w
     }
@@ -477,12 +491,13 @@ impl<'a> Ctx<'a> {
     pub fn joint_constraints(
         &mut self,
         phase: &'static str,
-        t: f64,
+        t: T,
         k: usize,
-        x: &[f64],
-        torques: &[f64; 6],
-        speeds: &[f64; 6],
+        x: &[T],
+        torques: &[T; 6],
+        speeds: &[T; 6],
     ) -> Result<()> {
+        let c = T::cst;
         let b = &self.gait.biped;
         let m = b.model();
         let lim = &m.run.limits;
@@ -492,27 +507,29 @@ impl<'a> Ctx<'a> {
             let s = i + 1;
             let ankle = x[lc.foot] - x[lc.shin];
             let a = lim.ankle_deg.to_radians();
-            sink.push(ankle - a, phase, t, || format!("{phase}.ankle{s}_max[{k}]"));
-            sink.push(-a - ankle, phase, t, || {
+            sink.push(ankle - c(a), phase, t, || {
+                format!("{phase}.ankle{s}_max[{k}]")
+            });
+            sink.push(c(-a) - ankle, phase, t, || {
                 format!("{phase}.ankle{s}_min[{k}]")
             });
             let th = x[lc.thigh] - x[lc.shin];
-            sink.push(th - lim.knee_max_deg.to_radians(), phase, t, || {
+            sink.push(th - c(lim.knee_max_deg.to_radians()), phase, t, || {
                 format!("{phase}.knee{s}_max[{k}]")
             });
-            sink.push(lim.knee_min_deg.to_radians() - th, phase, t, || {
+            sink.push(c(lim.knee_min_deg.to_radians()) - th, phase, t, || {
                 format!("{phase}.knee{s}_min[{k}]")
             });
             let hip = x[lc.thigh] - x[lay.trunk];
-            sink.push(hip - lim.hip_max_deg.to_radians(), phase, t, || {
+            sink.push(hip - c(lim.hip_max_deg.to_radians()), phase, t, || {
                 format!("{phase}.hip{s}_max[{k}]")
             });
-            sink.push(lim.hip_min_deg.to_radians() - hip, phase, t, || {
+            sink.push(c(lim.hip_min_deg.to_radians()) - hip, phase, t, || {
                 format!("{phase}.hip{s}_min[{k}]")
             });
             if let Some(fb) = b.knee().four_bar() {
                 let mu = fb.pose(th)?.mu();
-                sink.push(m.run.mu_min - mu, phase, t, || {
+                sink.push(c(m.run.mu_min) - mu, phase, t, || {
                     format!("{phase}.mu{s}[{k}]")
                 });
             }
@@ -526,7 +543,8 @@ impl<'a> Ctx<'a> {
                 (-1.0, 1.0, "-+"),
                 (-1.0, -1.0, "--"),
             ] {
-                let v = (sg * torques[j] + sw * tq.k_w * speeds[j] - tq.gamma_max) / tq.gamma_max;
+                let v = (c(sg) * torques[j] + c(sw * tq.k_w) * speeds[j] - c(tq.gamma_max))
+                    / c(tq.gamma_max);
                 sink.push(v, phase, t, || format!("{phase}.torque_{name}{tag}[{k}]"));
             }
         }
@@ -537,32 +555,33 @@ impl<'a> Ctx<'a> {
     #[allow(clippy::too_many_arguments)]
     pub fn record(
         &mut self,
-        t: f64,
+        t: T,
         phase: &'static str,
-        s: &State,
-        torques: [f64; 6],
-        speeds: [f64; 6],
-        reaction: Vec<f64>,
-        zmp_x: Option<f64>,
+        s: &State<T>,
+        torques: [T; 6],
+        speeds: [T; 6],
+        reaction: &[T],
+        zmp_x: Option<T>,
     ) {
         if let Some(samples) = &mut self.samples {
             let b = &self.gait.biped;
-            let com = b.com(&s.x);
+            let (x, xd) = (re_vec(&s.x), re_vec(&s.xd));
+            let com = b.com(&x);
             let lay = b.layout();
             samples.push(Sample {
-                t,
+                t: t.re(),
                 phase,
-                x: s.x.clone(),
-                xd: s.xd.clone(),
-                xdd: s.xdd.clone(),
-                torques,
-                joint_speeds: speeds,
-                reaction,
-                zmp_x,
+                hip: [x[lay.hip_x], x[lay.hip_y]],
+                kinetic: b.kinetic_energy(&x, &xd),
+                potential: b.potential_energy(&x),
+                x,
+                xd,
+                xdd: re_vec(&s.xdd),
+                torques: torques.map(|v| v.re()),
+                joint_speeds: speeds.map(|v| v.re()),
+                reaction: re_vec(reaction),
+                zmp_x: zmp_x.map(|v| v.re()),
                 com: [com.x, com.y],
-                hip: [s.x[lay.hip_x], s.x[lay.hip_y]],
-                kinetic: b.kinetic_energy(&s.x, &s.xd),
-                potential: b.potential_energy(&s.x),
             });
         }
     }
@@ -585,7 +604,7 @@ pub(crate) fn fine_grid(fine: Result<GaitEvaluation>) -> (f64, Option<String>) {
 
 /// The independent single-support coordinates `[q_foot2, q_shin1, q_thigh1, q_thigh2,
 /// q_shin2, q_trunk]` of a full vector.
-pub(crate) fn ss_coords(b: &Biped, x: &[f64]) -> [f64; 6] {
+pub(crate) fn ss_coords<T: Real>(b: &Biped, x: &[T]) -> [T; 6] {
     let l = b.layout();
     let [l1, l2] = l.legs;
     [
@@ -600,7 +619,7 @@ pub(crate) fn ss_coords(b: &Biped, x: &[f64]) -> [f64; 6] {
 
 /// The independent double-support coordinates `[q_foot1, q_foot2, q_shin1, q_thigh1,
 /// q_trunk]` of a full vector.
-pub(crate) fn ds_coords(b: &Biped, x: &[f64]) -> [f64; 5] {
+pub(crate) fn ds_coords<T: Real>(b: &Biped, x: &[T]) -> [T; 5] {
     let l = b.layout();
     let [l1, l2] = l.legs;
     [x[l1.foot], x[l2.foot], x[l1.shin], x[l1.thigh], x[l.trunk]]
@@ -608,9 +627,9 @@ pub(crate) fn ds_coords(b: &Biped, x: &[f64]) -> [f64; 5] {
 
 /// Relabels a state at the end of a step (legs swap, paper Eq. (33)) and shifts the world
 /// by `-shift` in x (positions only: pass `0` for velocities).
-pub fn relabel(b: &Biped, x: &[f64], shift: f64) -> Vec<f64> {
+pub fn relabel<T: Real>(b: &Biped, x: &[T], shift: T) -> Vec<T> {
     let perm = b.layout().swap_permutation();
-    let mut y: Vec<f64> = perm.iter().map(|&i| x[i]).collect();
+    let mut y: Vec<T> = perm.iter().map(|&i| x[i]).collect();
     y[b.layout().hip_x] -= shift;
     y
 }

@@ -7,10 +7,12 @@
 
 use super::gait1::{end_from_chart, Gait1Config};
 use super::gait2::{ds_end_from_chart, heel_from_chart, rear_branch, Gait2Config};
-use super::{initial::initial_guess, relabel, Gait, GaitEvaluation, GaitKind};
+use super::{initial::initial_guess, relabel, Gait, GaitEvaluation, GaitKind, KernelValues};
 use crate::error::{check_finite, check_len, Result};
 use crate::interrupt::Interrupt;
 use crate::kinematics::leg::FlexionBranch;
+use crate::scalar::{Dual, Real};
+use serde::{Deserialize, Serialize};
 use std::sync::{Mutex, OnceLock};
 
 use nalgebra::{DMatrix, DVector};
@@ -73,10 +75,48 @@ pub const CHART2: [&str; 30] = [
     "qd_trunk(T)",
 ];
 
+/// How a [`GaitProblem`] computes its first derivatives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DerivativeMethod {
+    /// Exact, by forward-mode automatic differentiation through the kernel (dual numbers;
+    /// factorisations and iterative solves differentiated by the implicit-function rule).
+    #[default]
+    Exact,
+    /// Central finite differences of the `f64` kernel (the oracle the exact ones are tested
+    /// against; kept for comparison).
+    Fd,
+}
+
+impl std::fmt::Display for DerivativeMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            DerivativeMethod::Exact => "exact",
+            DerivativeMethod::Fd => "fd",
+        })
+    }
+}
+
+impl std::str::FromStr for DerivativeMethod {
+    type Err = crate::Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "exact" | "ad" => Ok(DerivativeMethod::Exact),
+            "fd" => Ok(DerivativeMethod::Fd),
+            _ => Err(crate::Error::UnknownOption {
+                what: "derivatives".into(),
+                value: s.chars().take(40).collect(),
+                expected: "exact, fd".into(),
+            }),
+        }
+    }
+}
+
 /// A gait as an NLP over scaled chart variables.
 #[derive(Debug)]
 pub struct GaitProblem {
     gait: Gait,
+    derivatives: DerivativeMethod,
     scale: Vec<f64>,
     lower: Vec<f64>,
     upper: Vec<f64>,
@@ -103,6 +143,7 @@ impl Clone for GaitProblem {
     fn clone(&self) -> Self {
         GaitProblem {
             gait: self.gait.clone(),
+            derivatives: self.derivatives,
             scale: self.scale.clone(),
             lower: self.lower.clone(),
             upper: self.upper.clone(),
@@ -115,6 +156,13 @@ impl Clone for GaitProblem {
             interrupt: self.interrupt.clone(),
         }
     }
+}
+
+/// The first `N` entries of `s` as an array.
+fn arr<T: Real, const N: usize>(s: &[T]) -> [T; N] {
+    let mut a = [T::zero(); N];
+    a.copy_from_slice(&s[..N]);
+    a
 }
 
 fn kind_of(name: &str) -> (f64, f64, f64) {
@@ -159,6 +207,7 @@ impl GaitProblem {
         }
         let mut p = GaitProblem {
             gait,
+            derivatives: DerivativeMethod::default(),
             scale,
             lower,
             upper,
@@ -177,6 +226,17 @@ impl GaitProblem {
         p.n_ineq = e.constraints.len();
         p.n_res = e.residuals.len();
         Ok(p)
+    }
+
+    /// The problem with its derivatives computed by `method` (default: exact).
+    pub fn with_derivatives(mut self, method: DerivativeMethod) -> Self {
+        self.derivatives = method;
+        self
+    }
+
+    /// How the problem computes its derivatives.
+    pub fn derivative_method(&self) -> DerivativeMethod {
+        self.derivatives
     }
 
     /// The problem with an interruption flag the SQP checks once per iteration (None: it
@@ -223,17 +283,89 @@ impl GaitProblem {
         Ok(())
     }
 
-    /// One finite-difference pass for the gradient, the constraint Jacobian and the residual
-    /// Jacobian; caches the residual part for [`Nlp::residuals`].
+    /// The exact Jacobian of `[f, g, r]` at scaled `y` and its values, in one pass of the
+    /// kernel on dual numbers with one direction per variable.
+    fn stacked_exact(
+        &self,
+        y: &[f64],
+    ) -> std::result::Result<(DVector<f64>, DMatrix<f64>), EvalError> {
+        match self.gait.kind() {
+            GaitKind::One => self.stacked_dual::<{ CHART1.len() }>(y),
+            GaitKind::Two => self.stacked_dual::<{ CHART2.len() }>(y),
+        }
+    }
+
+    fn stacked_dual<const N: usize>(
+        &self,
+        y: &[f64],
+    ) -> std::result::Result<(DVector<f64>, DMatrix<f64>), EvalError> {
+        let n = self.scale.len();
+        if n != N || y.len() != n {
+            return Err(EvalError::Undefined(format!(
+                "exact derivatives: {} variables, {N} directions",
+                y.len()
+            )));
+        }
+        // z_j = s_j y_j: tangent s_j e_j, so the tangents are derivatives in y.
+        let z: Vec<Dual<N>> = (0..n)
+            .map(|j| {
+                let mut e = nalgebra::SVector::<f64, N>::zeros();
+                e[j] = self.scale[j];
+                Dual::new(y[j] * self.scale[j], num_dual::Derivative::some(e))
+            })
+            .collect();
+        let e = self
+            .kernel_chart(&z)
+            .map_err(|e| EvalError::Undefined(e.to_string()))?;
+        if e.constraints.len() != self.n_ineq || e.residuals.len() != self.n_res {
+            return Err(EvalError::Undefined(
+                "constraint or residual count changed".into(),
+            ));
+        }
+        let m = 1 + self.n_ineq + self.n_res;
+        let mut v = DVector::zeros(m);
+        let mut jac = DMatrix::zeros(m, n);
+        let s = 1.0 / self.c_ref.sqrt();
+        let mut put = |row: usize, x: &Dual<N>, scale: f64| {
+            v[row] = x.re * scale;
+            if let Some(t) = &x.eps.0 {
+                for j in 0..n {
+                    jac[(row, j)] = t[j] * scale;
+                }
+            }
+        };
+        put(0, &e.criterion, 1.0 / self.c_ref);
+        for (i, g) in e.constraints.iter().enumerate() {
+            put(1 + i, g, 1.0);
+        }
+        for (i, r) in e.residuals.iter().enumerate() {
+            put(1 + self.n_ineq + i, r, s);
+        }
+        // `f = C_W / c_ref` exactly as the f64 evaluation computes it.
+        v[0] = e.criterion.re / self.c_ref;
+        if v.iter().chain(jac.iter()).any(|x| !x.is_finite()) {
+            return Err(EvalError::NonFinite("gait derivatives"));
+        }
+        Ok((v, jac))
+    }
+
+    /// One derivative pass (exact, or finite differences) for the gradient, the constraint
+    /// Jacobian and the residual Jacobian; caches the residual part for [`Nlp::residuals`].
     fn differentiate(
         &self,
         y: &[f64],
         opts: &FdOptions,
     ) -> std::result::Result<DMatrix<f64>, EvalError> {
         let m = 1 + self.n_ineq + self.n_res;
-        let jac = fd::jacobian(|z, v| self.stacked(z, v), y, m, opts)?;
-        let mut v = DVector::zeros(m);
-        self.stacked(y, &mut v)?;
+        let (v, jac) = match self.derivatives {
+            DerivativeMethod::Exact => self.stacked_exact(y)?,
+            DerivativeMethod::Fd => {
+                let jac = fd::jacobian(|z, v| self.stacked(z, v), y, m, opts)?;
+                let mut v = DVector::zeros(m);
+                self.stacked(y, &mut v)?;
+                (v, jac)
+            }
+        };
         let r: Vec<f64> = v
             .rows(1 + self.n_ineq, self.n_res)
             .iter()
@@ -321,38 +453,49 @@ impl GaitProblem {
     }
 
     /// The gait-1 configuration of chart values `z` (length checked by the caller).
-    fn config1(&self, z: &[f64]) -> Result<Gait1Config> {
+    fn config1<T: Real>(&self, z: &[T]) -> Result<Gait1Config<T>> {
         let (end, d) = end_from_chart(&self.gait, z[0], z[1], z[2], z[3])?;
         Ok(Gait1Config {
             end,
             d,
-            mid: z[4..10].try_into().unwrap_or([0.0; 6]),
-            vn: z[10..16].try_into().unwrap_or([0.0; 6]),
+            mid: arr(&z[4..10]),
+            vn: arr(&z[10..16]),
         })
     }
 
-    fn config2(&self, z: &[f64]) -> Result<Gait2Config> {
+    fn config2<T: Real>(&self, z: &[T]) -> Result<Gait2Config<T>> {
         let g = &self.gait;
         let (ss_end, d) = heel_from_chart(g, z[19], z[20], z[21], z[22], z[23])?;
         let (ts, _) = g.leg().max_reach();
-        let branch = if z[0] >= ts {
+        let branch = if z[0].re() >= ts {
             FlexionBranch::Flexed
         } else {
             FlexionBranch::Extended
         };
         let ds_end = ds_end_from_chart(g, z[1], z[2], z[3], z[0], d, branch)?;
-        let a = |r: std::ops::Range<usize>| -> Vec<f64> { z[r].to_vec() };
         Ok(Gait2Config {
             ss_end,
             d,
             ds_end,
-            ds_vn: a(4..9).try_into().unwrap_or([0.0; 5]),
+            ds_vn: arr(&z[4..9]),
             t_ds: z[9],
-            rx: a(10..13).try_into().unwrap_or([0.0; 3]),
-            mid: a(13..19).try_into().unwrap_or([0.0; 6]),
-            ss_vn: a(24..30).try_into().unwrap_or([0.0; 6]),
+            rx: arr(&z[10..13]),
+            mid: arr(&z[13..19]),
+            ss_vn: arr(&z[24..30]),
             branch: Some(branch),
         })
+    }
+
+    /// The kernel's `(C_W, constraints, residuals)` at chart values `z` on any scalar (no
+    /// record): on dual numbers, with their exact derivatives.
+    fn kernel_chart<T: Real>(&self, z: &[T]) -> Result<KernelValues<T>> {
+        let g = &self.gait;
+        check_len("chart", z, g.n_params())?;
+        check_finite("chart", &crate::scalar::re_vec(z))?;
+        match g.kind() {
+            GaitKind::One => super::gait1::evaluate_kernel(g, &self.config1(z)?),
+            GaitKind::Two => super::gait2::evaluate_kernel(g, &self.config2(z)?),
+        }
     }
 
     /// Public parameters from chart values.

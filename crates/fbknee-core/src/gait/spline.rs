@@ -2,19 +2,21 @@
 //! at the two ends, C² inside. Evaluated with first and second derivatives.
 
 use crate::error::{check_finite, Error, Result};
+use crate::scalar::{re_vec, Real};
 
-/// A clamped cubic spline through `(t_i, y_i)` with end slopes `v0`, `vn`.
+/// A clamped cubic spline through `(t_i, y_i)` with end slopes `v0`, `vn` (generic over the
+/// kernel's scalar: knot times, values and slopes may all carry tangents).
 #[derive(Debug, Clone, PartialEq)]
-pub struct CubicSpline {
-    t: Vec<f64>,
-    y: Vec<f64>,
+pub struct CubicSpline<T: Real = f64> {
+    t: Vec<T>,
+    y: Vec<T>,
     /// Slopes at every knot (the interior ones solved for C² continuity).
-    v: Vec<f64>,
+    v: Vec<T>,
 }
 
-impl CubicSpline {
+impl<T: Real> CubicSpline<T> {
     /// Builds the spline. Knots must be strictly increasing (at least two).
-    pub fn new(t: &[f64], y: &[f64], v0: f64, vn: f64) -> Result<Self> {
+    pub fn new(t: &[T], y: &[T], v0: T, vn: T) -> Result<Self> {
         let n = t.len();
         if n < 2 || y.len() != n {
             return Err(Error::DimensionMismatch {
@@ -23,42 +25,45 @@ impl CubicSpline {
                 got: y.len(),
             });
         }
-        check_finite("spline knot times", t)?;
-        check_finite("spline knot values", y)?;
-        check_finite("spline end slopes", &[v0, vn])?;
-        if t.windows(2).any(|w| w[1] <= w[0]) {
+        check_finite("spline knot times", &re_vec(t))?;
+        check_finite("spline knot values", &re_vec(y))?;
+        check_finite("spline end slopes", &[v0.re(), vn.re()])?;
+        if t.windows(2).any(|w| w[1].re() <= w[0].re()) {
             return Err(Error::invalid(
                 "spline knots",
-                t[0],
+                t[0].re(),
                 "knot times must increase strictly",
             ));
         }
-        let mut v = vec![0.0; n];
+        let z = T::zero();
+        let mut v = vec![z; n];
         v[0] = v0;
         v[n - 1] = vn;
         if n > 2 {
             // h_i v_{i-1} + 2 (h_{i-1} + h_i) v_i + h_{i-1} v_{i+1}
             //   = 3 (h_i s_{i-1} + h_{i-1} s_i), s_i the chord slopes: Thomas algorithm.
             let m = n - 2;
-            let h: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
-            let s: Vec<f64> = (0..n - 1).map(|i| (y[i + 1] - y[i]) / h[i]).collect();
-            let mut diag = vec![0.0; m];
-            let mut upper = vec![0.0; m];
-            let mut lower = vec![0.0; m];
-            let mut rhs = vec![0.0; m];
+            let h: Vec<T> = t.windows(2).map(|w| w[1] - w[0]).collect();
+            let s: Vec<T> = (0..n - 1).map(|i| (y[i + 1] - y[i]) / h[i]).collect();
+            let mut diag = vec![z; m];
+            let mut upper = vec![z; m];
+            let mut lower = vec![z; m];
+            let mut rhs = vec![z; m];
+            let (two, three) = (T::cst(2.0), T::cst(3.0));
             for k in 0..m {
                 let i = k + 1;
                 lower[k] = h[i];
-                diag[k] = 2.0 * (h[i - 1] + h[i]);
+                diag[k] = two * (h[i - 1] + h[i]);
                 upper[k] = h[i - 1];
-                rhs[k] = 3.0 * (h[i] * s[i - 1] + h[i - 1] * s[i]);
+                rhs[k] = three * (h[i] * s[i - 1] + h[i - 1] * s[i]);
             }
             rhs[0] -= lower[0] * v0;
             rhs[m - 1] -= upper[m - 1] * vn;
             for k in 1..m {
                 let w = lower[k] / diag[k - 1];
                 diag[k] -= w * upper[k - 1];
-                rhs[k] -= w * rhs[k - 1];
+                let prev = rhs[k - 1];
+                rhs[k] -= w * prev;
             }
             v[m] = rhs[m - 1] / diag[m - 1];
             for k in (0..m - 1).rev() {
@@ -73,15 +78,15 @@ impl CubicSpline {
     }
 
     /// The knot times.
-    pub fn knots(&self) -> &[f64] {
+    pub fn knots(&self) -> &[T] {
         &self.t
     }
 
     /// Position, velocity and acceleration at `t` (clamped to the knot range; the last
     /// piece is used at the end knot, the first at the start).
-    pub fn eval(&self, t: f64) -> [f64; 3] {
+    pub fn eval(&self, t: T) -> [T; 3] {
         let n = self.t.len();
-        let mut i = match self.t[1..n - 1].iter().position(|&k| t < k) {
+        let mut i = match self.t[1..n - 1].iter().position(|&k| t.re() < k.re()) {
             Some(p) => p,
             None => n - 2,
         };
@@ -90,23 +95,31 @@ impl CubicSpline {
         }
         let (t0, t1) = (self.t[i], self.t[i + 1]);
         let h = t1 - t0;
-        let s = ((t - t0) / h).clamp(0.0, 1.0);
+        let s0 = (t - t0) / h;
+        let s = if s0.re() < 0.0 {
+            T::zero()
+        } else if s0.re() > 1.0 {
+            T::one()
+        } else {
+            s0
+        };
         let (y0, y1, v0, v1) = (self.y[i], self.y[i + 1], self.v[i] * h, self.v[i + 1] * h);
+        let k = T::cst;
         // Cubic Hermite basis.
         let s2 = s * s;
         let s3 = s2 * s;
-        let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
-        let h10 = s3 - 2.0 * s2 + s;
-        let h01 = -2.0 * s3 + 3.0 * s2;
+        let h00 = k(2.0) * s3 - k(3.0) * s2 + k(1.0);
+        let h10 = s3 - k(2.0) * s2 + s;
+        let h01 = k(-2.0) * s3 + k(3.0) * s2;
         let h11 = s3 - s2;
-        let d00 = 6.0 * s2 - 6.0 * s;
-        let d10 = 3.0 * s2 - 4.0 * s + 1.0;
-        let d01 = -6.0 * s2 + 6.0 * s;
-        let d11 = 3.0 * s2 - 2.0 * s;
-        let e00 = 12.0 * s - 6.0;
-        let e10 = 6.0 * s - 4.0;
-        let e01 = -12.0 * s + 6.0;
-        let e11 = 6.0 * s - 2.0;
+        let d00 = k(6.0) * s2 - k(6.0) * s;
+        let d10 = k(3.0) * s2 - k(4.0) * s + k(1.0);
+        let d01 = k(-6.0) * s2 + k(6.0) * s;
+        let d11 = k(3.0) * s2 - k(2.0) * s;
+        let e00 = k(12.0) * s - k(6.0);
+        let e10 = k(6.0) * s - k(4.0);
+        let e01 = k(-12.0) * s + k(6.0);
+        let e11 = k(6.0) * s - k(2.0);
         [
             h00 * y0 + h10 * v0 + h01 * y1 + h11 * v1,
             (d00 * y0 + d10 * v0 + d01 * y1 + d11 * v1) / h,
@@ -116,17 +129,17 @@ impl CubicSpline {
 }
 
 /// Composite Simpson weights for `n` (even) intervals of width `h`.
-pub fn simpson_weights(n: usize, h: f64) -> Vec<f64> {
-    let mut w = vec![0.0; n + 1];
+pub fn simpson_weights<T: Real>(n: usize, h: T) -> Vec<T> {
+    let mut w = vec![T::zero(); n + 1];
     for (k, wk) in w.iter_mut().enumerate() {
-        *wk = if k == 0 || k == n {
+        *wk = T::cst(if k == 0 || k == n {
             1.0
         } else if k % 2 == 1 {
             4.0
         } else {
             2.0
-        } * h
-            / 3.0;
+        }) * h
+            / T::cst(3.0);
     }
     w
 }

@@ -27,8 +27,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::math::{angle_of_v, cross, perp, u, v, Vec2};
+use crate::math::{angle_of_v, cross, lift2, perp, u, v, Vec2, V2};
 use crate::model::{KneeKind, KneeParams, MotorPlace};
+use crate::scalar::Real;
 
 /// The topology of a four-bar knee.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -109,50 +110,53 @@ pub struct Singularity {
 }
 
 /// A solved knee at one flexion: bar angles, points and their derivatives with respect to
-/// `theta`, all in the shin frame (positions relative to K_s).
+/// `theta`, all in the shin frame (positions relative to K_s). Generic over the kernel's
+/// scalar ([`Real`]; `f64` by default).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FourBarPose {
+pub struct FourBarPose<T: Real = f64> {
     /// Flexion `theta = q_thigh - q_shin` (rad).
-    pub theta: f64,
+    pub theta: T,
     /// Angle of the `b` bar relative to the shin, `q_bc - q_shin`.
-    pub phi_b: f64,
+    pub phi_b: T,
     /// Angle of the `d` bar relative to the shin, `q_ad - q_shin`.
-    pub phi_d: f64,
+    pub phi_d: T,
     /// `[d phi_b / d theta, d phi_d / d theta]`.
-    pub dphi: [f64; 2],
+    pub dphi: [T; 2],
     /// `[d² phi_b / d theta², d² phi_d / d theta²]`.
-    pub ddphi: [f64; 2],
+    pub ddphi: [T; 2],
     /// Point A (posterior end of the shin bar).
-    pub a_point: Vec2,
+    pub a_point: V2<T>,
     /// Point B (anterior end of the shin bar).
-    pub b_point: Vec2,
+    pub b_point: V2<T>,
     /// Point C (posterior end of the thigh bar).
-    pub c_point: Vec2,
+    pub c_point: V2<T>,
     /// Point D (anterior end of the thigh bar).
-    pub d_point: Vec2,
+    pub d_point: V2<T>,
     /// K_t, the midpoint of CD, where the thigh starts.
-    pub k_t: Vec2,
+    pub k_t: V2<T>,
     /// `d K_t / d theta`.
-    pub dk_t: Vec2,
+    pub dk_t: V2<T>,
     /// `d² K_t / d theta²`.
-    pub ddk_t: Vec2,
+    pub ddk_t: V2<T>,
     kind: FourBarKind,
 }
 
-impl FourBarPose {
+impl<T: Real> FourBarPose<T> {
     /// Transmission angle `beta` (rad, in `(-pi, pi]`): the angle at the follower joint from
     /// the coupler direction `s_c u(theta)` to the follower `v(phi_d)` (SPEC §3).
-    pub fn beta(&self) -> f64 {
-        let e_c = u(self.theta) * self.kind.sign();
+    pub fn beta(&self) -> T {
+        let e_c = u(self.theta) * T::cst(self.kind.sign());
         let e_f = v(self.phi_d);
         cross(&e_c, &e_f).atan2(e_c.dot(&e_f))
     }
 
     /// Transmission factor `mu = |sin beta|` (paper Eq. (11)).
-    pub fn mu(&self) -> f64 {
+    pub fn mu(&self) -> T {
         self.beta().sin().abs()
     }
+}
 
+impl FourBarPose {
     /// The instantaneous centre of rotation of the thigh relative to the shin, relative to A
     /// in the shin frame (paper Fig. 4): the intersection of the two moving bars' lines.
     /// `None` when the bars are parallel (the ICR is at infinity).
@@ -171,23 +175,23 @@ impl FourBarPose {
 
 /// The motor's joint variable at one flexion and its derivatives with respect to `theta`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MotorState {
+pub struct MotorState<T: Real = f64> {
     /// Motor angle (rad): `q_bar - q_body`, or `theta` for the `flexion` place.
-    pub angle: f64,
+    pub angle: T,
     /// `d angle / d theta`: the torque ratio (motor torque = flexion torque / this).
-    pub d1: f64,
+    pub d1: T,
     /// `d² angle / d theta²`.
-    pub d2: f64,
+    pub d2: T,
 }
 
-impl MotorState {
+impl<T: Real> MotorState<T> {
     /// `d theta / d angle`.
-    pub fn dtheta(&self) -> f64 {
-        1.0 / self.d1
+    pub fn dtheta(&self) -> T {
+        T::one() / self.d1
     }
 
     /// `d² theta / d angle²`.
-    pub fn ddtheta(&self) -> f64 {
+    pub fn ddtheta(&self) -> T {
         -self.d2 / (self.d1 * self.d1 * self.d1)
     }
 }
@@ -298,8 +302,8 @@ impl FourBar {
     }
 
     /// `A' = A - s_c c u(theta)`: the centre of the second circle.
-    fn a_prime(&self, theta: f64) -> Vec2 {
-        self.point_a() - u(theta) * (self.kind.sign() * self.c)
+    fn a_prime<T: Real>(&self, theta: T) -> V2<T> {
+        lift2::<T>(&self.point_a()) - u(theta) * T::cst(self.kind.sign() * self.c)
     }
 
     /// Normalised discriminant `h² / b²` of the circle intersection: positive where the
@@ -316,63 +320,65 @@ impl FourBar {
     }
 
     /// The free end of the `b` bar on branch `s`, or `None` where the circles do not meet.
-    fn free_end(&self, theta: f64, s: f64) -> Option<Vec2> {
-        let p1 = self.point_b();
+    fn free_end<T: Real>(&self, theta: T, s: f64) -> Option<V2<T>> {
+        let p1 = lift2::<T>(&self.point_b());
         let delta = self.a_prime(theta) - p1;
         let l = delta.norm();
-        if l < 1e-300 {
+        if l.re() < 1e-300 {
             return None;
         }
         let e = delta / l;
-        let x = (l * l + self.b * self.b - self.d * self.d) / (2.0 * l);
-        let h2 = self.b * self.b - x * x;
-        if h2 < 0.0 {
+        let x = (l * l + T::cst(self.b * self.b) - T::cst(self.d * self.d)) / (T::cst(2.0) * l);
+        let h2 = T::cst(self.b * self.b) - x * x;
+        if h2.re() < 0.0 {
             return None;
         }
-        Some(p1 + e * x + perp(&e) * (s * h2.sqrt()))
+        Some(p1 + e * x + perp(&e) * (T::cst(s) * h2.sqrt()))
     }
 
     /// Solves the knee at flexion `theta` on its branch: bar angles, points, and first and
     /// second derivatives with respect to `theta`.
-    pub fn pose(&self, theta: f64) -> Result<FourBarPose> {
-        if !theta.is_finite() {
+    pub fn pose<T: Real>(&self, theta: T) -> Result<FourBarPose<T>> {
+        if !theta.re().is_finite() {
             return Err(Error::NotFinite {
                 what: "theta".into(),
             });
         }
         let x = self
             .free_end(theta, self.branch)
-            .ok_or_else(|| Error::cannot_assemble(theta))?;
-        let pa = self.point_a();
-        let pb = self.point_b();
+            .ok_or_else(|| Error::cannot_assemble(theta.re()))?;
+        let pa = lift2::<T>(&self.point_a());
+        let pb = lift2::<T>(&self.point_b());
         let phi_b = angle_of_v(&(x - pb));
         let phi_d = angle_of_v(&(x - self.a_prime(theta)));
         let (ub, ud) = (u(phi_b), u(phi_d));
         let (vb, vd) = (v(phi_b), v(phi_d));
         let sc = self.kind.sign();
+        let (b, d) = (T::cst(self.b), T::cst(self.d));
         // dG/dphi = [-b u_b | d u_d];  dG/dtheta = s_c c v(theta).
-        let det = cross(&(ub * -self.b), &(ud * self.d));
-        if det.abs() < 1e-14 * self.b * self.d {
+        let det = cross(&(ub * T::cst(-self.b)), &(ud * d));
+        if det.re().abs() < 1e-14 * self.b * self.d {
             return Err(Error::Singular {
-                what: format!("four-bar bars parallel at theta = {theta}"),
+                what: format!("four-bar bars parallel at theta = {}", theta.re()),
             });
         }
-        let solve = |rhs: Vec2| -> [f64; 2] {
-            let c0 = ub * -self.b;
-            let c1 = ud * self.d;
+        let solve = |rhs: V2<T>| -> [T; 2] {
+            let c0 = ub * T::cst(-self.b);
+            let c1 = ud * d;
             [cross(&rhs, &c1) / det, cross(&c0, &rhs) / det]
         };
-        let dphi = solve(v(theta) * (-sc * self.c));
+        let dphi = solve(v(theta) * T::cst(-sc * self.c));
         // Second derivative: [-b u_b | d u_d] phi'' = b v_b phi_b'² - d v_d phi_d'² + s_c c u(theta).
         let ddphi = solve(
-            vb * (self.b * dphi[0] * dphi[0]) - vd * (self.d * dphi[1] * dphi[1])
-                + u(theta) * (sc * self.c),
+            vb * (b * dphi[0] * dphi[0]) - vd * (d * dphi[1] * dphi[1])
+                + u(theta) * T::cst(sc * self.c),
         );
         let half_c = 0.5 * self.c;
-        let k_t = pb + vb * self.b + u(theta) * (sc * half_c);
-        let dk_t = ub * (-self.b * dphi[0]) + v(theta) * (sc * half_c);
-        let ddk_t = vb * (-self.b * dphi[0] * dphi[0]) + ub * (-self.b * ddphi[0])
-            - u(theta) * (sc * half_c);
+        let k_t = pb + vb * b + u(theta) * T::cst(sc * half_c);
+        let dk_t = ub * (T::cst(-self.b) * dphi[0]) + v(theta) * T::cst(sc * half_c);
+        let ddk_t = vb * (T::cst(-self.b) * dphi[0] * dphi[0]) + ub * (T::cst(-self.b) * ddphi[0])
+            - u(theta) * T::cst(sc * half_c);
+        let half_c = T::cst(half_c);
         Ok(FourBarPose {
             theta,
             phi_b,
@@ -467,9 +473,9 @@ impl FourBar {
     }
 
     /// The motor's joint variable and its `theta`-derivatives at a solved pose.
-    pub fn motor_of_pose(&self, p: &FourBarPose) -> MotorState {
+    pub fn motor_of_pose<T: Real>(&self, p: &FourBarPose<T>) -> MotorState<T> {
         // In the shin frame q_shin = 0, q_thigh = theta, q_b = phi_b, q_d = phi_d.
-        let f = self.motor_form();
+        let f = self.motor_form().map(T::cst);
         MotorState {
             angle: f[1] * p.theta + f[2] * p.phi_b + f[3] * p.phi_d,
             d1: f[1] + f[2] * p.dphi[0] + f[3] * p.dphi[1],

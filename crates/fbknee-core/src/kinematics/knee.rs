@@ -5,8 +5,9 @@
 
 use super::fourbar::{FourBar, FourBarPose, MotorForm, MotorState};
 use crate::error::Result;
-use crate::math::Vec2;
+use crate::math::V2;
 use crate::model::{KneeKind, KneeParams};
+use crate::scalar::Real;
 
 /// A knee of any kind.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,25 +20,25 @@ pub enum Knee {
 
 /// One knee solved at a flexion, in the shin frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct KneeState {
+pub struct KneeState<T: Real = f64> {
     /// Flexion `theta = q_thigh - q_shin` (rad).
-    pub theta: f64,
+    pub theta: T,
     /// Bar angles relative to the shin `[phi_b, phi_d]` (zeros for a revolute knee).
-    pub phi: [f64; 2],
+    pub phi: [T; 2],
     /// Their first `theta`-derivatives.
-    pub dphi: [f64; 2],
+    pub dphi: [T; 2],
     /// Their second `theta`-derivatives.
-    pub ddphi: [f64; 2],
+    pub ddphi: [T; 2],
     /// K_t relative to K_s.
-    pub k_t: Vec2,
+    pub k_t: V2<T>,
     /// `d K_t / d theta`.
-    pub dk_t: Vec2,
+    pub dk_t: V2<T>,
     /// `d² K_t / d theta²`.
-    pub ddk_t: Vec2,
+    pub ddk_t: V2<T>,
     /// The motor's joint variable.
-    pub motor: MotorState,
+    pub motor: MotorState<T>,
     /// The full four-bar pose, when there is one.
-    pub pose: Option<FourBarPose>,
+    pub pose: Option<FourBarPose<T>>,
 }
 
 impl Knee {
@@ -85,7 +86,7 @@ impl Knee {
     }
 
     /// Solves the knee at flexion `theta`.
-    pub fn state(&self, theta: f64) -> Result<KneeState> {
+    pub fn state<T: Real>(&self, theta: T) -> Result<KneeState<T>> {
         match self {
             Knee::FourBar(fb) => {
                 let p = fb.pose(theta)?;
@@ -102,23 +103,23 @@ impl Knee {
                 })
             }
             Knee::Revolute => {
-                if !theta.is_finite() {
+                if !theta.re().is_finite() {
                     return Err(crate::error::Error::NotFinite {
                         what: "theta".into(),
                     });
                 }
                 Ok(KneeState {
                     theta,
-                    phi: [0.0; 2],
-                    dphi: [0.0; 2],
-                    ddphi: [0.0; 2],
-                    k_t: Vec2::zeros(),
-                    dk_t: Vec2::zeros(),
-                    ddk_t: Vec2::zeros(),
+                    phi: [T::zero(); 2],
+                    dphi: [T::zero(); 2],
+                    ddphi: [T::zero(); 2],
+                    k_t: V2::zeros(),
+                    dk_t: V2::zeros(),
+                    ddk_t: V2::zeros(),
                     motor: MotorState {
                         angle: theta,
-                        d1: 1.0,
-                        d2: 0.0,
+                        d1: T::one(),
+                        d2: T::zero(),
                     },
                     pose: None,
                 })

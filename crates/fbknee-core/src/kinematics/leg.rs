@@ -11,8 +11,9 @@ use serde::{Deserialize, Serialize};
 
 use super::knee::Knee;
 use crate::error::{Error, Result};
-use crate::math::{angle_of_v, v, Vec2};
+use crate::math::{angle_of_v, lift2, v, Vec2, V2};
 use crate::model::Model;
+use crate::scalar::Real;
 
 /// Which of the two flexions meeting a leg length to take.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -92,18 +93,19 @@ impl LegGeometry {
     }
 
     /// `w(theta)` (hip → ankle, shin frame) and its first two `theta`-derivatives.
-    pub fn hip_to_ankle(&self, theta: f64) -> Result<(Vec2, Vec2, Vec2)> {
+    pub fn hip_to_ankle<T: Real>(&self, theta: T) -> Result<(V2<T>, V2<T>, V2<T>)> {
         let k = self.knee.state(theta)?;
         let vt = v(theta);
         let ut = crate::math::u(theta);
-        let w = Vec2::new(0.0, -self.shin) - k.k_t - vt * self.thigh;
-        let dw = -k.dk_t + ut * self.thigh;
-        let ddw = -k.ddk_t + vt * self.thigh;
+        let thigh = T::cst(self.thigh);
+        let w = lift2::<T>(&Vec2::new(0.0, -self.shin)) - k.k_t - vt * thigh;
+        let dw = -k.dk_t + ut * thigh;
+        let ddw = -k.ddk_t + vt * thigh;
         Ok((w, dw, ddw))
     }
 
     /// Leg length (hip to ankle) at a flexion.
-    pub fn length(&self, theta: f64) -> Result<f64> {
+    pub fn length<T: Real>(&self, theta: T) -> Result<T> {
         Ok(self.hip_to_ankle(theta)?.0.norm())
     }
 
@@ -199,9 +201,33 @@ impl LegGeometry {
 
     /// Inverse kinematics: shin and thigh angles `(q_shin, q_thigh)` placing the ankle at
     /// `ankle` for a hip at `hip`, with the flexion on `branch`.
-    pub fn inverse(&self, hip: Vec2, ankle: Vec2, branch: FlexionBranch) -> Result<(f64, f64)> {
+    ///
+    /// Generic over the scalar: the flexion is found in `f64` and lifted to `T` by the
+    /// implicit-function rule on `|w(theta)| - |ankle - hip| = 0` (exact tangents).
+    pub fn inverse<T: Real>(
+        &self,
+        hip: V2<T>,
+        ankle: V2<T>,
+        branch: FlexionBranch,
+    ) -> Result<(T, T)> {
         let wv = ankle - hip;
-        let theta = self.flexion_for_length(wv.norm(), branch)?;
+        let len = wv.norm();
+        let theta0 = self.flexion_for_length(len.re(), branch)?;
+        let theta = if T::DIRECTIONS == 0 {
+            T::cst(theta0)
+        } else {
+            // g(theta, len) = |w(theta)| - len: g' = -len', g_theta = w.w'/|w|.
+            let (w0, dw0, _) = self.hip_to_ankle(theta0)?;
+            let l0 = w0.norm();
+            let slope = if l0 > 0.0 { w0.dot(&dw0) / l0 } else { 0.0 };
+            if slope == 0.0 {
+                // A straight leg at full reach: the flexion is not differentiable in the
+                // length there; its tangent is taken as zero (held at theta*).
+                T::cst(theta0)
+            } else {
+                T::implicit(theta0, &(T::cst(l0) - len), slope)
+            }
+        };
         let (w, _, _) = self.hip_to_ankle(theta)?;
         // R(q_shin) w = wv: the shin angle is the angle between them.
         let q_shin = angle_of_v(&wv) - angle_of_v(&w);
