@@ -567,3 +567,23 @@ fn accessors_refuse_a_state_of_the_wrong_length() {
     let b = Biped::new(&Model::default()).unwrap();
     let _ = b.com(&[0.0; 12]);
 }
+
+#[test]
+fn generalized_forces_are_the_mass_matrix_times_accelerations_plus_bias() {
+    let mut rng = common::Rng(0x5eed_f0);
+    for knee in [KneeKind::Crossed, KneeKind::Open, KneeKind::Revolute] {
+        let b = Biped::default_with(knee);
+        let n = b.n();
+        let mut d = b.data();
+        for _ in 0..20 {
+            let x: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let xd: Vec<f64> = (0..n).map(|_| rng.uniform(-3.0, 3.0)).collect();
+            let xdd: Vec<f64> = (0..n).map(|_| rng.uniform(-10.0, 10.0)).collect();
+            b.compute(&x, &xd, &mut d).unwrap();
+            let want = &d.mass_matrix * nalgebra::DVector::from_column_slice(&xdd) + &d.bias;
+            let got = b.generalized_forces(&x, &xd, &xdd);
+            let scale = want.amax().max(1.0);
+            assert!((got - &want).amax() <= 1e-12 * scale, "{knee:?}");
+        }
+    }
+}

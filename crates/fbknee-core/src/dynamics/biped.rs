@@ -483,6 +483,52 @@ impl Biped {
         self.actuation_into(&mut data.actuation);
     }
 
+    /// `A(x) ẍ + h(x, ẋ)` (n) without forming `A`: per body, its mass times `J^T` of its
+    /// CoM's acceleration plus gravity, and its inertia times its angular acceleration (the
+    /// right-hand side of every inverse dynamics; `O(terms)` per body instead of the mass
+    /// matrix's `O(terms²)`). `t` is the [`Trig`] table of `x`.
+    pub(crate) fn generalized_forces_trig<T: Real>(
+        &self,
+        t: &Trig<T>,
+        xd: &[T],
+        xdd: &[T],
+    ) -> DVector<T> {
+        let g = self.model.gravity;
+        let mut f = DVector::zeros(self.n());
+        for b in &self.bodies {
+            b.com
+                .add_point_force(b.mass, g, t, xd, xdd, f.as_mut_slice());
+            if let Some(k) = b.angle {
+                f[k] += T::cst(b.inertia) * xdd[k];
+            }
+        }
+        f
+    }
+
+    /// `A(x) ẍ + h(x, ẋ)`, the generalised forces of the unconstrained tree along a motion
+    /// (see [`Biped::compute`] for `A` and `h`).
+    ///
+    /// Panics unless `x`, `xd`, `xdd` have [`Biped::n`] entries (check with [`Biped::check_state`]).
+    pub fn generalized_forces<T: Real>(&self, x: &[T], xd: &[T], xdd: &[T]) -> DVector<T> {
+        self.assert_len("x", x);
+        self.assert_len("xd", xd);
+        self.assert_len("xdd", xdd);
+        self.generalized_forces_trig(&Trig::new(x), xd, xdd)
+    }
+
+    /// The loop and actuation parts of [`Biped::compute`] (`J_loop`, `J̇_loop ẋ`,
+    /// `D_Gamma`), from the [`Trig`] table of `x`: what the inverse dynamics need besides
+    /// [`Biped::generalized_forces`].
+    pub(crate) fn compute_constraints_trig<T: Real>(
+        &self,
+        t: &Trig<T>,
+        xd: &[T],
+        data: &mut BipedData<T>,
+    ) {
+        self.loops_into_trig(t, xd, &mut data.loop_jacobian, &mut data.loop_bias);
+        self.actuation_into(&mut data.actuation);
+    }
+
     /// Writes the loop Jacobian rows (from row 0) and `J̇_loop ẋ` into `jac`, `jdxd`.
     pub fn loops_into<T: Real>(
         &self,
@@ -538,7 +584,7 @@ impl Biped {
 
     /// The 2-D chains of a contact's constrained points, and whether the foot angle is
     /// constrained too.
-    fn contact_chain(&self, c: Contact) -> (&Chain, bool) {
+    pub(crate) fn contact_chain(&self, c: Contact) -> (&Chain, bool) {
         let lp = &self.legs[c.leg()];
         match c {
             Contact::Flat(_) => (&lp.sole, true),
@@ -625,6 +671,11 @@ impl Biped {
             out.push(x[self.layout.legs[c.leg()].foot]);
         }
         out
+    }
+
+    /// The loop residual chains (one per knee with bars).
+    pub(crate) fn loop_chains(&self) -> &[Chain] {
+        &self.loops
     }
 
     /// Loop residuals (4 or 0): `A + d v(q_ad) - X_d` per knee.

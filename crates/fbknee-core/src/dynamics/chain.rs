@@ -166,6 +166,32 @@ impl Chain {
         self.velocity(x, xdd) + self.jdot_xd(x, xd)
     }
 
+    /// Velocity `J ẋ` from a [`Trig`] table of `x`.
+    pub fn velocity_trig<T: Real>(&self, t: &Trig<T>, xd: &[T]) -> V2<T> {
+        let mut p = match self.hip {
+            Some((ix, iy)) => V2::new(xd[ix], xd[iy]),
+            None => V2::zeros(),
+        };
+        for &(k, r) in self.terms() {
+            p += t.rot(k, &perp(&r)) * xd[k];
+        }
+        p
+    }
+
+    /// Acceleration `J ẍ + J̇ ẋ` from a [`Trig`] table of `x` (one pass over the terms:
+    /// `R(q_k) r_k = -perp(R(q_k) perp(r_k))`).
+    pub fn acceleration_trig<T: Real>(&self, t: &Trig<T>, xd: &[T], xdd: &[T]) -> V2<T> {
+        let mut p = match self.hip {
+            Some((ix, iy)) => V2::new(xdd[ix], xdd[iy]),
+            None => V2::zeros(),
+        };
+        for &(k, r) in self.terms() {
+            let c = t.rot(k, &perp(&r));
+            p += c * xdd[k] + perp(&c) * (xd[k] * xd[k]);
+        }
+        p
+    }
+
     /// [`Chain::jdot_xd`] from a [`Trig`] table of `x`.
     pub fn jdot_xd_trig<T: Real>(&self, t: &Trig<T>, xd: &[T]) -> V2<T> {
         self.jdot_xd_with(|k, r| t.rot(k, r), xd)
@@ -207,6 +233,45 @@ impl Chain {
             let c = rot(k, &perp(&r));
             jac[(row, k)] += c.x;
             jac[(row + 1, k)] += c.y;
+        }
+    }
+
+    /// Adds `m J^T (J ẍ + J̇ ẋ + g)` (2×n Jacobian of this chain, `g = (0, gravity)`) to
+    /// `f`: the point mass's share of `A ẍ + h` without forming `A` (one pass over the
+    /// chain's columns instead of their pairs). `t` is the [`Trig`] table of the positions.
+    pub fn add_point_force<T: Real>(
+        &self,
+        m: f64,
+        gravity: f64,
+        t: &Trig<T>,
+        xd: &[T],
+        xdd: &[T],
+        f: &mut [T],
+    ) {
+        let mut cols: [(usize, V2<T>); MAX_TERMS + 2] = [(0, V2::zeros()); MAX_TERMS + 2];
+        let mut nc = 0;
+        if let Some((ix, iy)) = self.hip {
+            cols[0] = (ix, V2::new(T::one(), T::zero()));
+            cols[1] = (iy, V2::new(T::zero(), T::one()));
+            nc = 2;
+        }
+        let terms0 = nc;
+        for &(k, r) in self.terms() {
+            cols[nc] = (k, t.rot(k, &perp(&r)));
+            nc += 1;
+        }
+        // J ẍ + J̇ ẋ, the angle terms' `R r_k = -perp(R perp(r_k))` from their columns.
+        let mut a = V2::zeros();
+        for (i, &(k, ck)) in cols[..nc].iter().enumerate() {
+            a += ck * xdd[k];
+            if i >= terms0 {
+                a += perp(&ck) * (xd[k] * xd[k]);
+            }
+        }
+        a.y += T::cst(gravity);
+        let force = a * T::cst(m);
+        for &(k, ck) in &cols[..nc] {
+            f[k] += ck.dot(&force);
         }
     }
 

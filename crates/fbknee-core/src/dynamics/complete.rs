@@ -112,6 +112,39 @@ impl Biped {
         (j, jd)
     }
 
+    /// The constraint rows' velocities `J ẋ` and accelerations `J ẍ + J̇ ẋ` (loops, then
+    /// `contacts` in order), from the chains in one pass each.
+    fn constraint_rates_trig<T: Real>(
+        &self,
+        t: &Trig<T>,
+        xd: &[T],
+        xdd: &[T],
+        contacts: &[Contact],
+    ) -> (Vec<T>, Vec<T>) {
+        let mut vel = Vec::with_capacity(self.n_loop() + 3 * contacts.len());
+        let mut acc = Vec::with_capacity(vel.capacity());
+        for l in self.loop_chains() {
+            let (v, a) = (l.velocity_trig(t, xd), l.acceleration_trig(t, xd, xdd));
+            vel.extend([v.x, v.y]);
+            acc.extend([a.x, a.y]);
+        }
+        for &c in contacts {
+            let (chain, flat) = self.contact_chain(c);
+            let (v, a) = (
+                chain.velocity_trig(t, xd),
+                chain.acceleration_trig(t, xd, xdd),
+            );
+            vel.extend([v.x, v.y]);
+            acc.extend([a.x, a.y]);
+            if flat {
+                let foot = self.layout().legs[c.leg()].foot;
+                vel.push(xd[foot]);
+                acc.push(xdd[foot]);
+            }
+        }
+        (vel, acc)
+    }
+
     /// Given `x` and the independent entries of `ẋ`, `ẍ`, solves the constraints of
     /// `contacts` (and the loops) for the dependent entries `dep`.
     ///
@@ -148,17 +181,18 @@ impl Biped {
                     .into(),
         };
         // Velocity: J ẋ = 0 with the dependent part zero so far.
-        let mut sol = -(&j * DVector::from_column_slice(xd));
-        if !lu.solve(sol.as_mut_slice()) {
+        let (vel, _) = self.constraint_rates_trig(&t, xd, xdd, contacts);
+        let mut sol: Vec<T> = vel.iter().map(|v| -*v).collect();
+        if !lu.solve(&mut sol) {
             return Err(singular());
         }
         for (k, &i) in dep.iter().enumerate() {
             xd[i] = sol[k];
         }
-        // Acceleration: J ẍ = -J̇ ẋ with the full ẋ.
-        let (_, jd) = self.constraint_jacobian_trig(&t, xd, contacts);
-        let mut sol = -(&j * DVector::from_column_slice(xdd)) - jd;
-        if !lu.solve(sol.as_mut_slice()) {
+        // Acceleration: J ẍ = -J̇ ẋ with the full ẋ (the dependent part of ẍ zero so far).
+        let (_, acc) = self.constraint_rates_trig(&t, xd, xdd, contacts);
+        let mut sol: Vec<T> = acc.iter().map(|v| -*v).collect();
+        if !lu.solve(&mut sol) {
             return Err(singular());
         }
         for (k, &i) in dep.iter().enumerate() {

@@ -140,8 +140,27 @@ fn system_entry<T: Real>(
 }
 
 impl Biped {
+    /// Checks a motion's sizes and finiteness, fills the loop and actuation parts of `data`
+    /// and returns the [`Trig`] table of `x` (the inverse dynamics' common start; the mass
+    /// matrix is not formed: [`Biped::generalized_forces`] gives `A ẍ + h`).
+    fn constraints_with_trig<T: Real>(
+        &self,
+        x: &[T],
+        xd: &[T],
+        xdd: &[T],
+        data: &mut BipedData<T>,
+    ) -> Result<super::chain::Trig<T>> {
+        self.check_state("x", x)?;
+        self.check_state("xd", xd)?;
+        self.check_state("xdd", xdd)?;
+        let t = super::chain::Trig::new(x);
+        self.compute_constraints_trig(&t, xd, data);
+        Ok(t)
+    }
+
     /// Full-model single-support inverse dynamics: solves
-    /// `[D_Gamma | J_loop^T | J_c1^T] [Gamma; f_loop; r1] = A ẍ + h` (n×n).
+    /// `[D_Gamma | J_loop^T | J_c1^T] [Gamma; f_loop; r1] = A ẍ + h` (n×n). Fills `data`'s
+    /// loop and actuation parts; `A ẍ + h` comes from [`Biped::generalized_forces`].
     pub fn inverse_dynamics_single_support<T: Real>(
         &self,
         x: &[T],
@@ -149,14 +168,13 @@ impl Biped {
         xdd: &[T],
         data: &mut BipedData<T>,
     ) -> Result<SingleSupportForces<T>> {
-        let t = self.compute_with_trig(x, xd, data)?;
-        self.check_state("xdd", xdd)?;
+        let t = self.constraints_with_trig(x, xd, xdd, data)?;
         let n = self.n();
         let nl = self.n_loop();
         let (jc, _) = self.contact_jacobian_trig(Contact::Flat(0), &t, xd);
         let d = &*data;
         let col = |r: usize, c: usize| system_entry(d, &[jc.rows(0, 3)], r, c);
-        let rhs = &d.mass_matrix * DVector::from_column_slice(xdd) + &d.bias;
+        let rhs = self.generalized_forces_trig(&t, xd, xdd);
         let z = solve_columns(n, col, rhs, "single-support inverse dynamics")?;
         let torques = [z[0], z[1], z[2], z[3], z[4], z[5]];
         let reaction = [z[6 + nl], z[7 + nl], z[8 + nl]];
@@ -249,7 +267,8 @@ impl Biped {
     }
 
     /// Double-support inverse dynamics (front heel of leg 1, rear toe of leg 2) with the
-    /// rear toe's horizontal reaction `rear_toe_fx` prescribed (paper Eq. (36)).
+    /// rear toe's horizontal reaction `rear_toe_fx` prescribed (paper Eq. (36)). Fills
+    /// `data` as [`Biped::inverse_dynamics_single_support`] does.
     pub fn inverse_dynamics_double_support<T: Real>(
         &self,
         x: &[T],
@@ -258,8 +277,7 @@ impl Biped {
         rear_toe_fx: T,
         data: &mut BipedData<T>,
     ) -> Result<DoubleSupportForces<T>> {
-        let t = self.compute_with_trig(x, xd, data)?;
-        self.check_state("xdd", xdd)?;
+        let t = self.constraints_with_trig(x, xd, xdd, data)?;
         if !rear_toe_fx.re().is_finite() {
             return Err(Error::NotFinite {
                 what: "rear_toe_fx".into(),
@@ -272,8 +290,7 @@ impl Biped {
         let d = &*data;
         // The rear toe's horizontal reaction is prescribed: only its vertical row is unknown.
         let col = |r: usize, c: usize| system_entry(d, &[jh.rows(0, 2), jt.rows(1, 1)], r, c);
-        let rhs = &d.mass_matrix * DVector::from_column_slice(xdd) + &d.bias
-            - jt.row(0).transpose() * rear_toe_fx;
+        let rhs = self.generalized_forces_trig(&t, xd, xdd) - jt.row(0).transpose() * rear_toe_fx;
         let z = solve_columns(n, col, rhs, "double-support inverse dynamics")?;
         Ok(DoubleSupportForces {
             torques: [z[0], z[1], z[2], z[3], z[4], z[5]],

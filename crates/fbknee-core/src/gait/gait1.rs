@@ -97,8 +97,9 @@ pub(crate) fn single_support_phase<T: Real>(
         let t = t0 + dur * c(k as f64) / c(n as f64);
         let z = T::zero();
         let (mut q, mut qd, mut qdd) = ([z; 6], [z; 6], [z; 6]);
+        let basis = splines[0].basis(t);
         for i in 0..6 {
-            let e = splines[i].eval(t);
+            let e = splines[i].eval_with(&basis);
             q[i] = e[0];
             qd[i] = e[1];
             qdd[i] = e[2];

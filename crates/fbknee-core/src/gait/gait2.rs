@@ -135,8 +135,9 @@ fn double_support_phase<T: Real>(
         let t = dur * c(k as f64) / c(n as f64);
         let z = T::zero();
         let (mut q, mut qd, mut qdd) = ([z; 5], [z; 5], [z; 5]);
+        let basis = splines[0].basis(t);
         for i in 0..5 {
-            let e = splines[i].eval(t);
+            let e = splines[i].eval_with(&basis);
             q[i] = e[0];
             qd[i] = e[1];
             qdd[i] = e[2];

@@ -527,8 +527,9 @@ impl<'a, T: Real> Ctx<'a, T> {
             sink.push(c(lim.hip_min_deg.to_radians()) - hip, phase, t, || {
                 format!("{phase}.hip{s}_min[{k}]")
             });
-            if let Some(fb) = b.knee().four_bar() {
-                let mu = fb.pose(th)?.mu();
+            if let Some([_, ad]) = lc.bars {
+                // The bars are on the state: mu = |cos(q_thigh - q_ad)| (no pose solve).
+                let mu = crate::kinematics::fourbar::transmission_factor(x[lc.thigh], x[ad]);
                 sink.push(c(m.run.mu_min) - mu, phase, t, || {
                     format!("{phase}.mu{s}[{k}]")
                 });

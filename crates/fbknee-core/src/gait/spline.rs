@@ -85,6 +85,13 @@ impl<T: Real> CubicSpline<T> {
     /// Position, velocity and acceleration at `t` (clamped to the knot range; the last
     /// piece is used at the end knot, the first at the start).
     pub fn eval(&self, t: T) -> [T; 3] {
+        self.eval_with(&self.basis(t))
+    }
+
+    /// The Hermite basis at `t`: the piece, its length and the twelve basis values (and
+    /// their first and second derivatives in the piece's coordinate), shared by every
+    /// spline on the same knots ([`CubicSpline::eval_with`]).
+    pub fn basis(&self, t: T) -> HermiteBasis<T> {
         let n = self.t.len();
         let mut i = match self.t[1..n - 1].iter().position(|&k| t.re() < k.re()) {
             Some(p) => p,
@@ -103,29 +110,56 @@ impl<T: Real> CubicSpline<T> {
         } else {
             s0
         };
-        let (y0, y1, v0, v1) = (self.y[i], self.y[i + 1], self.v[i] * h, self.v[i + 1] * h);
         let k = T::cst;
-        // Cubic Hermite basis.
         let s2 = s * s;
         let s3 = s2 * s;
-        let h00 = k(2.0) * s3 - k(3.0) * s2 + k(1.0);
-        let h10 = s3 - k(2.0) * s2 + s;
-        let h01 = k(-2.0) * s3 + k(3.0) * s2;
-        let h11 = s3 - s2;
-        let d00 = k(6.0) * s2 - k(6.0) * s;
-        let d10 = k(3.0) * s2 - k(4.0) * s + k(1.0);
-        let d01 = k(-6.0) * s2 + k(6.0) * s;
-        let d11 = k(3.0) * s2 - k(2.0) * s;
-        let e00 = k(12.0) * s - k(6.0);
-        let e10 = k(6.0) * s - k(4.0);
-        let e01 = k(-12.0) * s + k(6.0);
-        let e11 = k(6.0) * s - k(2.0);
+        HermiteBasis {
+            piece: i,
+            knots: (t0, t1),
+            h,
+            h2: h * h,
+            w: [
+                k(2.0) * s3 - k(3.0) * s2 + k(1.0),
+                s3 - k(2.0) * s2 + s,
+                k(-2.0) * s3 + k(3.0) * s2,
+                s3 - s2,
+                k(6.0) * s2 - k(6.0) * s,
+                k(3.0) * s2 - k(4.0) * s + k(1.0),
+                k(-6.0) * s2 + k(6.0) * s,
+                k(3.0) * s2 - k(2.0) * s,
+                k(12.0) * s - k(6.0),
+                k(6.0) * s - k(4.0),
+                k(-12.0) * s + k(6.0),
+                k(6.0) * s - k(2.0),
+            ],
+        }
+    }
+
+    /// Position, velocity and acceleration from a basis of [`CubicSpline::basis`] (of this
+    /// spline or of one with the same knots).
+    pub fn eval_with(&self, b: &HermiteBasis<T>) -> [T; 3] {
+        let i = b.piece;
+        debug_assert!(self.t[i].re() == b.knots.0.re() && self.t[i + 1].re() == b.knots.1.re());
+        let h = b.h;
+        let (y0, y1, v0, v1) = (self.y[i], self.y[i + 1], self.v[i] * h, self.v[i + 1] * h);
+        let w = &b.w;
         [
-            h00 * y0 + h10 * v0 + h01 * y1 + h11 * v1,
-            (d00 * y0 + d10 * v0 + d01 * y1 + d11 * v1) / h,
-            (e00 * y0 + e10 * v0 + e01 * y1 + e11 * v1) / (h * h),
+            w[0] * y0 + w[1] * v0 + w[2] * y1 + w[3] * v1,
+            (w[4] * y0 + w[5] * v0 + w[6] * y1 + w[7] * v1) / h,
+            (w[8] * y0 + w[9] * v0 + w[10] * y1 + w[11] * v1) / b.h2,
         ]
     }
+}
+
+/// The cubic Hermite basis at one time ([`CubicSpline::basis`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HermiteBasis<T: Real = f64> {
+    piece: usize,
+    knots: (T, T),
+    h: T,
+    h2: T,
+    /// `h00, h10, h01, h11`, their first and second derivatives in `s`.
+    w: [T; 12],
 }
 
 /// Composite Simpson weights for `n` (even) intervals of width `h`.

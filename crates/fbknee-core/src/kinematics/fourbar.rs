@@ -156,6 +156,45 @@ impl<T: Real> FourBarPose<T> {
     }
 }
 
+/// The transmission factor `mu = |sin beta| = |cos(theta - phi_d)|` from the flexion and the
+/// `d` bar's angle relative to the shin (the angle between `s_c u(theta)` and `v(phi_d)`:
+/// its sine is their cross product, `s_c cos(theta - phi_d)`); with absolute angles,
+/// `|cos(q_thigh - q_ad)|`. The same value as [`FourBarPose::mu`] without solving a pose.
+pub fn transmission_factor<T: Real>(theta: T, phi_d: T) -> T {
+    (theta - phi_d).cos().abs()
+}
+
+impl FourBarPose<crate::scalar::Dual<1>> {
+    /// This pose, solved on a one-direction dual flexion (tangents `d/d theta`), as a pose
+    /// of a flexion `theta` of any scalar: every value with tangents `d value/d theta *
+    /// theta'` (the chain rule for a function of one variable, far cheaper than solving the
+    /// pose on many directions).
+    pub fn lift<T: Real>(&self, theta: &T) -> FourBarPose<T> {
+        let l = |x: &crate::scalar::Dual<1>| lift1(x, theta);
+        let l2 = |v: &V2<crate::scalar::Dual<1>>| V2::new(l(&v.x), l(&v.y));
+        FourBarPose {
+            theta: *theta,
+            phi_b: l(&self.phi_b),
+            phi_d: l(&self.phi_d),
+            dphi: [l(&self.dphi[0]), l(&self.dphi[1])],
+            ddphi: [l(&self.ddphi[0]), l(&self.ddphi[1])],
+            a_point: l2(&self.a_point),
+            b_point: l2(&self.b_point),
+            c_point: l2(&self.c_point),
+            d_point: l2(&self.d_point),
+            k_t: l2(&self.k_t),
+            dk_t: l2(&self.dk_t),
+            ddk_t: l2(&self.ddk_t),
+            kind: self.kind,
+        }
+    }
+}
+
+/// `x(theta)` computed on a one-direction dual flexion, lifted to a flexion of any scalar.
+pub(crate) fn lift1<T: Real>(x: &crate::scalar::Dual<1>, theta: &T) -> T {
+    T::with_tangents_of(x.re, theta, x.tangent(0))
+}
+
 impl FourBarPose {
     /// The instantaneous centre of rotation of the thigh relative to the shin, relative to A
     /// in the shin frame (paper Fig. 4): the intersection of the two moving bars' lines.
@@ -634,4 +673,26 @@ fn bisect(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
         }
     }
     0.5 * (a + b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transmission_factor_from_angles_is_the_pose_s() {
+        for kind in [FourBarKind::Crossed, FourBarKind::Open] {
+            let fb = FourBar::table1(kind);
+            for k in 0..=50 {
+                let theta = (2.0 * k as f64).to_radians();
+                let p = fb.pose(theta).unwrap();
+                let mu = transmission_factor(p.theta, p.phi_d);
+                assert!(
+                    (mu - p.mu()).abs() < 1e-14,
+                    "{kind:?} {theta}: {mu} {}",
+                    p.mu()
+                );
+            }
+        }
+    }
 }

@@ -86,10 +86,19 @@ impl Knee {
     }
 
     /// Solves the knee at flexion `theta`.
+    ///
+    /// On a scalar with several tangent directions, the knee is solved on a one-direction
+    /// dual flexion and lifted by the chain rule (everything here is a function of `theta`
+    /// alone): the same tangents as solving it on all directions, at a fraction of the cost.
     pub fn state<T: Real>(&self, theta: T) -> Result<KneeState<T>> {
         match self {
             Knee::FourBar(fb) => {
-                let p = fb.pose(theta)?;
+                let p = if T::DIRECTIONS > 1 {
+                    let t1 = crate::scalar::Dual::<1>::from_re(theta.re()).derivative(0);
+                    fb.pose(t1)?.lift(&theta)
+                } else {
+                    fb.pose(theta)?
+                };
                 Ok(KneeState {
                     theta,
                     phi: [p.phi_b, p.phi_d],
