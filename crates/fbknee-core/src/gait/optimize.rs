@@ -11,7 +11,7 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::problem::GaitProblem;
+use super::problem::{DerivativeMethod, GaitProblem};
 use super::{initial::initial_guess, Gait, GaitKind, GaitRecord};
 use crate::interrupt::Interrupt;
 use crate::model::HeelStrike;
@@ -56,6 +56,16 @@ pub struct OptimizeSettings {
     /// (written before it existed, when the SQP ran on SPEC's rows only) read as false.
     #[serde(default)]
     pub at_rest_first: bool,
+    /// How the SQP's derivatives are computed: exactly, by forward-mode automatic
+    /// differentiation through the kernel (default), or by central finite differences
+    /// (`fd`, for comparison). Settings files without the field (written when every run
+    /// used finite differences) read as `fd`.
+    #[serde(default = "fd_derivatives")]
+    pub derivatives: DerivativeMethod,
+}
+
+fn fd_derivatives() -> DerivativeMethod {
+    DerivativeMethod::Fd
 }
 
 /// How [`OptimizeSettings::at_rest_first`] ended.
@@ -114,6 +124,7 @@ impl Default for OptimizeSettings {
             },
             screening_gait1: default_screening_gait1(),
             at_rest_first: true,
+            derivatives: DerivativeMethod::Exact,
         }
     }
 }
@@ -396,7 +407,9 @@ pub fn optimize_interruptible(
 ) -> Result<OptimizeResult> {
     let sqp = sqp_settings(gait, settings)?;
     let t0 = std::time::Instant::now();
-    let prob = GaitProblem::new(gait.clone())?.with_interrupt(interrupt.cloned());
+    let prob = GaitProblem::new(gait.clone())?
+        .with_interrupt(interrupt.cloned())
+        .with_derivatives(settings.derivatives);
     let p0 = match start {
         Some(p) => p.to_vec(),
         None => initial_guess(gait)?,
@@ -425,7 +438,9 @@ pub fn optimize_chart_interruptible(
 ) -> Result<OptimizeResult> {
     let sqp = sqp_settings(gait, settings)?;
     let t0 = std::time::Instant::now();
-    let prob = GaitProblem::new(gait.clone())?.with_interrupt(interrupt.cloned());
+    let prob = GaitProblem::new(gait.clone())?
+        .with_interrupt(interrupt.cloned())
+        .with_derivatives(settings.derivatives);
     run_gait(gait, prob, start_chart, &sqp, settings, t0)
 }
 
@@ -597,7 +612,9 @@ fn run_gait(
     let rest = gait.with_heel_strike(HeelStrike::AtRest)?;
     let at_rest = run_starts(
         &rest,
-        GaitProblem::new(rest.clone())?.with_interrupt(prob.interrupt().cloned()),
+        GaitProblem::new(rest.clone())?
+            .with_interrupt(prob.interrupt().cloned())
+            .with_derivatives(settings.derivatives),
         start_chart,
         sqp,
         settings,

@@ -88,6 +88,11 @@ const FILTER_S_F: f64 = 2.3;
 /// Clarabel solves of one working-set QP before it is solved with all its rows.
 const WORKING_SET_ROUNDS: usize = 8;
 
+/// A step cut below this fraction of the QP step counts towards a crawl.
+const CRAWL_ALPHA: f64 = 0.01;
+/// Consecutive crawling steps after which the Hessian approximation is reset.
+const CRAWL_STEPS: usize = 10;
+
 /// Iterate data: point, values, derivatives (and residual Jacobian in Gauss–Newton mode).
 struct Point {
     x: DVector<f64>,
@@ -494,6 +499,10 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
 
         let mut reset_without_progress = false;
         let mut stalls = 0usize;
+        // Consecutive accepted steps cut to a sliver (alpha < CRAWL_ALPHA): a Hessian whose
+        // curvature no longer matches the constraints' makes the QP step where they curve
+        // hard; a reset after CRAWL_STEPS of them breaks such a crawl.
+        let mut crawl = 0usize;
         let mut passes = 0usize;
         let max_passes = 4 * self.s.max_iterations + 20;
         let status = loop {
@@ -574,6 +583,14 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
                     } else {
                         stalls = 0;
                         reset_without_progress = false;
+                    }
+                    crawl = if alpha < CRAWL_ALPHA { crawl + 1 } else { 0 };
+                    if crawl >= CRAWL_STEPS {
+                        if let Some(h) = self.hess.as_mut() {
+                            h.reset();
+                            rec.hessian_reset = true;
+                        }
+                        crawl = 0;
                     }
                     if stalls >= 3 {
                         if reset_without_progress {
