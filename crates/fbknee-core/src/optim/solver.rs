@@ -495,7 +495,8 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         let mut reset_without_progress = false;
         let mut stalls = 0usize;
         let mut passes = 0usize;
-        let max_passes = 4 * self.s.max_iterations + 20;
+        // Saturating: `max_iterations` may be as large as `usize::MAX` (no limit).
+        let max_passes = self.s.max_iterations.saturating_mul(4).saturating_add(20);
         let status = loop {
             if self.nlp.interrupted() {
                 break Status::Interrupted;
