@@ -95,7 +95,7 @@ pub enum Error {
         what: String,
     },
     /// An option value is not one of the known ones.
-    #[error("unknown {what} `{value}` (expected one of: {expected})")]
+    #[error("unknown {what} `{}` (expected one of: {expected})", Cut(.value))]
     UnknownOption {
         /// The option.
         what: String,
@@ -119,6 +119,58 @@ impl std::fmt::Display for Num {
         } else {
             write!(f, "{x:e}")
         }
+    }
+}
+
+/// A value the user gave, for a message: whole when short, else its first
+/// [`Cut::MAX_CHARS`] characters, `...` and its length (a 10 MB argument is not echoed).
+#[derive(Debug, Clone, Copy)]
+pub struct Cut<'a>(pub &'a str);
+
+impl Cut<'_> {
+    /// Most characters of a value shown in a message.
+    pub const MAX_CHARS: usize = 60;
+}
+
+impl std::fmt::Display for Cut<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.0.chars().count();
+        if n <= Self::MAX_CHARS {
+            f.write_str(self.0)
+        } else {
+            let head: String = self.0.chars().take(Self::MAX_CHARS).collect();
+            write!(f, "{head}... ({n} characters)")
+        }
+    }
+}
+
+/// A parser's message for one line of output: every word (a run without white space) longer
+/// than [`Cut::MAX_CHARS`] characters cut as [`Cut`] cuts it, and the whole cut after 500
+/// characters, so that a huge value in a file is never echoed whole.
+pub fn shorten(message: &str) -> String {
+    let mut out = String::with_capacity(message.len().min(600));
+    let mut word = String::new();
+    let flush = |word: &mut String, out: &mut String| {
+        if !word.is_empty() {
+            out.push_str(&Cut(word).to_string());
+            word.clear();
+        }
+    };
+    for c in message.chars() {
+        if c.is_whitespace() {
+            flush(&mut word, &mut out);
+            out.push(c);
+        } else {
+            word.push(c);
+        }
+    }
+    flush(&mut word, &mut out);
+    let n = out.chars().count();
+    if n > 500 {
+        let head: String = out.chars().take(500).collect();
+        format!("{head}... ({n} characters)")
+    } else {
+        out
     }
 }
 

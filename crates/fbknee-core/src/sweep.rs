@@ -251,6 +251,11 @@ impl SweepSpec {
                 ));
             }
         }
+        let models = self
+            .knees
+            .iter()
+            .map(|&k| self.model_for(k))
+            .collect::<Result<Vec<_>>>()?;
         for (i, &v) in self.speeds_kmh.iter().enumerate() {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Error::invalid(
@@ -258,6 +263,11 @@ impl SweepSpec {
                     v,
                     "a speed must be positive and finite",
                 ));
+            }
+            // Every case's speed in the range its gait accepts, before any work (and
+            // before the duplicate check, whose key is meaningless below that range).
+            for m in &models {
+                m.check_speed_kmh(&format!("speeds_kmh[{i}]"), v)?;
             }
             let key = (v * 1e9).round();
             if self.speeds_kmh[..i]
@@ -270,9 +280,6 @@ impl SweepSpec {
                     "a speed is listed twice",
                 ));
             }
-        }
-        for &k in &self.knees {
-            self.model_for(k)?;
         }
         for &g in &self.gaits {
             let s = self.settings_for(g);

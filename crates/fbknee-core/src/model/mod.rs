@@ -3,8 +3,15 @@
 //! ([`Model::from_file`]), validated ([`Model::validate`]), built in ([`Model::default`]).
 
 mod file;
-pub use file::{write_atomic, Format};
+pub use file::{
+    not_replaceable, parse_json, parse_json_value, read_input, temp_path, write_atomic, Format,
+    MAX_INPUT_BYTES,
+};
 mod validate;
+pub use validate::{
+    check_samples, MAX_FRICTION, MAX_GRAVITY, MAX_INERTIA, MAX_JOINT_DEG, MAX_LENGTH, MAX_MASS,
+    MAX_SAMPLES, MAX_TORQUE,
+};
 
 use serde::{Deserialize, Serialize};
 

@@ -1,10 +1,91 @@
-//! Validation of a [`Model`]: every number finite, every mass, length and inertia positive,
-//! geometric consistency of the foot, run defaults in range, and a four-bar knee that
-//! assembles over the knee's whole range of motion.
+//! Validation of a [`Model`]: every number finite, every mass, length and inertia positive
+//! and within the bounds below, geometric consistency of the foot, run defaults in range, a
+//! four-bar knee that assembles over the knee's whole range of motion, and a walking speed
+//! that a gait on this leg accepts.
+//!
+//! The bounds are stated once, here, and used by `Model::validate` (hence by `fbknee model
+//! --check`, by every command and by Python's `Model`), so a model that validates is one
+//! that every evaluation takes. They lie far beyond any walking robot; they exist so that no
+//! product in the dynamics (masses times squared lengths times squared rates) overflows.
 
 use super::Model;
-use crate::error::{Error, Result};
+use crate::error::{Error, Num, Result};
 use crate::kinematics::fourbar::FourBar;
+
+/// Largest length of a model (m): segments, foot dimensions, four-bar bars.
+pub const MAX_LENGTH: f64 = 100.0;
+/// Largest mass of a model (kg).
+pub const MAX_MASS: f64 = 1e6;
+/// Largest inertia of a model (kg m²).
+pub const MAX_INERTIA: f64 = 1e6;
+/// Largest gravity (m/s²).
+pub const MAX_GRAVITY: f64 = 1e3;
+/// Largest friction coefficient.
+pub const MAX_FRICTION: f64 = 100.0;
+/// Largest torque-template value (`gamma_max` in N m, `k_w` in N m s / rad).
+pub const MAX_TORQUE: f64 = 1e9;
+/// Largest magnitude of a joint stop (deg).
+pub const MAX_JOINT_DEG: f64 = 360.0;
+/// Most sample intervals per phase of a model or of a `--samples`/`samples=` choice: the
+/// gait's check on a grid four times finer (`GaitEvaluation::fine_max_violation`) must
+/// still fit [`crate::gait::MAX_SAMPLES`].
+pub const MAX_SAMPLES: usize = crate::gait::MAX_SAMPLES / FINE_GRID_FACTOR;
+/// How many times finer the gaits' check grid is (gait1.rs, gait2.rs: `refined(4)`).
+const FINE_GRID_FACTOR: usize = 4;
+
+/// Checks sample counts per phase (`ss` single support, `ds` double support) against the
+/// model's rules: `ss` a positive multiple of 4, `ds` a positive even number, both at most
+/// [`MAX_SAMPLES`]. Errors name `ss_field` or `ds_field`.
+pub fn check_samples(ss_field: &str, ss: usize, ds_field: &str, ds: usize) -> Result<()> {
+    let max = MAX_SAMPLES;
+    if ss < 4 || !ss.is_multiple_of(4) || ss > max {
+        return Err(Error::invalid(
+            ss_field,
+            ss as f64,
+            format!(
+                "must be a positive multiple of 4 (Simpson panels with the mid-phase knot \
+                 on a panel boundary), at most {max} (the check grid is 4 times finer)"
+            ),
+        ));
+    }
+    if ds < 2 || !ds.is_multiple_of(2) || ds > max {
+        return Err(Error::invalid(
+            ds_field,
+            ds as f64,
+            format!(
+                "must be a positive even number (Simpson panels), at most {max} (the check \
+                 grid is 4 times finer)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// `x` finite and in `[lo, hi]` (`lo_open`: `(lo, hi]`), `unit` for the message.
+fn within(field: &str, x: f64, lo: f64, lo_open: bool, hi: f64, unit: &str) -> Result<()> {
+    finite(field, x)?;
+    let above = if lo_open { x > lo } else { x >= lo };
+    let reason = if !above && lo == 0.0 {
+        let what = if lo_open {
+            "positive"
+        } else {
+            "zero or positive"
+        };
+        format!("must be {what} (and at most {}{unit})", Num(hi))
+    } else if !above {
+        format!("must be at least {}{unit}", Num(lo))
+    } else if x > hi {
+        format!("must be at most {}{unit}", Num(hi))
+    } else {
+        return Ok(());
+    };
+    Err(Error::invalid(field, x, reason))
+}
+
+/// `x` in `(0, hi]`.
+fn positive_at_most(field: &str, x: f64, hi: f64, unit: &str) -> Result<()> {
+    within(field, x, 0.0, true, hi, unit)
+}
 
 fn finite(field: &str, x: f64) -> Result<()> {
     if x.is_finite() {
@@ -23,33 +104,69 @@ fn positive(field: &str, x: f64) -> Result<()> {
     }
 }
 
-fn non_negative(field: &str, x: f64) -> Result<()> {
-    finite(field, x)?;
-    if x >= 0.0 {
-        Ok(())
-    } else {
-        Err(Error::invalid(field, x, "must be zero or positive"))
-    }
-}
-
 impl Model {
+    /// The fastest walking speed (m/s) a gait on this model accepts (`Gait::new`'s
+    /// bound): a step of twice the leg's reach in gait 2's least single-support time.
+    /// Fails only for a knee that cannot be built.
+    fn max_speed_mps(&self) -> Result<f64> {
+        let reach = crate::kinematics::leg::LegGeometry::new(self)?
+            .max_reach()
+            .1;
+        Ok(2.0 * reach / crate::gait::gait2::MIN_T_SS)
+    }
+
+    /// Checks a walking speed (km/h) for this model against the bounds `Gait::new`
+    /// applies (compared in m/s as it does): at least [`crate::gait::MIN_SPEED`], at most
+    /// a step of twice the leg's reach in gait 2's least single support. The error names
+    /// `field`.
+    pub fn check_speed_kmh(&self, field: &str, kmh: f64) -> Result<()> {
+        positive(field, kmh)?;
+        let mps = crate::gait::kmh_to_mps(kmh);
+        if mps < crate::gait::MIN_SPEED {
+            return Err(Error::invalid(
+                field,
+                kmh,
+                format!(
+                    "below the least walking speed, {} m/s ({:.4} km/h)",
+                    Num(crate::gait::MIN_SPEED),
+                    crate::gait::MIN_SPEED * 3.6
+                ),
+            ));
+        }
+        let max = self.max_speed_mps()?;
+        if mps > max {
+            return Err(Error::invalid(
+                field,
+                kmh,
+                format!(
+                    "no step of at most twice the leg's reach ({} knee) lasts {} s at this \
+                     speed: at most {:.0} km/h",
+                    self.knee.kind,
+                    crate::gait::gait2::MIN_T_SS,
+                    max * 3.6
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// Checks the model. The first problem found is returned as a typed error naming the
     /// field by its dotted path in the model file.
     pub fn validate(&self) -> Result<()> {
-        positive("gravity", self.gravity)?;
+        positive_at_most("gravity", self.gravity, MAX_GRAVITY, " m/s²")?;
         let f = &self.foot;
-        positive("foot.mass", f.mass)?;
-        positive("foot.inertia", f.inertia)?;
-        positive("foot.length", f.length)?;
-        positive("foot.heel_to_ankle", f.heel_to_ankle)?;
-        positive("foot.ankle_height", f.ankle_height)?;
+        positive_at_most("foot.mass", f.mass, MAX_MASS, " kg")?;
+        positive_at_most("foot.inertia", f.inertia, MAX_INERTIA, " kg m²")?;
+        positive_at_most("foot.length", f.length, MAX_LENGTH, " m")?;
+        positive_at_most("foot.heel_to_ankle", f.heel_to_ankle, MAX_LENGTH, " m")?;
+        positive_at_most("foot.ankle_height", f.ankle_height, MAX_LENGTH, " m")?;
         finite("foot.com_forward", f.com_forward)?;
         finite("foot.com_below", f.com_below)?;
         if f.heel_to_ankle >= f.length {
             return Err(Error::invalid(
                 "foot.heel_to_ankle",
                 f.heel_to_ankle,
-                format!("must be shorter than foot.length = {}", f.length),
+                format!("must be shorter than foot.length = {}", Num(f.length)),
             ));
         }
         // The foot's centre of mass lies within its outline (heel to toe, sole to ankle).
@@ -58,7 +175,11 @@ impl Model {
             return Err(Error::invalid(
                 "foot.com_forward",
                 f.com_forward,
-                format!("must lie between the heel and the toe: in [{back}, {front}] m"),
+                format!(
+                    "must lie between the heel and the toe: in [{}, {}] m",
+                    Num(back),
+                    Num(front)
+                ),
             ));
         }
         if !(0.0..=f.ankle_height).contains(&f.com_below) {
@@ -67,7 +188,7 @@ impl Model {
                 f.com_below,
                 format!(
                     "must lie between the ankle and the sole: in [0, {}] m",
-                    f.ankle_height
+                    Num(f.ankle_height)
                 ),
             ));
         }
@@ -76,9 +197,9 @@ impl Model {
             ("thigh", &self.thigh),
             ("trunk", &self.trunk),
         ] {
-            positive(&format!("{name}.mass"), s.mass)?;
-            positive(&format!("{name}.inertia"), s.inertia)?;
-            positive(&format!("{name}.length"), s.length)?;
+            positive_at_most(&format!("{name}.mass"), s.mass, MAX_MASS, " kg")?;
+            positive_at_most(&format!("{name}.inertia"), s.inertia, MAX_INERTIA, " kg m²")?;
+            positive_at_most(&format!("{name}.length"), s.length, MAX_LENGTH, " m")?;
             finite(&format!("{name}.com"), s.com)?;
             if !(0.0..=s.length).contains(&s.com) {
                 return Err(Error::invalid(
@@ -87,20 +208,31 @@ impl Model {
                     format!(
                         "the centre of mass of a straight segment lies on it: in [0, {}] m \
                          ({name}.length)",
-                        s.length
+                        Num(s.length)
                     ),
                 ));
             }
         }
         let k = &self.knee;
-        non_negative("knee.revolute_point_mass", k.revolute_point_mass)?;
+        within(
+            "knee.revolute_point_mass",
+            k.revolute_point_mass,
+            0.0,
+            false,
+            MAX_MASS,
+            " kg",
+        )?;
         if k.kind.is_four_bar() {
-            positive("knee.a", k.a)?;
-            positive("knee.b", k.b)?;
-            positive("knee.c", k.c)?;
-            positive("knee.d", k.d)?;
-            positive("knee.mass_b", k.mass_b)?;
-            positive("knee.mass_d", k.mass_d)?;
+            for (n, x) in [
+                ("knee.a", k.a),
+                ("knee.b", k.b),
+                ("knee.c", k.c),
+                ("knee.d", k.d),
+            ] {
+                positive_at_most(n, x, MAX_LENGTH, " m")?;
+            }
+            positive_at_most("knee.mass_b", k.mass_b, MAX_MASS, " kg")?;
+            positive_at_most("knee.mass_d", k.mass_d, MAX_MASS, " kg")?;
         } else {
             // Revolute models ignore the bars, but a file must still hold numbers.
             for (n, x) in [
@@ -116,43 +248,36 @@ impl Model {
         }
         let r = &self.run;
         positive("run.speed_kmh", r.speed_kmh)?;
-        positive("run.friction", r.friction)?;
-        non_negative("run.clearance", r.clearance)?;
+        positive_at_most("run.friction", r.friction, MAX_FRICTION, "")?;
+        within("run.clearance", r.clearance, 0.0, false, MAX_LENGTH, " m")?;
         finite("run.mu_min", r.mu_min)?;
         if !(0.0..1.0).contains(&r.mu_min) {
             return Err(Error::invalid("run.mu_min", r.mu_min, "must lie in [0, 1)"));
         }
-        let max = crate::gait::MAX_SAMPLES;
-        let ss = r.samples_single_support;
-        if ss < 4 || !ss.is_multiple_of(4) || ss > max {
-            return Err(Error::invalid(
-                "run.samples_single_support",
-                ss as f64,
-                format!(
-                    "must be a positive multiple of 4 (Simpson panels with the mid-phase knot \
-                     on a panel boundary), at most {max}"
-                ),
-            ));
-        }
-        let ds = r.samples_double_support;
-        if ds < 2 || !ds.is_multiple_of(2) || ds > max {
-            return Err(Error::invalid(
-                "run.samples_double_support",
-                ds as f64,
-                format!("must be a positive even number (Simpson panels), at most {max}"),
-            ));
-        }
+        check_samples(
+            "run.samples_single_support",
+            r.samples_single_support,
+            "run.samples_double_support",
+            r.samples_double_support,
+        )?;
         let l = &r.limits;
-        positive("run.limits.ankle_deg", l.ankle_deg)?;
-        finite("run.limits.knee_min_deg", l.knee_min_deg)?;
-        finite("run.limits.knee_max_deg", l.knee_max_deg)?;
-        finite("run.limits.hip_min_deg", l.hip_min_deg)?;
-        finite("run.limits.hip_max_deg", l.hip_max_deg)?;
+        positive_at_most("run.limits.ankle_deg", l.ankle_deg, MAX_JOINT_DEG, "°")?;
+        for (n, x) in [
+            ("run.limits.knee_min_deg", l.knee_min_deg),
+            ("run.limits.knee_max_deg", l.knee_max_deg),
+            ("run.limits.hip_min_deg", l.hip_min_deg),
+            ("run.limits.hip_max_deg", l.hip_max_deg),
+        ] {
+            within(n, x, -MAX_JOINT_DEG, false, MAX_JOINT_DEG, "°")?;
+        }
         if l.knee_max_deg <= l.knee_min_deg {
             return Err(Error::invalid(
                 "run.limits.knee_max_deg",
                 l.knee_max_deg,
-                format!("must exceed run.limits.knee_min_deg = {}", l.knee_min_deg),
+                format!(
+                    "must exceed run.limits.knee_min_deg = {}",
+                    Num(l.knee_min_deg)
+                ),
             ));
         }
         if l.knee_max_deg - l.knee_min_deg >= 360.0 {
@@ -166,11 +291,26 @@ impl Model {
             return Err(Error::invalid(
                 "run.limits.hip_max_deg",
                 l.hip_max_deg,
-                format!("must exceed run.limits.hip_min_deg = {}", l.hip_min_deg),
+                format!(
+                    "must exceed run.limits.hip_min_deg = {}",
+                    Num(l.hip_min_deg)
+                ),
             ));
         }
-        positive("run.torque.gamma_max", r.torque.gamma_max)?;
-        non_negative("run.torque.k_w", r.torque.k_w)?;
+        positive_at_most(
+            "run.torque.gamma_max",
+            r.torque.gamma_max,
+            MAX_TORQUE,
+            " N m",
+        )?;
+        within(
+            "run.torque.k_w",
+            r.torque.k_w,
+            0.0,
+            false,
+            MAX_TORQUE,
+            " N m s/rad",
+        )?;
         if k.kind.is_four_bar() {
             let name = |e: Error| match e {
                 Error::CannotAssemble {
@@ -189,6 +329,7 @@ impl Model {
             fb.check_range(l.knee_min_deg.to_radians(), l.knee_max_deg.to_radians())
                 .map_err(name)?;
         }
+        self.check_speed_kmh("run.speed_kmh", r.speed_kmh)?;
         Ok(())
     }
 }
