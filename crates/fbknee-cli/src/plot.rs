@@ -125,6 +125,9 @@ pub fn render_to_file(path: &Path, flag: &str, figure: &impl Figure) -> anyhow::
             fbknee_core::model::write_atomic(path, svg.as_bytes()).with_context(context)?;
         }
         ImageKind::Png => {
+            if let Some(why) = fbknee_core::model::not_replaceable(path) {
+                anyhow::bail!(InputError::new(format!("{}: {why}", path.display())));
+            }
             let tmp = temporary_sibling(path);
             let drawn = (|| {
                 let root = BitMapBackend::new(&tmp, size).into_drawing_area();
@@ -148,10 +151,18 @@ fn temporary_sibling(path: &Path) -> PathBuf {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let stem = path
+    let mut stem = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "figure".into());
+    // As `write_atomic`'s temporary name: short enough for a 255-byte name limit.
+    if stem.len() > 200 {
+        let mut cut = 200;
+        while !stem.is_char_boundary(cut) {
+            cut -= 1;
+        }
+        stem.truncate(cut);
+    }
     let ext = path
         .extension()
         .map(|s| s.to_string_lossy().into_owned())

@@ -7,6 +7,7 @@
 use std::fmt;
 
 use clap::builder::TypedValueParser;
+use fbknee_core::error::Cut;
 
 /// A positive, finite walking speed, stored in m/s.
 #[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
@@ -23,7 +24,10 @@ impl Speed {
         if mps.is_finite() && mps > 0.0 {
             Ok(Speed { mps })
         } else {
-            Err(SpeedError::NotPositive(format!("{mps} m/s")))
+            Err(SpeedError::NotPositive(format!(
+                "{} m/s",
+                fbknee_core::error::Num(mps)
+            )))
         }
     }
 
@@ -34,7 +38,10 @@ impl Speed {
                 mps: fbknee_core::gait::kmh_to_mps(kmh),
             })
         } else {
-            Err(SpeedError::NotPositive(format!("{kmh} km/h")))
+            Err(SpeedError::NotPositive(format!(
+                "{} km/h",
+                fbknee_core::error::Num(kmh)
+            )))
         }
     }
 
@@ -50,9 +57,14 @@ impl Speed {
 }
 
 impl fmt::Display for Speed {
-    /// `2.200 km/h (0.6111 m/s)`.
+    /// `2.200 km/h (0.6111 m/s)`; in exponent form outside 0.001 to 1e6 km/h
+    /// (`1.000e300 km/h (2.778e299 m/s)`, not 301 digits).
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{:.3} km/h ({:.4} m/s)", self.kmh(), self.mps)
+        if (1e-3..1e6).contains(&self.kmh()) {
+            write!(f, "{:.3} km/h ({:.4} m/s)", self.kmh(), self.mps)
+        } else {
+            write!(f, "{:.3e} km/h ({:.3e} m/s)", self.kmh(), self.mps)
+        }
     }
 }
 
@@ -75,14 +87,14 @@ impl fmt::Display for SpeedError {
         match self {
             SpeedError::NoUnit => write!(f, "a speed needs a unit: {FORMS}"),
             SpeedError::UnknownUnit(u) => {
-                write!(f, "unknown speed unit `{u}` (km/h or m/s): {FORMS}")
+                write!(f, "unknown speed unit `{}` (km/h or m/s): {FORMS}", Cut(u))
             }
             SpeedError::NotANumber(s) if s.is_empty() => {
                 write!(f, "no number before the unit: {FORMS}")
             }
-            SpeedError::NotANumber(s) => write!(f, "`{s}` is not a number: {FORMS}"),
+            SpeedError::NotANumber(s) => write!(f, "`{}` is not a number: {FORMS}", Cut(s)),
             SpeedError::NotPositive(s) => {
-                write!(f, "the speed must be positive and finite, got {s}")
+                write!(f, "the speed must be positive and finite, got {}", Cut(s))
             }
         }
     }

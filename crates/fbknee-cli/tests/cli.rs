@@ -966,8 +966,11 @@ fn evaluate_refuses_bad_parameter_files() {
     let path = dir.join("far.json");
     std::fs::write(&path, serde_json::json!(far).to_string()).unwrap();
     let o = fbknee(&["evaluate", "--gait", "1", "--params", path_str(&path)]);
-    assert_clean_error(&o, 1, &["cannot be assembled", "gait 1", "out of reach"]);
-    assert_eq!(stderr(&o).lines().count(), 1, "{}", stderr(&o));
+    // bad input (exit code 2, as `optimize --start` of the same file): the step, then
+    // the core's reason
+    assert_clean_error(&o, 2, &["cannot be assembled", "gait 1"]);
+    assert!(stderr(&o).contains("out of reach"), "{}", stderr(&o));
+    assert_eq!(stderr(&o).lines().count(), 2, "{}", stderr(&o));
 }
 
 #[test]
@@ -1797,9 +1800,9 @@ fn animate_bounds_its_frames_and_builds_only_the_frame_asked_for() {
     assert_clean_error(&o, 2, &["--frame"]);
 }
 
-#[test]
-fn optimize_refuses_a_start_out_of_reach_as_bad_input() {
-    let dir = scratch("optimize_bad_start");
+/// A gait-1 parameter file (evaluate --out of the built-in start) with the hip 5 m high:
+/// a leg out of reach.
+fn out_of_reach_params(dir: &Path) -> PathBuf {
     let start = dir.join("start.json");
     let o = fbknee(&["evaluate", "--gait", "1", "--out", path_str(&start)]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -1813,6 +1816,13 @@ fn optimize_refuses_a_start_out_of_reach_as_bad_input() {
     v["params"][i] = serde_json::json!(5.0);
     let bad = dir.join("bad.json");
     write_json(&bad, &v);
+    bad
+}
+
+#[test]
+fn optimize_refuses_a_start_out_of_reach_as_bad_input() {
+    let dir = scratch("optimize_bad_start");
+    let bad = out_of_reach_params(&dir);
     let out = dir.join("o.json");
     let o = fbknee(&[
         "optimize",
@@ -1974,15 +1984,15 @@ fn help_states_the_limits() {
     assert!(sweep.contains("1 to 1024"), "{sweep}");
     let evaluate = help_text("evaluate");
     assert!(
-        evaluate.contains("a multiple of 4, at most 4096"),
+        evaluate.contains("a multiple of 4, at most 1024"),
         "{evaluate}"
     );
     assert!(evaluate.contains("wins over its `params`"), "{evaluate}");
     // The limits stated are the ones applied.
     let o = fbknee(&["optimize", "--gait", "1", "--samples", "1028"]);
     assert_clean_error(&o, 2, &["--samples 1028", "1024"]);
-    let o = fbknee(&["evaluate", "--gait", "1", "--samples", "4100"]);
-    assert_clean_error(&o, 2, &["--samples 4100", "4096"]);
+    let o = fbknee(&["evaluate", "--gait", "1", "--samples", "1028"]);
+    assert_clean_error(&o, 2, &["--samples 1028", "1024"]);
 }
 
 #[test]
@@ -2108,7 +2118,11 @@ fn edited_params_beside_a_chart_are_flagged_and_the_chart_wins() {
     let no_chart = dir.join("no_chart.json");
     write_json(&no_chart, &v);
     let o = eval(&no_chart);
-    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+    assert!(
+        o.status.success() || stderr(&o).contains("cannot be assembled"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!stderr(&o).contains("differ"), "{}", stderr(&o));
     // evaluate --out keeps the chart as `chart`, named as such.
     let e = dir.join("e.json");
@@ -2238,4 +2252,325 @@ fn ctrl_c_stops_an_optimisation_and_writes_its_best_point() {
     assert!(params
         .iter()
         .all(|v| v.as_f64().is_some_and(f64::is_finite)));
+}
+
+// ---- hardening (issue #22) ------------------------------------------------------------
+
+/// `status` and `C_W` of an optimize result file.
+fn status_and_criterion(path: &Path) -> (String, f64) {
+    let v = read_json(path);
+    let r = &v["result"];
+    let status = r["status"].as_str().expect("status").to_string();
+    let cw = r["criterion"]
+        .as_f64()
+        .or_else(|| r["evaluation"]["criterion"].as_f64())
+        .expect("criterion");
+    (status, cw)
+}
+
+#[test]
+fn an_iteration_limit_near_the_integer_range_is_no_limit() {
+    // `4 * max_iterations + 20` used to wrap: the run stopped with `max_iterations` after 16
+    // iterations. The largest limit must behave like the default one (which is not hit).
+    let dir = scratch("huge_max_iterations");
+    let (big, default) = (dir.join("big.json"), dir.join("default.json"));
+    let max = i64::MAX.to_string();
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--max-iterations",
+        &max,
+        "--out",
+        path_str(&big),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = fbknee(&["optimize", "--gait", "1", "--out", path_str(&default)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (s_big, cw_big) = status_and_criterion(&big);
+    let (s_def, cw_def) = status_and_criterion(&default);
+    assert_ne!(s_big, "max_iterations", "{s_big}");
+    assert_eq!(s_big, s_def);
+    assert_eq!(cw_big, cw_def);
+    // A limit beyond 64 bits is a usage error, not a wrap.
+    let o = fbknee(&["optimize", "--gait", "1", "--max-iterations", "1e30"]);
+    assert_usage_error(&o, &["--max-iterations"]);
+}
+
+#[test]
+fn model_check_refuses_what_every_evaluation_refuses() {
+    let dir = scratch("check_limits");
+    for (name, from, to, field) in [
+        (
+            "speed.toml",
+            "speed_kmh = 2.2",
+            "speed_kmh = 1e300",
+            "run.speed_kmh",
+        ),
+        (
+            "slow.toml",
+            "speed_kmh = 2.2",
+            "speed_kmh = 1e-9",
+            "run.speed_kmh",
+        ),
+        ("a.toml", "a = 0.029", "a = 1e300", "knee.a"),
+        ("g.toml", "gravity = 9.81", "gravity = 1e300", "gravity"),
+    ] {
+        let path = edited_model(&dir, name, from, to);
+        let o = fbknee(&["model", "--check", path_str(&path)]);
+        assert_clean_error(&o, 2, &[name, field]);
+        // the same refusal from a command that works on the model
+        let o = fbknee(&["evaluate", "--gait", "1", "--model", path_str(&path)]);
+        assert_clean_error(&o, 2, &[field]);
+    }
+    // the shin's length: the first `length = 0.392` line after `[shin]`
+    let o = fbknee(&["model", "--print"]);
+    let text = stdout(&o);
+    let at = text.find("[shin]").unwrap();
+    let shin = text[at..].replacen("length = 0.392", "length = 1e300", 1);
+    let path = dir.join("shin.toml");
+    std::fs::write(&path, format!("{}{shin}", &text[..at])).unwrap();
+    let o = fbknee(&["model", "--check", path_str(&path)]);
+    assert_clean_error(&o, 2, &["shin.length", "1e300"]);
+    // samples: the limit stated is the one that works, 4x finer check grid included
+    let path = edited_model(
+        &dir,
+        "samples.toml",
+        "samples_single_support = 32",
+        "samples_single_support = 1028",
+    );
+    let o = fbknee(&["model", "--check", path_str(&path)]);
+    assert_clean_error(&o, 2, &["run.samples_single_support", "1024"]);
+    let o = fbknee(&["evaluate", "--gait", "1", "--samples", "1024"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn outputs_that_are_not_regular_files_are_refused_before_any_work() {
+    let dir = scratch("special_outputs");
+    let target = dir.join("target.json");
+    std::fs::write(&target, "keep").unwrap();
+    let link = dir.join("link.json");
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    let fifo = dir.join("fifo.json");
+    let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(made.success());
+    let long = dir.join(format!("{}.json", "n".repeat(300)));
+    for cmd in ["evaluate", "optimize"] {
+        let o = fbknee(&[cmd, "--gait", "1", "--out", path_str(&link)]);
+        assert_clean_error(&o, 2, &["--out", "symbolic link"]);
+        let o = fbknee(&[cmd, "--gait", "1", "--out", path_str(&fifo)]);
+        assert_clean_error(&o, 2, &["--out", "FIFO"]);
+        let o = fbknee(&[cmd, "--gait", "1", "--out", "/dev/null"]);
+        assert_clean_error(&o, 2, &["--out", "character device"]);
+        let o = fbknee(&[cmd, "--gait", "1", "--out", path_str(&long)]);
+        assert_clean_error(&o, 2, &["--out", "File name too long"]);
+    }
+    let o = fbknee(&["model", "--write", path_str(&link)]);
+    assert_clean_error(&o, 2, &["--write", "symbolic link"]);
+    let o = fbknee(&["fourbar", "--plot", path_str(&dir.join("fifo.json"))]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    // nothing was replaced, and the longest name that fits still works
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert_eq!(std::fs::read_to_string(&target).unwrap(), "keep");
+    let fits = dir.join(format!("{}.json", "f".repeat(250)));
+    let o = fbknee(&["evaluate", "--gait", "1", "--out", path_str(&fits)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(fits.is_file());
+}
+
+/// Runs `fbknee` with `args`, killed after 60 s (a read without end fails the test rather
+/// than hanging it).
+fn fbknee_bounded(args: &[&str]) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fbknee"))
+        .args(args)
+        .env_remove("FBKNEE_INTERNAL_TEST_PANIC")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the fbknee binary runs");
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(60) {
+            let _ = child.kill();
+            panic!("fbknee {args:?} still running after 60 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn input_files_are_read_with_a_size_cap() {
+    let dir = scratch("input_cap");
+    let out = dir.join("o.json");
+    let big = dir.join("big.json");
+    std::fs::write(&big, vec![b' '; (16 << 20) + 1]).unwrap();
+    for input in ["/dev/zero", path_str(&big)] {
+        for args in [
+            vec!["model", "--check", input],
+            vec!["evaluate", "--gait", "1", "--model", input],
+            vec!["evaluate", "--gait", "1", "--params", input],
+            vec![
+                "optimize",
+                "--gait",
+                "1",
+                "--start",
+                input,
+                "--out",
+                path_str(&out),
+            ],
+            vec!["dynamics", "--state", input],
+            vec![
+                "animate",
+                "--result",
+                input,
+                "--out",
+                path_str(&dir.join("a.svg")),
+            ],
+        ] {
+            let o = fbknee_bounded(&args);
+            assert_clean_error(&o, 2, &[input, "16 MiB"]);
+        }
+    }
+    // a sweep folder's sweep.json
+    let sweep = dir.join("sweep");
+    std::fs::create_dir_all(&sweep).unwrap();
+    std::os::unix::fs::symlink(&big, sweep.join("sweep.json")).unwrap();
+    let o = fbknee_bounded(&[
+        "sweep",
+        "--gait",
+        "1",
+        "--knee",
+        "crossed",
+        "--speeds",
+        "2km/h",
+        "--quiet",
+        "--resume",
+        "--out",
+        path_str(&sweep),
+    ]);
+    assert_clean_error(&o, 2, &["sweep.json", "16 MiB"]);
+    assert!(!out.exists());
+}
+
+#[test]
+fn sweep_speeds_are_checked_before_any_work() {
+    let dir = scratch("sweep_speed_range");
+    let out = dir.join("s");
+    let o = fbknee(&[
+        "sweep",
+        "--gait",
+        "1",
+        "--knee",
+        "crossed",
+        "--speeds",
+        "2.2,1e300km/h",
+        "--quiet",
+        "--out",
+        path_str(&out),
+    ]);
+    assert_clean_error(&o, 2, &["speeds_kmh[1]", "1e300"]);
+    let rows = std::fs::read_to_string(out.join("results.jsonl")).unwrap_or_default();
+    assert!(rows.trim().is_empty(), "work was done: {rows}");
+    // below the least speed: that reason, not "listed twice"
+    let o = fbknee(&[
+        "sweep",
+        "--gait",
+        "1",
+        "--knee",
+        "crossed",
+        "--speeds",
+        "1e-10:2e-10:1e-11km/h",
+        "--quiet",
+        "--out",
+        path_str(&out),
+    ]);
+    assert_clean_error(&o, 2, &["speeds_kmh[0]", "least walking speed"]);
+    assert!(!stderr(&o).contains("twice"), "{}", stderr(&o));
+}
+
+#[test]
+fn messages_name_the_field_print_numbers_short_and_cut_long_values() {
+    let dir = scratch("messages");
+    let o = fbknee(&["model", "--print", "--format", "json"]);
+    let json: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    // a JSON type error names its field path, as TOML's do
+    let mut v = json.clone();
+    v["shin"]["mass"] = serde_json::json!("heavy");
+    let path = dir.join("type.json");
+    write_json(&path, &v);
+    let o = fbknee(&["model", "--check", path_str(&path)]);
+    assert_clean_error(&o, 2, &["shin.mass"]);
+    // a huge value is cut
+    let mut v = json.clone();
+    v["knee"]["kind"] = serde_json::json!("k".repeat(5000));
+    let path = dir.join("long.json");
+    write_json(&path, &v);
+    let o = fbknee(&["model", "--check", path_str(&path)]);
+    assert_clean_error(&o, 2, &["knee.kind", "characters)"]);
+    assert!(stderr(&o).len() < 600, "{}", stderr(&o));
+    // a byte-order mark is read alike in JSON and TOML
+    let bom_json = dir.join("bom.json");
+    std::fs::write(
+        &bom_json,
+        format!("\u{feff}{}", serde_json::to_string(&json).unwrap()),
+    )
+    .unwrap();
+    let toml = stdout(&fbknee(&["model", "--print"]));
+    let bom_toml = dir.join("bom.toml");
+    std::fs::write(&bom_toml, format!("\u{feff}{toml}")).unwrap();
+    for p in [&bom_json, &bom_toml] {
+        let o = fbknee(&["model", "--check", path_str(p)]);
+        assert!(o.status.success(), "{}: {}", p.display(), stderr(&o));
+    }
+    // tiny and huge numbers in exponent form
+    let o = fbknee(&["fourbar", "--step-deg", "1e-300"]);
+    assert_clean_error(&o, 2, &["--step-deg 1e-300"]);
+    assert!(stderr(&o).len() < 200, "{}", stderr(&o));
+    // a JSON state file's type error names its field
+    let state = dir.join("state.json");
+    std::fs::write(
+        &state,
+        r#"{"phase": "single_support", "q": [0, 0, 0, 0, 0, "x"]}"#,
+    )
+    .unwrap();
+    let o = fbknee(&["dynamics", "--state", path_str(&state)]);
+    assert_clean_error(&o, 2, &["q[5]"]);
+}
+
+#[test]
+fn parameters_out_of_reach_are_bad_input_for_evaluate_as_for_optimize() {
+    let dir = scratch("reach_exit_codes");
+    let bad = out_of_reach_params(&dir);
+    let o = fbknee(&["evaluate", "--gait", "1", "--params", path_str(&bad)]);
+    assert_clean_error(&o, 2, &["cannot be assembled"]);
+    let out = dir.join("o.json");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--start",
+        path_str(&bad),
+        "--out",
+        path_str(&out),
+    ]);
+    assert_clean_error(&o, 2, &["could not start"]);
+    // a file that cannot be read is bad input for both
+    let missing = dir.join("missing.json");
+    let o = fbknee(&["evaluate", "--gait", "1", "--params", path_str(&missing)]);
+    assert_clean_error(&o, 2, &["missing.json"]);
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--start",
+        path_str(&missing),
+        "--out",
+        path_str(&out),
+    ]);
+    assert_clean_error(&o, 2, &["missing.json"]);
 }

@@ -276,7 +276,7 @@ struct SampleIn {
 pub fn read_result(path: &Path) -> anyhow::Result<GaitResult> {
     let name = path.display().to_string();
     let bad = |msg: String| InputError::new(format!("{name}: {msg}"));
-    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let text = super::read_input_file(path)?;
     let value: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| bad(format!("not valid JSON: {e}")))?;
     let not_result = || {
@@ -293,12 +293,12 @@ pub fn read_result(path: &Path) -> anyhow::Result<GaitResult> {
         .or_else(|| obj.get("record"))
         .ok_or_else(not_result)?;
     let model_value = obj.get("model").ok_or_else(not_result)?;
-    let model: Model = serde_json::from_value(model_value.clone())
+    let model: Model = fbknee_core::model::parse_json_value(model_value)
         .map_err(|e| bad(format!("`model` is not a model: {e}")))?;
     model
         .validate()
         .map_err(|e| model_error(&format!("{name}: model"), &e))?;
-    let rec: RecordIn = serde_json::from_value(record_value.clone())
+    let rec: RecordIn = fbknee_core::model::parse_json_value(record_value)
         .map_err(|e| bad(format!("the record cannot be read: {e}")))?;
     let biped = Biped::new(&model).map_err(|e| model_error(&format!("{name}: model"), &e))?;
     let n = biped.n();

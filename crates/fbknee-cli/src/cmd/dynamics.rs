@@ -109,20 +109,19 @@ enum StateInput {
 fn read_state(path: &Path, biped: &Biped) -> anyhow::Result<StateInput> {
     let name = path.display().to_string();
     let bad = |msg: String| InputError::new(format!("{name}: {msg}"));
-    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let text = super::read_input_file(path)?;
     let value: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| bad(format!("not valid JSON: {e}")))?;
     let Some(object) = value.as_object() else {
         return Err(bad("a state file holds one JSON object".into()).into());
     };
-    let parse_err = |e: serde_json::Error| bad(e.to_string());
     let input = match object.get("phase") {
-        None => StateInput::Full(serde_json::from_str(&text).map_err(parse_err)?),
+        None => StateInput::Full(super::parse_json(&text).map_err(bad)?),
         Some(p) if p == "single_support" => {
-            StateInput::Single(serde_json::from_str(&text).map_err(parse_err)?)
+            StateInput::Single(super::parse_json(&text).map_err(bad)?)
         }
         Some(p) if p == "double_support" => {
-            StateInput::Double(serde_json::from_str(&text).map_err(parse_err)?)
+            StateInput::Double(super::parse_json(&text).map_err(bad)?)
         }
         Some(p) => {
             return Err(bad(format!(

@@ -28,16 +28,19 @@ use crate::speed::{speed_parser, Speed};
 /// A gait is feasible when its largest constraint value is at most this.
 pub const FEASIBILITY_TOLERANCE: f64 = 1e-6;
 
-/// Largest `--samples` accepted (a sanity bound on the work and the record's size).
-const MAX_SAMPLES: usize = 4096;
+/// Largest `--samples` accepted: the core's bound on a model's samples (its check on a grid
+/// four times finer must fit the gait's own bound).
+pub const MAX_SAMPLES: usize = fbknee_core::model::MAX_SAMPLES;
 
 /// Flags of `fbknee evaluate`.
 #[derive(Debug, clap::Args)]
 #[command(
     after_help = "A --params file is a JSON array of numbers in the gait's parameter \
     order, or an object whose `params` array holds them (the --out file of `evaluate` or \
-    `optimize`). Exit code 0 when the evaluation ran, feasible or not; 2 for bad input; 1 when \
-    the parameters cannot be assembled into a step.\n\n\
+    `optimize`). Exit code 0 when the evaluation ran, feasible or not; 2 for bad input \
+    (parameters that cannot be assembled into a step included, as for `optimize --start`); \
+    1 when the evaluation fails otherwise (a singular configuration, a solve that does not \
+    converge).\n\n\
     Examples:\n  \
     fbknee evaluate --gait 1\n  \
     fbknee evaluate --gait 2 --knee open --speed 3km/h --out start.json\n  \
@@ -86,7 +89,7 @@ pub struct EvaluateArgs {
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
 
-    /// Sample intervals per single-support phase (a multiple of 4, at most 4096; double
+    /// Sample intervals per single-support phase (a multiple of 4, at most 1024; double
     /// support gets N/4 rounded up to even) [default: the model's run settings].
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub samples: Option<usize>,
@@ -254,7 +257,7 @@ pub fn double_support_samples(ss: usize) -> usize {
 pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>, ParamsSource)> {
     let name = path.display().to_string();
     let bad = |msg: String| InputError::new(format!("{name}: {msg}"));
-    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let text = super::read_input_file(path)?;
     let value: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| bad(format!("not valid JSON: {e}")))?;
     let mut source = ParamsSource {
@@ -341,10 +344,11 @@ pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>,
     Ok((params, source))
 }
 
-/// A one-line failure with exit code 1 (no core error in its chain, so it is not taken for
-/// bad input).
-fn failure(what: &str, e: &fbknee_core::Error) -> anyhow::Error {
-    anyhow!("{what}: {e}")
+/// The core's error `e` under `what`: it stays in the chain, so the exit code follows its
+/// class (2 for input the core refuses, such as parameters out of reach; 1 otherwise), the
+/// one rule of every command.
+fn failure(what: &str, e: fbknee_core::Error) -> anyhow::Error {
+    anyhow::Error::new(e).context(what.to_string())
 }
 
 impl EvaluateArgs {
@@ -381,7 +385,7 @@ impl EvaluateArgs {
                 paper_params(&gait).map_err(|e| {
                     failure(
                         &format!("the paper's gait-{n} vector cannot be evaluated"),
-                        &e,
+                        e,
                     )
                 })?,
                 ParamsSource {
@@ -426,7 +430,7 @@ impl EvaluateArgs {
         let evaluation = evaluated.map_err(|e| {
             failure(
                 &format!("the parameters cannot be assembled into a step of gait {n}"),
-                &e,
+                e,
             )
         })?;
         let record = evaluation

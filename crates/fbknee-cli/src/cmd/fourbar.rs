@@ -90,7 +90,7 @@ impl FourbarArgs {
         if !(self.step_deg.is_finite() && self.step_deg >= 0.001 && self.step_deg <= 90.0) {
             return Err(InputError::new(format!(
                 "--step-deg {}: must be a number of degrees in [0.001, 90]",
-                self.step_deg
+                fbknee_core::error::Num(self.step_deg)
             ))
             .into());
         }

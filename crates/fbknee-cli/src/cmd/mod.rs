@@ -150,10 +150,14 @@ pub fn override_knee(mut model: Model, knee: Option<KneeKind>) -> anyhow::Result
 
 /// Checks, before any work, that a file can be written at `path` the way
 /// [`fbknee_core::model::write_atomic`] writes it (a temporary file in the same folder,
-/// renamed into place): the path names a file, not a folder, and its folder exists, is a
-/// folder and takes new files (probed by creating and removing an empty file there). A
-/// refusal is an [`InputError`] (exit code 2) starting with `flag` and the path, so a long
-/// run never ends in a write that was bound to fail.
+/// renamed into place): the path names a file, not a folder; if it exists it is a regular
+/// file (a symbolic link, a device such as `/dev/stdout`, a FIFO or a socket would be
+/// replaced by the rename, so they are refused: leave out the flag to print where a
+/// command prints); its folder exists, is a folder and takes new files, under the
+/// temporary name and, for a new path, under the path's own name (probed by creating and
+/// removing empty files there, which also catches a name too long for the file system).
+/// A refusal is an [`InputError`] (exit code 2) starting with `flag` and the path, so a
+/// long run never ends in a write that was bound to fail.
 pub fn check_output_file(flag: &str, path: &Path) -> Result<(), InputError> {
     let bad = |why: String| InputError::new(format!("{flag} {}: {why}", path.display()));
     let text = path.as_os_str().to_string_lossy();
@@ -162,6 +166,9 @@ pub fn check_output_file(flag: &str, path: &Path) -> Result<(), InputError> {
     }
     if path.is_dir() || text.ends_with(std::path::is_separator) || path.file_name().is_none() {
         return Err(bad("is a folder, not a file name".into()));
+    }
+    if let Some(why) = fbknee_core::model::not_replaceable(path) {
+        return Err(bad(why));
     }
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
@@ -180,7 +187,26 @@ pub fn check_output_file(flag: &str, path: &Path) -> Result<(), InputError> {
         }
         Ok(_) => {}
     }
-    probe_folder(dir).map_err(|e| bad(format!("cannot write in the folder {}: {e}", dir.display())))
+    let cannot =
+        |e: std::io::Error| bad(format!("cannot write in the folder {}: {e}", dir.display()));
+    probe_file(&fbknee_core::model::temp_path(path)).map_err(cannot)?;
+    if std::fs::symlink_metadata(path).is_err() {
+        probe_file(path).map_err(|e| bad(format!("cannot create the file: {e}")))?;
+    }
+    Ok(())
+}
+
+/// Reads an input file given by the user (at most
+/// [`fbknee_core::model::MAX_INPUT_BYTES`], UTF-8, a byte-order mark dropped); a failure is
+/// an [`InputError`] starting with the file's name (exit code 2: an input that cannot be
+/// read is bad input).
+pub fn read_input_file(path: &Path) -> Result<String, InputError> {
+    fbknee_core::model::read_input(path).map_err(|e| InputError::new(e.to_string()))
+}
+
+/// Parses JSON text into `T`; a failure names the field path (`at `x[2]`: ...`).
+pub fn parse_json<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, String> {
+    fbknee_core::model::parse_json(text)
 }
 
 /// Creates the output folder `dir` if needed and checks that it takes new files (see
@@ -202,16 +228,20 @@ pub fn prepare_output_dir(flag: &str, dir: &Path) -> Result<(), InputError> {
 fn probe_folder(dir: &Path) -> std::io::Result<()> {
     use std::sync::atomic::{AtomicUsize, Ordering};
     static COUNTER: AtomicUsize = AtomicUsize::new(0);
-    let probe = dir.join(format!(
+    probe_file(&dir.join(format!(
         ".fbknee-probe-{}-{}",
         std::process::id(),
         COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
+    )))
+}
+
+/// Creates `path` (which must not exist) empty and removes it again.
+fn probe_file(path: &Path) -> std::io::Result<()> {
     std::fs::OpenOptions::new()
         .write(true)
         .create_new(true)
-        .open(&probe)?;
-    std::fs::remove_file(&probe)
+        .open(path)?;
+    std::fs::remove_file(path)
 }
 
 /// The process's Ctrl-C flag, its handler installed on first use: the first Ctrl-C

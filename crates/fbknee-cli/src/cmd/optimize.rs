@@ -123,8 +123,8 @@ pub struct OptimizeArgs {
     pub worst: usize,
 }
 
-/// Largest `--samples` of an optimisation (a bound on its work).
-const MAX_SAMPLES: usize = 1024;
+/// Largest `--samples` of an optimisation: the same bound as `evaluate`'s.
+use super::evaluate::MAX_SAMPLES;
 
 /// The result file.
 #[derive(Debug, Serialize)]

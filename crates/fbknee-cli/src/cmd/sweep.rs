@@ -389,11 +389,10 @@ fn progress_bar(len: u64, quiet: bool) -> ProgressBar {
 /// run is dropped and the file truncated to the rows before it (a last row complete but
 /// for its newline gets the newline). A missing file is an empty sweep.
 fn read_results(path: &Path) -> anyhow::Result<Vec<SweepRow>> {
-    let bytes = match std::fs::read(path) {
-        Ok(b) => b,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(anyhow::Error::new(e).context(format!("{}", path.display()))),
-    };
+    if std::fs::symlink_metadata(path).is_err() {
+        return Ok(Vec::new());
+    }
+    let bytes = super::read_input_file(path)?.into_bytes();
     let mut rows = Vec::new();
     let mut keep = 0; // bytes of the file to keep
     let mut add_newline = false;
@@ -462,11 +461,10 @@ fn read_results(path: &Path) -> anyhow::Result<Vec<SweepRow>> {
 /// this version reads it, fields added since taking their defaults), is an
 /// [`InputError`] naming the file and the problem.
 fn check_same_sweep(path: &Path, spec: &SweepSpec) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| InputError::new(format!("{}: cannot be read: {e}", path.display())))?;
+    let text = super::read_input_file(path)?;
     let old: Value = serde_json::from_str(&text)
         .map_err(|e| InputError::new(format!("{}: not valid JSON: {e}", path.display())))?;
-    if let Err(e) = serde_json::from_value::<SweepSpec>(old.clone()) {
+    if let Err(e) = fbknee_core::model::parse_json_value::<SweepSpec>(&old) {
         return Err(InputError::new(format!(
             "{}: not the sweep.json of a sweep ({e}): nothing to resume; choose another --out",
             path.display()
