@@ -960,7 +960,7 @@ fn evaluate_refuses_bad_parameter_files() {
         let o = fbknee(&["evaluate", "--gait", "1", "--params", path_str(&path)]);
         assert_clean_error(&o, 2, &[name, mention]);
     }
-    // Parameters that cannot be assembled (the hip 2 m above the ankle): exit 1, one line.
+    // Parameters that cannot be assembled (the hip 2 m above the ankle).
     let mut far = params.clone();
     far[1] = 2.0;
     let path = dir.join("far.json");
@@ -2540,6 +2540,23 @@ fn messages_name_the_field_print_numbers_short_and_cut_long_values() {
     .unwrap();
     let o = fbknee(&["dynamics", "--state", path_str(&state)]);
     assert_clean_error(&o, 2, &["q[5]"]);
+    // a chart or params entry that is not a number is named, its value cut
+    let e = dir.join("e.json");
+    let o = fbknee(&["optimize", "--gait", "1", "--out", path_str(&e)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for key in ["result.chart", "params"] {
+        let mut v = read_json(&e);
+        let entry = match key {
+            "params" => &mut v["params"][3],
+            _ => &mut v["result"]["chart"][3],
+        };
+        *entry = serde_json::json!("k".repeat(1000));
+        let bad = dir.join(format!("bad-{key}.json"));
+        write_json(&bad, &v);
+        let o = fbknee(&["evaluate", "--gait", "1", "--params", path_str(&bad)]);
+        assert_clean_error(&o, 2, &[&format!("`{key}[3]`"), "characters)"]);
+        assert!(stderr(&o).len() < 400, "{}", stderr(&o));
+    }
 }
 
 #[test]

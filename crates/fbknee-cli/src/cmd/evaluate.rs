@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::anyhow;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
+use fbknee_core::error::Cut;
 use fbknee_core::gait::paper::{paper_gait2_params, PAPER_GAIT1, PAPER_GAIT2, PAPER_SPEED_KMH};
 use fbknee_core::gait::problem::GaitProblem;
 use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind, GaitRecord};
@@ -282,7 +283,8 @@ pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>,
                     .or_else(|| g.as_str().and_then(|s| s.trim().parse().ok()));
                 if n != Some(u64::from(gait.kind().number())) {
                     return Err(bad(format!(
-                        "the file is for gait {g}, not gait {}",
+                        "the file is for gait {}, not gait {}",
+                        Cut(&g.to_string()),
                         gait.kind().number()
                     ))
                     .into());
@@ -296,22 +298,27 @@ pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>,
                     .map(|c| (c, "result.chart"))
             });
             if let Some((c, key)) = chart {
-                let chart: Option<Vec<f64>> = c
-                    .as_array()
-                    .and_then(|c| c.iter().map(|v| v.as_f64()).collect());
-                match chart {
-                    Some(c) if c.len() == gait.n_params() && c.iter().all(|v| v.is_finite()) => {
-                        source.chart = Some(c);
-                        source.chart_key = key;
-                    }
-                    _ => {
-                        return Err(bad(format!(
-                            "`{key}` must be {} finite numbers",
-                            gait.n_params()
-                        ))
-                        .into())
+                let n = gait.n_params();
+                let Some(entries) = c.as_array().filter(|c| c.len() == n) else {
+                    return Err(
+                        bad(format!("`{key}` must be an array of {n} finite numbers")).into(),
+                    );
+                };
+                let mut values = Vec::with_capacity(n);
+                for (i, v) in entries.iter().enumerate() {
+                    match v.as_f64().filter(|x| x.is_finite()) {
+                        Some(x) => values.push(x),
+                        None => {
+                            return Err(bad(format!(
+                                "`{key}[{i}]` is not a finite number: {}",
+                                Cut(&v.to_string())
+                            ))
+                            .into())
+                        }
                     }
                 }
+                source.chart = Some(values);
+                source.chart_key = key;
             }
             a
         }
@@ -326,8 +333,12 @@ pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>,
         .iter()
         .enumerate()
         .map(|(i, v)| {
-            v.as_f64()
-                .ok_or_else(|| bad(format!("`params[{i}]` is not a number: {v}")))
+            v.as_f64().ok_or_else(|| {
+                bad(format!(
+                    "`params[{i}]` is not a number: {}",
+                    Cut(&v.to_string())
+                ))
+            })
         })
         .collect::<Result<_, _>>()?;
     let names = gait.parameter_names();
