@@ -69,12 +69,13 @@ def test_from_dict_names_the_bad_field(edit, field):
 def test_huge_sample_counts_are_refused_not_allocated():
     d = fbknee.Model.default().to_dict()
     d["run"]["samples_single_support"] = 2**40
-    with pytest.raises(fbknee.InvalidParameterError, match="at most 4096"):
+    with pytest.raises(fbknee.InvalidParameterError, match="at most 1024"):
         fbknee.Model.from_dict(d)
-    for n in (2**40, 2**62, 4100):
-        with pytest.raises(fbknee.InvalidParameterError, match="at most 4096"):
+    # 1024: every evaluation also checks a grid 4 times finer, within the gait's 4096
+    for n in (2**40, 2**62, 1028):
+        with pytest.raises(fbknee.InvalidParameterError, match="at most 1024"):
             fbknee.Gait(1, samples=n)
-    assert fbknee.Gait(1, samples=4096).samples == 4096
+    assert fbknee.Gait(1, samples=1024).samples == 1024
 
 
 # --- speeds --------------------------------------------------------------------------------

@@ -25,7 +25,7 @@ use pyo3::types::{PyDict, PyList};
 
 use crate::errors::to_pyerr;
 use crate::model::PyModel;
-use crate::util::{array1_f64, detach, vec2};
+use crate::util::{array1_f64, check_result, detach, vec2};
 
 /// The contact names accepted everywhere, for error messages.
 const CONTACT_NAMES: &str = "flat1, flat2, heel1, heel2, toe1, toe2";
@@ -301,6 +301,7 @@ impl PyBiped {
         let x = self.state(x, "x")?;
         let d = self.computed(&x, &self.zeros());
         let (n, a) = (self.inner.n(), &d.mass_matrix);
+        check_result("the mass matrix", a.as_slice(), &[("x", &x)])?;
         Ok(matrix(py, n, n, |r, c| a[(r, c)]))
     }
 
@@ -315,6 +316,11 @@ impl PyBiped {
         let x = self.state(x, "x")?;
         let xd = self.state(xd, "xd")?;
         let d = self.computed(&x, &xd);
+        check_result(
+            "the bias h(x, xd)",
+            d.bias.as_slice(),
+            &[("x", &x), ("xd", &xd)],
+        )?;
         Ok(array(py, d.bias.iter().copied()))
     }
 
@@ -326,6 +332,7 @@ impl PyBiped {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let x = self.state(x, "x")?;
         let d = self.computed(&x, &self.zeros());
+        check_result("the gravity forces", d.gravity.as_slice(), &[("x", &x)])?;
         Ok(array(py, d.gravity.iter().copied()))
     }
 
@@ -422,6 +429,7 @@ impl PyBiped {
         let x = self.state(x, "x")?;
         let d = PyDict::new(py);
         for (name, p) in self.inner.points(&x) {
+            check_result(&format!("point {name}"), &[p.x, p.y], &[("x", &x)])?;
             d.set_item(name, vec2(py, &p))?;
         }
         Ok(d)
@@ -434,7 +442,9 @@ impl PyBiped {
         x: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let x = self.state(x, "x")?;
-        Ok(vec2(py, &self.inner.com(&x)))
+        let c = self.inner.com(&x);
+        check_result("the centre of mass", &[c.x, c.y], &[("x", &x)])?;
+        Ok(vec2(py, &c))
     }
 
     /// The velocity of the robot's centre of mass: a new (2,) array.
@@ -446,20 +456,26 @@ impl PyBiped {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let x = self.state(x, "x")?;
         let xd = self.state(xd, "xd")?;
-        Ok(vec2(py, &self.inner.com_velocity(&x, &xd)))
+        let v = self.inner.com_velocity(&x, &xd);
+        check_result("the CoM velocity", &[v.x, v.y], &[("x", &x), ("xd", &xd)])?;
+        Ok(vec2(py, &v))
     }
 
     /// Kinetic energy `1/2 sum (m |v|^2 + I omega^2)` (J).
     fn kinetic_energy(&self, x: &Bound<'_, PyAny>, xd: &Bound<'_, PyAny>) -> PyResult<f64> {
         let x = self.state(x, "x")?;
         let xd = self.state(xd, "xd")?;
-        Ok(self.inner.kinetic_energy(&x, &xd))
+        let e = self.inner.kinetic_energy(&x, &xd);
+        check_result("the kinetic energy", &[e], &[("x", &x), ("xd", &xd)])?;
+        Ok(e)
     }
 
     /// Potential energy `m g y_com` (J), the ground at y = 0.
     fn potential_energy(&self, x: &Bound<'_, PyAny>) -> PyResult<f64> {
         let x = self.state(x, "x")?;
-        Ok(self.inner.potential_energy(&x))
+        let e = self.inner.potential_energy(&x);
+        check_result("the potential energy", &[e], &[("x", &x)])?;
+        Ok(e)
     }
 
     /// Linear momentum `m v_com`: a new (2,) array.
@@ -471,7 +487,13 @@ impl PyBiped {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let x = self.state(x, "x")?;
         let xd = self.state(xd, "xd")?;
-        Ok(vec2(py, &self.inner.linear_momentum(&x, &xd)))
+        let p = self.inner.linear_momentum(&x, &xd);
+        check_result(
+            "the linear momentum",
+            &[p.x, p.y],
+            &[("x", &x), ("xd", &xd)],
+        )?;
+        Ok(vec2(py, &p))
     }
 
     /// Angular momentum (z, counter-clockwise positive) about the fixed world point
@@ -485,7 +507,13 @@ impl PyBiped {
         let x = self.state(x, "x")?;
         let xd = self.state(xd, "xd")?;
         let p = fixed(point, "point", 2)?;
-        Ok(self.inner.angular_momentum(&x, &xd, Vec2::new(p[0], p[1])))
+        let l = self.inner.angular_momentum(&x, &xd, Vec2::new(p[0], p[1]));
+        check_result(
+            "the angular momentum",
+            &[l],
+            &[("x", &x), ("xd", &xd), ("point", &p)],
+        )?;
+        Ok(l)
     }
 
     /// The full state `(x, xd, xdd)` (three new (n,) arrays) of single support on the flat
@@ -717,6 +745,13 @@ impl PyBiped {
             let mut data = b.data();
             b.impact(&x, &xd_minus, &after, &leaving, &mut data)
         })?;
+        let mut values = imp.xd_plus.clone();
+        values.extend_from_slice(&imp.loop_impulses);
+        for c in &imp.contacts {
+            values.extend_from_slice(&c.impulse);
+            values.extend(c.cop_x);
+        }
+        check_result("the impact", &values, &[("x", &x), ("xd_minus", &xd_minus)])?;
         impact_dict(py, imp)
     }
 

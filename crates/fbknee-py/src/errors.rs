@@ -129,15 +129,21 @@ fn build(py: Python<'_>, e: Error) -> PyResult<PyErr> {
         } => {
             // OSError's fields as for any OSError (the base's constructor does not see
             // them: the message is the only argument).
-            let strerror = errno.map(|_| {
-                message
-                    .rsplit_once(" (os error")
-                    .map_or(message.as_str(), |(text, _)| text)
-                    .to_owned()
-            });
-            let filename = errno.map(|_| path.clone());
             let err = PyErr::from_type(io_error_type(py)?, msg);
-            exception!(py, err; path, message, errno, strerror, filename)
+            match errno {
+                Some(errno) => {
+                    let strerror = message
+                        .rsplit_once(" (os error")
+                        .map_or(message.as_str(), |(text, _)| text)
+                        .to_owned();
+                    let filename = path.clone();
+                    exception!(py, err; path, message, errno, strerror, filename)
+                }
+                // Not from the operating system (a file too large, a symbolic link where a
+                // regular file must be): OSError's fields stay unset, since a `filename`
+                // of None would make str() print "[Errno None] None: None".
+                None => exception!(py, err; path, message),
+            }
         }
         Error::CannotAssemble {
             what,

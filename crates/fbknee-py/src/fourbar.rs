@@ -13,7 +13,7 @@ use pyo3::types::PyDict;
 
 use crate::errors::to_pyerr;
 use crate::model::PyModel;
-use crate::util::{array1_f64, detach, finite, pair, vec2};
+use crate::util::{array1_f64, detach, float_arg, pair, vec2, FloatArg};
 
 /// A four-bar knee (SPEC §3): shin bar AB (`a`), the moving bar at B (`b`), thigh bar CD
 /// (`c`), the moving bar at A (`d`), crossed or open, on the branch with the thigh bar
@@ -190,7 +190,8 @@ impl PyFourBar {
     ///
     /// Every array is a new 1-D C-contiguous float64 array of length 2. Raises
     /// NotFiniteError, CannotAssembleError or SingularError.
-    fn pose<'py>(&self, py: Python<'py>, theta: f64) -> PyResult<Bound<'py, PyDict>> {
+    fn pose<'py>(&self, py: Python<'py>, theta: FloatArg) -> PyResult<Bound<'py, PyDict>> {
+        let theta = float_arg(theta, "theta")?;
         let p = self.inner.pose(theta).map_err(to_pyerr)?;
         let d = PyDict::new(py);
         d.set_item("theta", p.theta)?;
@@ -240,7 +241,8 @@ impl PyFourBar {
     /// The motor's joint variable at flexion `theta`: `(angle, d angle/d theta,
     /// d² angle/d theta²)`. The motor torque is the flexion torque divided by the first
     /// derivative. (Named `motor_state` because `motor` is the place.)
-    fn motor_state(&self, theta: f64) -> PyResult<(f64, f64, f64)> {
+    fn motor_state(&self, theta: FloatArg) -> PyResult<(f64, f64, f64)> {
+        let theta = float_arg(theta, "theta")?;
         let m = self.inner.motor(theta).map_err(to_pyerr)?;
         Ok((m.angle, m.d1, m.d2))
     }
@@ -248,15 +250,16 @@ impl PyFourBar {
     /// The flexion (rad) at which the motor angle equals `alpha`, inside the usable range
     /// where the motor angle is monotone. Raises NotFiniteError or OutOfReachError (with
     /// the reachable interval as `lo`, `hi`). Runs with the GIL released.
-    fn theta_from_motor(&self, py: Python<'_>, alpha: f64) -> PyResult<f64> {
+    fn theta_from_motor(&self, py: Python<'_>, alpha: FloatArg) -> PyResult<f64> {
+        let alpha = float_arg(alpha, "alpha")?;
         let fb = self.inner;
         detach(py, move || fb.theta_from_motor(alpha))
     }
 
     /// Absolute bar angles `(q_bc, q_ad)` (rad) from the absolute shin and thigh angles.
-    fn bar_angles(&self, q_shin: f64, q_thigh: f64) -> PyResult<(f64, f64)> {
-        finite("q_shin", q_shin)?;
-        finite("q_thigh", q_thigh)?;
+    fn bar_angles(&self, q_shin: FloatArg, q_thigh: FloatArg) -> PyResult<(f64, f64)> {
+        let q_shin = float_arg(q_shin, "q_shin")?;
+        let q_thigh = float_arg(q_thigh, "q_thigh")?;
         self.inner.bar_angles(q_shin, q_thigh).map_err(to_pyerr)
     }
 
@@ -290,9 +293,9 @@ impl PyFourBar {
     /// The Freudenstein relation `F(phi_b, theta)` derived from the loop (SPEC §3), zero
     /// on the linkage: `a² + b² + c² - d² - 2ab sin phi_b + 2 s ac cos theta
     /// + 2 s bc sin(theta - phi_b)` with `s = +1` crossed, `-1` open.
-    fn freudenstein(&self, phi_b: f64, theta: f64) -> PyResult<f64> {
-        finite("phi_b", phi_b)?;
-        finite("theta", theta)?;
+    fn freudenstein(&self, phi_b: FloatArg, theta: FloatArg) -> PyResult<f64> {
+        let phi_b = float_arg(phi_b, "phi_b")?;
+        let theta = float_arg(theta, "theta")?;
         Ok(self.inner.freudenstein(phi_b, theta))
     }
 

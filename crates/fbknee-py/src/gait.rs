@@ -23,7 +23,7 @@ use pyo3::types::{PyDict, PyList};
 
 use crate::errors::to_pyerr;
 use crate::model::PyModel;
-use crate::util::{array1_f64, detach};
+use crate::util::{array1_f64, detach, int_arg, FloatArg, IntArg};
 
 /// Largest constraint value of a feasible gait (the optimiser's default tolerance).
 pub const FEASIBILITY_TOLERANCE: f64 = 1e-6;
@@ -209,11 +209,19 @@ pub fn build_gait(
     match samples {
         None => Ok(g),
         Some(n) => {
+            let max = fbknee_core::model::MAX_SAMPLES;
             let ss = usize::try_from(n)
                 .ok()
-                .filter(|&ss| ss >= 4 && ss % 4 == 0)
+                .filter(|&ss| ss >= 4 && ss % 4 == 0 && ss <= max)
                 .ok_or_else(|| {
-                    Error::invalid("samples", n as f64, "must be a positive multiple of 4")
+                    Error::invalid(
+                        "samples",
+                        n as f64,
+                        format!(
+                            "must be a positive multiple of 4, at most {max} (the check grid \
+                             is 4 times finer)"
+                        ),
+                    )
                 })?;
             g.with_samples(ss, samples_ds(ss))
         }
@@ -229,9 +237,12 @@ pub fn build_gait(
 /// - `knee`: `"crossed"`, `"open"` or `"revolute"`, replacing the model's knee kind;
 /// - `speed_kmh`: walking speed in km/h (default: the model's `run.speed_kmh`; must be
 ///   positive, else InvalidParameterError);
-/// - `samples`: intervals per single-support phase, a multiple of 4 (default: the model's
-///   `run.samples_single_support`); double support then gets a quarter of that, rounded
-///   down to an even number, at least 2 (32 and 8 by default).
+/// - `samples`: intervals per single-support phase, a multiple of 4 up to 1024 (default:
+///   the model's `run.samples_single_support`); double support then gets a quarter of
+///   that, rounded down to an even number, at least 2 (32 and 8 by default).
+///
+/// `gait` and `samples` are integers (a bool, float or string is a TypeError; one beyond
+/// 64 bits an InvalidParameterError), `speed_kmh` a number.
 ///
 /// Parameters are the public, paper-like vector of SPEC §9 (`parameter_names`: 16 for
 /// gait 1, 30 for gait 2). Immutable and thread-safe; evaluations release the GIL.
@@ -293,12 +304,17 @@ impl PyGait {
     #[pyo3(signature = (gait, model = None, knee = None, speed_kmh = None, samples = None))]
     fn py_new(
         py: Python<'_>,
-        gait: i64,
+        gait: IntArg,
         model: Option<PyRef<'_, PyModel>>,
         knee: Option<&str>,
-        speed_kmh: Option<f64>,
-        samples: Option<i64>,
+        speed_kmh: Option<FloatArg>,
+        samples: Option<IntArg>,
     ) -> PyResult<Self> {
+        let gait = int_arg(&gait, "gait")?;
+        // Non-finite speeds (an int beyond the float range too) are refused by build_gait as
+        // InvalidParameterError on `speed_kmh`, as NaN always was.
+        let speed_kmh = speed_kmh.map(|v| v.0);
+        let samples = samples.map(|n| int_arg(&n, "samples")).transpose()?;
         let m = resolve_model(model.as_deref(), knee).map_err(to_pyerr)?;
         let g = detach(py, move || build_gait(gait, m, speed_kmh, samples))?;
         Ok(PyGait::new(g))

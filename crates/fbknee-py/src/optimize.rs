@@ -26,7 +26,7 @@ use pyo3::types::{PyDict, PyList};
 use crate::errors::to_pyerr;
 use crate::gait::{build_gait, json_error, record_dict, resolve_model, PyGait};
 use crate::model::PyModel;
-use crate::util::{array1_f64, detach, run_interruptible};
+use crate::util::{array1_f64, detach, int_arg, run_interruptible, FloatArg, IntArg};
 
 /// A count argument that must be at least 1 (InvalidParameterError otherwise).
 fn at_least_one(what: &str, n: i64) -> fbknee_core::Result<usize> {
@@ -34,6 +34,22 @@ fn at_least_one(what: &str, n: i64) -> fbknee_core::Result<usize> {
         .ok()
         .filter(|&n| n >= 1)
         .ok_or_else(|| Error::invalid(what, n as f64, "must be at least 1"))
+}
+
+/// Most starts of one optimisation (as the CLI's `--starts`): a bound on its work.
+pub const MAX_STARTS: usize = 1000;
+
+/// A number of starts: 1 to [`MAX_STARTS`] (InvalidParameterError otherwise).
+pub fn starts_count(what: &str, n: i64) -> fbknee_core::Result<usize> {
+    let s = at_least_one(what, n)?;
+    if s > MAX_STARTS {
+        return Err(Error::invalid(
+            what,
+            n as f64,
+            format!("at most {MAX_STARTS} starts"),
+        ));
+    }
+    Ok(s)
 }
 
 fn log_dict<'py>(py: Python<'py>, r: &IterationRecord) -> PyResult<Bound<'py, PyDict>> {
@@ -256,13 +272,13 @@ impl PyOptimizeResult {
 #[pyfunction]
 #[pyo3(
     signature = (
-        gait = 2,
+        gait = IntArg::Small(2),
         knee = None,
         speed_kmh = None,
         model = None,
         start = None,
-        starts = 1,
-        max_iterations = 300,
+        starts = IntArg::Small(1),
+        max_iterations = IntArg::Small(300),
         verbose = false,
         screening = None,
         at_rest_first = true
@@ -274,21 +290,29 @@ impl PyOptimizeResult {
 #[allow(clippy::too_many_arguments)]
 fn optimize(
     py: Python<'_>,
-    gait: i64,
+    gait: IntArg,
     knee: Option<&str>,
-    speed_kmh: Option<f64>,
+    speed_kmh: Option<FloatArg>,
     model: Option<PyRef<'_, PyModel>>,
     start: Option<&Bound<'_, PyAny>>,
-    starts: i64,
-    max_iterations: i64,
+    starts: IntArg,
+    max_iterations: IntArg,
     verbose: bool,
-    screening: Option<f64>,
+    screening: Option<FloatArg>,
     at_rest_first: bool,
 ) -> PyResult<PyOptimizeResult> {
+    let gait = int_arg(&gait, "gait")?;
+    // Non-finite speeds (an int beyond the float range too) are refused by build_gait as
+    // InvalidParameterError on `speed_kmh`, as NaN always was.
+    let speed_kmh = speed_kmh.map(|v| v.0);
+    let starts = int_arg(&starts, "starts")?;
+    let max_iterations = int_arg(&max_iterations, "max_iterations")?;
+    // `inf` screens nothing out: only NaN is refused here (by the settings' check).
+    let screening = screening.map(|t| t.0);
     let m = resolve_model(model.as_deref(), knee).map_err(to_pyerr)?;
     let start = start.map(|s| array1_f64(s, "start")).transpose()?;
     let mut settings = OptimizeSettings {
-        starts: at_least_one("starts", starts).map_err(to_pyerr)?,
+        starts: starts_count("starts", starts).map_err(to_pyerr)?,
         ..OptimizeSettings::default()
     };
     settings.sqp.max_iterations =

@@ -15,7 +15,11 @@ use pyo3::types::{PyDict, PyList};
 use crate::errors::to_pyerr;
 use crate::gait::resolve_model;
 use crate::model::PyModel;
-use crate::util::run_interruptible;
+use crate::optimize::starts_count;
+use crate::util::{run_interruptible, FloatArg, IntArg};
+
+/// Most threads `jobs` may ask for (as the CLI's `--jobs`).
+const MAX_JOBS: usize = 1024;
 
 /// A count argument that must be at least 1 (InvalidParameterError otherwise).
 fn count(what: &str, n: i64) -> fbknee_core::Result<usize> {
@@ -87,9 +91,9 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
         knees,
         speeds_kmh,
         model = None,
-        starts = 1,
+        starts = IntArg::Small(1),
         starts_gait2 = None,
-        max_iterations = 300,
+        max_iterations = IntArg::Small(300),
         warm_start = true,
         jobs = None,
         at_rest_first = true
@@ -100,18 +104,29 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
 #[allow(clippy::too_many_arguments)]
 fn run_sweep_cases<'py>(
     py: Python<'py>,
-    gaits: Vec<i64>,
+    gaits: Vec<IntArg>,
     knees: Vec<String>,
-    speeds_kmh: Vec<f64>,
+    speeds_kmh: Vec<FloatArg>,
     model: Option<PyRef<'_, PyModel>>,
-    starts: i64,
-    starts_gait2: Option<i64>,
-    max_iterations: i64,
+    starts: IntArg,
+    starts_gait2: Option<IntArg>,
+    max_iterations: IntArg,
     warm_start: bool,
-    jobs: Option<i64>,
+    jobs: Option<IntArg>,
     at_rest_first: bool,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let spec = (|| -> fbknee_core::Result<(SweepSpec, usize)> {
+        let gaits = gaits
+            .iter()
+            .enumerate()
+            .map(|(i, g)| g.get(&format!("gaits[{i}]")))
+            .collect::<fbknee_core::Result<Vec<_>>>()?;
+        // Non-finite speeds (an int beyond the float range) are refused by the spec's check.
+        let speeds_kmh: Vec<f64> = speeds_kmh.iter().map(|v| v.0).collect();
+        let starts = starts.get("starts")?;
+        let starts_gait2 = starts_gait2.map(|n| n.get("starts_gait2")).transpose()?;
+        let max_iterations = max_iterations.get("max_iterations")?;
+        let jobs = jobs.map(|n| n.get("jobs")).transpose()?;
         let model = resolve_model(model.as_deref(), None)?;
         let gaits = gaits
             .into_iter()
@@ -122,14 +137,26 @@ fn run_sweep_cases<'py>(
             .map(|k| k.parse::<KneeKind>())
             .collect::<fbknee_core::Result<Vec<_>>>()?;
         let mut settings = OptimizeSettings {
-            starts: count("starts", starts)?,
+            starts: starts_count("starts", starts)?,
             ..OptimizeSettings::default()
         };
         settings.sqp.max_iterations = count("max_iterations", max_iterations)?;
         settings.at_rest_first = at_rest_first;
-        let starts_gait2 = starts_gait2.map(|n| count("starts_gait2", n)).transpose()?;
+        let starts_gait2 = starts_gait2
+            .map(|n| starts_count("starts_gait2", n))
+            .transpose()?;
         let jobs = match jobs {
-            Some(n) => count("jobs", n)?,
+            Some(n) => {
+                let j = count("jobs", n)?;
+                if j > MAX_JOBS {
+                    return Err(Error::invalid(
+                        "jobs",
+                        n as f64,
+                        format!("at most {MAX_JOBS} threads"),
+                    ));
+                }
+                j
+            }
             None => std::thread::available_parallelism().map_or(1, |n| n.get()),
         };
         let spec = SweepSpec {

@@ -155,3 +155,155 @@ pub fn vec2<'py>(py: Python<'py>, p: &Vec2) -> Bound<'py, PyArray1<f64>> {
 pub fn pair<'py>(py: Python<'py>, p: [f64; 2]) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_vec(py, p.to_vec())
 }
+
+/// An integer argument as Python gave it: a Python `int` or anything with `__index__`
+/// (numpy integers), but not a `bool` (TypeError: booleans are not integers, so
+/// `Gait(gait=True)` is refused rather than read as gait 1), nor a float or a string
+/// (TypeError, as for any wrong type). A value beyond 64 bits is kept as text so that
+/// [`IntArg::get`] refuses it with the package's own error, naming the argument, instead
+/// of a bare `OverflowError`.
+#[derive(Debug, Clone)]
+pub enum IntArg {
+    /// A value that fits `i64`.
+    Small(i64),
+    /// A value beyond `i64` (its decimal text).
+    Huge(String),
+}
+
+impl IntArg {
+    /// The value, or `InvalidParameterError` naming `what` for one beyond 64 bits.
+    pub fn get(&self, what: &str) -> fbknee_core::Result<i64> {
+        match self {
+            IntArg::Small(n) => Ok(*n),
+            IntArg::Huge(text) => Err(Error::invalid(
+                what,
+                text.parse::<f64>().unwrap_or(f64::NAN),
+                format!(
+                    "{} does not fit a 64-bit integer",
+                    fbknee_core::error::Cut(text)
+                ),
+            )),
+        }
+    }
+}
+
+/// A `TypeError` for a `bool` given where a number is expected.
+fn bool_refused(kind: &str) -> PyErr {
+    pyo3::exceptions::PyTypeError::new_err(format!(
+        "expected {kind}, got bool (booleans are not numbers here)"
+    ))
+}
+
+/// Whether `obj` is a Python or numpy boolean.
+fn is_bool(obj: &Bound<'_, PyAny>) -> bool {
+    if obj.is_instance_of::<pyo3::types::PyBool>() {
+        return true;
+    }
+    let ty = obj.get_type();
+    ty.module().is_ok_and(|m| m == "numpy") && ty.name().is_ok_and(|n| n == "bool_" || n == "bool")
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for IntArg {
+    type Error = PyErr;
+
+    fn extract(obj: pyo3::Borrowed<'a, 'py, PyAny>) -> Result<Self, Self::Error> {
+        let obj = obj.to_owned();
+        if is_bool(&obj) {
+            return Err(bool_refused("an integer"));
+        }
+        let index = pyo3::types::PyAnyMethods::call_method0(&obj, "__index__").map_err(|_| {
+            pyo3::exceptions::PyTypeError::new_err(format!(
+                "expected an integer, got {}",
+                obj.get_type()
+                    .name()
+                    .map_or_else(|_| "?".into(), |n| n.to_string())
+            ))
+        })?;
+        match index.extract::<i64>() {
+            Ok(n) => Ok(IntArg::Small(n)),
+            Err(_) => Ok(IntArg::Huge(index.str()?.to_string())),
+        }
+    }
+}
+
+/// A float argument as Python gave it: a `float`, an `int` or anything with `__float__`,
+/// but not a `bool` (TypeError) nor a string (TypeError). An integer too large for a float
+/// (`10**400`) is kept as "too large" so that [`FloatArg::get`] refuses it with
+/// `NotFiniteError` naming the argument, instead of a bare `OverflowError`.
+#[derive(Debug, Clone, Copy)]
+pub struct FloatArg(pub f64);
+
+impl FloatArg {
+    /// The value, or `NotFiniteError` naming `what` when it is NaN or infinite (an integer
+    /// beyond the float range included).
+    pub fn get(self, what: &str) -> fbknee_core::Result<f64> {
+        if self.0.is_finite() {
+            Ok(self.0)
+        } else {
+            Err(Error::NotFinite { what: what.into() })
+        }
+    }
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for FloatArg {
+    type Error = PyErr;
+
+    fn extract(obj: pyo3::Borrowed<'a, 'py, PyAny>) -> Result<Self, Self::Error> {
+        let obj = obj.to_owned();
+        if is_bool(&obj) {
+            return Err(bool_refused("a number"));
+        }
+        if obj.is_instance_of::<pyo3::types::PyString>()
+            || obj.is_instance_of::<pyo3::types::PyBytes>()
+        {
+            return Err(pyo3::exceptions::PyTypeError::new_err(
+                "expected a number, got str",
+            ));
+        }
+        match obj.extract::<f64>() {
+            Ok(x) => Ok(FloatArg(x)),
+            // An int beyond the float range: refused by `get` with the argument's name.
+            Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(obj.py()) => {
+                Ok(FloatArg(f64::INFINITY))
+            }
+            Err(e) => Err(e),
+        }
+    }
+}
+
+/// `IntArg::get` and [`to_pyerr`] in one.
+pub fn int_arg(x: &IntArg, what: &str) -> PyResult<i64> {
+    x.get(what).map_err(to_pyerr)
+}
+
+/// `FloatArg::get` and [`to_pyerr`] in one.
+pub fn float_arg(x: FloatArg, what: &str) -> PyResult<f64> {
+    x.get(what).map_err(to_pyerr)
+}
+
+/// A non-finite result of finite inputs (an overflow: the inputs are too large) as
+/// `InvalidParameterError` naming the input with the largest magnitude among `inputs`
+/// (name, values), `result` naming what overflowed. `Ok` when every value is finite.
+pub fn check_result(result: &str, values: &[f64], inputs: &[(&str, &[f64])]) -> PyResult<()> {
+    if values.iter().all(|v| v.is_finite()) {
+        return Ok(());
+    }
+    let mut worst = ("the input", 0usize, 0.0f64);
+    for (name, xs) in inputs {
+        for (i, x) in xs.iter().enumerate() {
+            if x.abs() >= worst.2 {
+                worst = (name, i, x.abs());
+            }
+        }
+    }
+    let (name, i, _) = worst;
+    let value = inputs
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map_or(f64::NAN, |(_, xs)| xs[i]);
+    Err(to_pyerr(Error::invalid(
+        format!("{name}[{i}]"),
+        value,
+        format!("too large: {result} overflows (is not finite) for these inputs"),
+    )))
+}

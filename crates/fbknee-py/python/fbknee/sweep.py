@@ -42,7 +42,9 @@ _ROW_DTYPE = np.dtype(
 
 
 def _row_key(row):
-    return (row["gait"], KNEE_ORDER.index(row["knee"]), round(row["speed_kmh"] * 1e9))
+    # The speed itself, not a rounded integer key: sorting never fails (an integer key of
+    # a huge speed overflows) and validated speeds differ by far more than round-off.
+    return (row["gait"], KNEE_ORDER.index(row["knee"]), row["speed_kmh"])
 
 
 def _invalid(field, value, reason):
@@ -85,8 +87,38 @@ def _knee_names(knees):
     return out
 
 
+def _is_bool(v):
+    return isinstance(v, (bool, np.bool_))
+
+
 def _speeds(speeds_kmh):
-    """``speeds_kmh`` as a list of floats: one number or a 1-D sequence of them."""
+    """``speeds_kmh`` as a list of floats: one number or a 1-D sequence of them. Strings
+    and booleans are refused (TypeError), not converted; an integer beyond the float range
+    is an InvalidParameterError naming its index."""
+    if isinstance(speeds_kmh, (str, bytes)) or _is_bool(speeds_kmh):
+        raise TypeError(
+            f"speeds_kmh: expected a number or a sequence of numbers, got "
+            f"{type(speeds_kmh).__name__}"
+        )
+    if np.ndim(speeds_kmh) == 0:
+        speeds_kmh = [speeds_kmh]
+    if not isinstance(speeds_kmh, np.ndarray):
+        speeds_kmh = list(speeds_kmh)
+        for i, v in enumerate(speeds_kmh):
+            if isinstance(v, (str, bytes)) or _is_bool(v) or not isinstance(
+                v, (int, float, np.integer, np.floating)
+            ):
+                raise TypeError(
+                    f"speeds_kmh[{i}]: expected a number, got {type(v).__name__}"
+                )
+            try:
+                float(v)
+            except OverflowError:
+                raise _invalid(f"speeds_kmh[{i}]", math.inf,
+                               "too large for a float: a speed must be positive and "
+                               "finite") from None
+    elif speeds_kmh.dtype.kind not in "iuf":
+        raise TypeError(f"speeds_kmh: expected an array of numbers, got dtype {speeds_kmh.dtype}")
     a = np.asarray(speeds_kmh, dtype=np.float64)
     if a.ndim > 1:
         raise _invalid("speeds_kmh", float(a.ndim), "must be one speed or a 1-D sequence "
@@ -192,6 +224,14 @@ def sweep(
         )
     else:
         _check(gaits, knees, speeds, options)
+        if not (
+            callable(getattr(client, "submit", None))
+            and callable(getattr(client, "gather", None))
+        ):
+            raise TypeError(
+                f"client: expected a dask.distributed.Client (with submit and gather), got "
+                f"{type(client).__name__}"
+            )
         model_json = None if model is None else model.to_json()
         futures = [
             client.submit(_run_series, g, k, speeds, model_json, options, pure=False)
