@@ -440,7 +440,10 @@ impl EvaluateArgs {
         };
         let evaluation = evaluated.map_err(|e| {
             failure(
-                &format!("the parameters cannot be assembled into a step of gait {n}"),
+                &format!(
+                    "the parameters ({}) cannot be assembled into a step of gait {n}",
+                    source.label
+                ),
                 e,
             )
         })?;
