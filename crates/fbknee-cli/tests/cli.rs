@@ -2531,6 +2531,9 @@ fn messages_name_the_field_print_numbers_short_and_cut_long_values() {
     let o = fbknee(&["fourbar", "--step-deg", "1e-300"]);
     assert_clean_error(&o, 2, &["--step-deg 1e-300"]);
     assert!(stderr(&o).len() < 200, "{}", stderr(&o));
+    let o = fbknee(&["optimize", "--gait", "1", "--screening", "-1e300"]);
+    assert_clean_error(&o, 2, &["--screening -1e300"]);
+    assert!(stderr(&o).len() < 200, "{}", stderr(&o));
     // a JSON state file's type error names its field
     let state = dir.join("state.json");
     std::fs::write(

@@ -217,9 +217,9 @@ impl OptimizeArgs {
             ..OptimizeSettings::default()
         };
         if let Some(t) = self.screening {
-            settings = settings
-                .with_screening(t)
-                .map_err(|e| InputError::new(format!("--screening {t}: {e}")))?;
+            settings = settings.with_screening(t).map_err(|e| {
+                InputError::new(format!("--screening {}: {e}", fbknee_core::error::Num(t)))
+            })?;
         }
         settings.sqp.max_iterations = self.max_iterations;
         settings.sqp.verbose = self.verbose;
