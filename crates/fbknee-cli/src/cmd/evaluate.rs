@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::anyhow;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
+use fbknee_core::error::Cut;
 use fbknee_core::gait::paper::{paper_gait2_params, PAPER_GAIT1, PAPER_GAIT2, PAPER_SPEED_KMH};
 use fbknee_core::gait::problem::GaitProblem;
 use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind, GaitRecord};
@@ -28,16 +29,19 @@ use crate::speed::{speed_parser, Speed};
 /// A gait is feasible when its largest constraint value is at most this.
 pub const FEASIBILITY_TOLERANCE: f64 = 1e-6;
 
-/// Largest `--samples` accepted (a sanity bound on the work and the record's size).
-const MAX_SAMPLES: usize = 4096;
+/// Largest `--samples` accepted: the core's bound on a model's samples (its check on a grid
+/// four times finer must fit the gait's own bound).
+pub const MAX_SAMPLES: usize = fbknee_core::model::MAX_SAMPLES;
 
 /// Flags of `fbknee evaluate`.
 #[derive(Debug, clap::Args)]
 #[command(
     after_help = "A --params file is a JSON array of numbers in the gait's parameter \
     order, or an object whose `params` array holds them (the --out file of `evaluate` or \
-    `optimize`). Exit code 0 when the evaluation ran, feasible or not; 2 for bad input; 1 when \
-    the parameters cannot be assembled into a step.\n\n\
+    `optimize`). Exit code 0 when the evaluation ran, feasible or not; 2 for bad input \
+    (parameters that cannot be assembled into a step included, as for `optimize --start`); \
+    1 when the evaluation fails otherwise (a singular configuration, a solve that does not \
+    converge).\n\n\
     Examples:\n  \
     fbknee evaluate --gait 1\n  \
     fbknee evaluate --gait 2 --knee open --speed 3km/h --out start.json\n  \
@@ -86,7 +90,7 @@ pub struct EvaluateArgs {
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
 
-    /// Sample intervals per single-support phase (a multiple of 4, at most 4096; double
+    /// Sample intervals per single-support phase (a multiple of 4, at most 1024; double
     /// support gets N/4 rounded up to even) [default: the model's run settings].
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub samples: Option<usize>,
@@ -254,7 +258,7 @@ pub fn double_support_samples(ss: usize) -> usize {
 pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>, ParamsSource)> {
     let name = path.display().to_string();
     let bad = |msg: String| InputError::new(format!("{name}: {msg}"));
-    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let text = super::read_input_file(path)?;
     let value: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| bad(format!("not valid JSON: {e}")))?;
     let mut source = ParamsSource {
@@ -279,7 +283,8 @@ pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>,
                     .or_else(|| g.as_str().and_then(|s| s.trim().parse().ok()));
                 if n != Some(u64::from(gait.kind().number())) {
                     return Err(bad(format!(
-                        "the file is for gait {g}, not gait {}",
+                        "the file is for gait {}, not gait {}",
+                        Cut(&g.to_string()),
                         gait.kind().number()
                     ))
                     .into());
@@ -293,22 +298,27 @@ pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>,
                     .map(|c| (c, "result.chart"))
             });
             if let Some((c, key)) = chart {
-                let chart: Option<Vec<f64>> = c
-                    .as_array()
-                    .and_then(|c| c.iter().map(|v| v.as_f64()).collect());
-                match chart {
-                    Some(c) if c.len() == gait.n_params() && c.iter().all(|v| v.is_finite()) => {
-                        source.chart = Some(c);
-                        source.chart_key = key;
-                    }
-                    _ => {
-                        return Err(bad(format!(
-                            "`{key}` must be {} finite numbers",
-                            gait.n_params()
-                        ))
-                        .into())
+                let n = gait.n_params();
+                let Some(entries) = c.as_array().filter(|c| c.len() == n) else {
+                    return Err(
+                        bad(format!("`{key}` must be an array of {n} finite numbers")).into(),
+                    );
+                };
+                let mut values = Vec::with_capacity(n);
+                for (i, v) in entries.iter().enumerate() {
+                    match v.as_f64().filter(|x| x.is_finite()) {
+                        Some(x) => values.push(x),
+                        None => {
+                            return Err(bad(format!(
+                                "`{key}[{i}]` is not a finite number: {}",
+                                Cut(&v.to_string())
+                            ))
+                            .into())
+                        }
                     }
                 }
+                source.chart = Some(values);
+                source.chart_key = key;
             }
             a
         }
@@ -323,8 +333,12 @@ pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>,
         .iter()
         .enumerate()
         .map(|(i, v)| {
-            v.as_f64()
-                .ok_or_else(|| bad(format!("`params[{i}]` is not a number: {v}")))
+            v.as_f64().ok_or_else(|| {
+                bad(format!(
+                    "`params[{i}]` is not a number: {}",
+                    Cut(&v.to_string())
+                ))
+            })
         })
         .collect::<Result<_, _>>()?;
     let names = gait.parameter_names();
@@ -341,10 +355,11 @@ pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>,
     Ok((params, source))
 }
 
-/// A one-line failure with exit code 1 (no core error in its chain, so it is not taken for
-/// bad input).
-fn failure(what: &str, e: &fbknee_core::Error) -> anyhow::Error {
-    anyhow!("{what}: {e}")
+/// The core's error `e` under `what`: it stays in the chain, so the exit code follows its
+/// class (2 for input the core refuses, such as parameters out of reach; 1 otherwise), the
+/// one rule of every command.
+fn failure(what: &str, e: fbknee_core::Error) -> anyhow::Error {
+    anyhow::Error::new(e).context(what.to_string())
 }
 
 impl EvaluateArgs {
@@ -381,7 +396,7 @@ impl EvaluateArgs {
                 paper_params(&gait).map_err(|e| {
                     failure(
                         &format!("the paper's gait-{n} vector cannot be evaluated"),
-                        &e,
+                        e,
                     )
                 })?,
                 ParamsSource {
@@ -425,8 +440,11 @@ impl EvaluateArgs {
         };
         let evaluation = evaluated.map_err(|e| {
             failure(
-                &format!("the parameters cannot be assembled into a step of gait {n}"),
-                &e,
+                &format!(
+                    "the parameters ({}) cannot be assembled into a step of gait {n}",
+                    source.label
+                ),
+                e,
             )
         })?;
         let record = evaluation

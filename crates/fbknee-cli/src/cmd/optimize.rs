@@ -123,8 +123,8 @@ pub struct OptimizeArgs {
     pub worst: usize,
 }
 
-/// Largest `--samples` of an optimisation (a bound on its work).
-const MAX_SAMPLES: usize = 1024;
+/// Largest `--samples` of an optimisation: the same bound as `evaluate`'s.
+use super::evaluate::MAX_SAMPLES;
 
 /// The result file.
 #[derive(Debug, Serialize)]
@@ -217,9 +217,9 @@ impl OptimizeArgs {
             ..OptimizeSettings::default()
         };
         if let Some(t) = self.screening {
-            settings = settings
-                .with_screening(t)
-                .map_err(|e| InputError::new(format!("--screening {t}: {e}")))?;
+            settings = settings.with_screening(t).map_err(|e| {
+                InputError::new(format!("--screening {}: {e}", fbknee_core::error::Num(t)))
+            })?;
         }
         settings.sqp.max_iterations = self.max_iterations;
         settings.sqp.verbose = self.verbose;
