@@ -570,7 +570,7 @@ fn accessors_refuse_a_state_of_the_wrong_length() {
 
 #[test]
 fn generalized_forces_are_the_mass_matrix_times_accelerations_plus_bias() {
-    let mut rng = common::Rng(0x5eed_f0);
+    let mut rng = common::Rng(0x005e_edf0);
     for knee in [KneeKind::Crossed, KneeKind::Open, KneeKind::Revolute] {
         let b = Biped::default_with(knee);
         let n = b.n();

@@ -332,10 +332,15 @@ fn speeds_and_sample_counts_outside_what_a_gait_can_hold_are_refused() {
         }
         other => panic!("{other:?}"),
     }
-    // Sample counts: the model's and a gait's, at most MAX_SAMPLES.
-    let max_n = fbknee_core::gait::MAX_SAMPLES;
+    // Sample counts: the model's and a gait's, at most MAX_SAMPLES / 4 (the record's check
+    // grid is 4 times finer, at most MAX_SAMPLES): one limit for both, and a gait at the
+    // limit evaluates with its record.
+    let max_n = fbknee_core::gait::MAX_SAMPLES / 4;
     let g = Gait::new(&m, GaitKind::One, 1.0).unwrap();
-    assert!(g.clone().with_samples(max_n, 8).is_ok());
+    let at_limit = g.clone().with_samples(max_n, 8).unwrap();
+    let p = initial_guess(&at_limit).unwrap();
+    let rec = at_limit.evaluate(&p, true).unwrap().record.unwrap();
+    assert!(rec.fine_grid_error.is_none(), "{:?}", rec.fine_grid_error);
     assert!(g.clone().with_samples(max_n + 4, 8).is_err());
     assert!(g.with_samples(32, max_n + 2).is_err());
     let mut big = Model::default();

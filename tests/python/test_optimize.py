@@ -290,3 +290,36 @@ def test_scipy_slsqp_runs_on_the_nlp(nlp):
     assert res.nit <= 5
     f, g = nlp.evaluate(res.x)
     assert np.isfinite(f) and g.shape == (nlp.n_ineq,)
+
+
+# --- derivatives ---------------------------------------------------------------------------
+
+
+def test_exact_derivatives_agree_with_finite_differences(gait):
+    exact = fbknee.GaitNlp(gait)
+    fd = fbknee.GaitNlp(gait, derivatives="fd")
+    assert exact.derivative_method == "exact" and fd.derivative_method == "fd"
+    x = exact.x0
+    ge, je = exact.derivatives(x)
+    gf, jf = fd.derivatives(x)
+    assert np.max(np.abs(ge - gf)) <= 1e-5 * np.max(np.abs(gf))
+    scale = np.maximum(np.max(np.abs(jf), axis=1, keepdims=True), 1e-8)
+    assert np.max(np.abs(je - jf) / scale) < 1e-4
+    # pickling keeps the method
+    import pickle
+
+    assert pickle.loads(pickle.dumps(fd)).derivative_method == "fd"
+
+
+def test_optimize_with_either_derivatives_reaches_the_same_gait1_optimum():
+    a = fbknee.optimize(gait=1, knee="crossed", derivatives="exact")
+    b = fbknee.optimize(gait=1, knee="crossed", derivatives="fd")
+    assert a.success and b.success
+    assert abs(a.criterion - b.criterion) <= 1e-6 * b.criterion
+
+
+def test_unknown_derivative_methods_are_refused(gait):
+    with pytest.raises(fbknee.UnknownOptionError):
+        fbknee.GaitNlp(gait, derivatives="symbolic")
+    with pytest.raises(fbknee.UnknownOptionError):
+        fbknee.optimize(gait=1, derivatives="symbolic", max_iterations=1)

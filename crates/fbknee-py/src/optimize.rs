@@ -14,7 +14,7 @@ use fbknee_core::error::Num;
 use fbknee_core::error::{check_finite, check_len};
 use fbknee_core::gait::initial::initial_guess;
 use fbknee_core::gait::optimize::{optimize_interruptible, OptimizeResult, OptimizeSettings};
-use fbknee_core::gait::problem::GaitProblem;
+use fbknee_core::gait::problem::{DerivativeMethod, GaitProblem};
 use fbknee_core::optim::fd::DEFAULT_FD_STEP;
 use fbknee_core::optim::{Derivatives, EvalError, IterationRecord, Nlp, Values};
 use fbknee_core::Error;
@@ -261,7 +261,9 @@ impl PyOptimizeResult {
 /// - `at_rest_first`: gait 2 with the impact heel-strike rows: optimise with the heel
 ///   landing at rest first and keep that optimum where the impact rows admit only such a
 ///   landing, else continue on the impact rows from it (see
-///   `OptimizeResult.at_rest_first`); False: the SQP on the impact rows from the start.
+///   `OptimizeResult.at_rest_first`); False: the SQP on the impact rows from the start;
+/// - `derivatives`: `"exact"` (forward-mode automatic differentiation through the model,
+///   the default) or `"fd"` (central finite differences, for comparison).
 ///
 /// Returns an `OptimizeResult` whatever the outcome (see its `status`). Raises the typed
 /// errors for bad input (UnknownOptionError, InvalidParameterError, DimensionError, ...)
@@ -281,11 +283,12 @@ impl PyOptimizeResult {
         max_iterations = IntArg::Small(300),
         verbose = false,
         screening = None,
-        at_rest_first = true
+        at_rest_first = true,
+        derivatives = "exact"
     ),
     text_signature = "(gait=2, knee=None, speed_kmh=None, model=None, start=None, \
                       starts=1, max_iterations=300, verbose=False, screening=None, \
-                      at_rest_first=True)"
+                      at_rest_first=True, derivatives='exact')"
 )]
 #[allow(clippy::too_many_arguments)]
 fn optimize(
@@ -300,7 +303,9 @@ fn optimize(
     verbose: bool,
     screening: Option<FloatArg>,
     at_rest_first: bool,
+    derivatives: &str,
 ) -> PyResult<PyOptimizeResult> {
+    let derivatives: DerivativeMethod = derivatives.parse().map_err(to_pyerr)?;
     let gait = int_arg(&gait, "gait")?;
     // Non-finite speeds (an int beyond the float range too) are refused by build_gait as
     // InvalidParameterError on `speed_kmh`, as NaN always was.
@@ -319,6 +324,7 @@ fn optimize(
         at_least_one("max_iterations", max_iterations).map_err(to_pyerr)?;
     settings.sqp.verbose = verbose;
     settings.at_rest_first = at_rest_first;
+    settings.derivatives = derivatives;
     if let Some(t) = screening {
         settings = settings.with_screening(t).map_err(to_pyerr)?;
     }
@@ -385,7 +391,9 @@ type Gradients = (Vec<f64>, Vec<f64>);
 /// such points should catch `fbknee.FbkneeError` and return, e.g., a large value.
 /// The last point's values and derivatives are cached, so `objective` then `constraints`
 /// (or `gradient` then `jacobian`) at one point evaluate once. Evaluations release the
-/// GIL; derivatives are central finite differences in parallel.
+/// GIL; derivatives are exact (forward-mode automatic differentiation through the model)
+/// unless the NLP is built with `derivatives="fd"` (central finite differences, in
+/// parallel).
 #[pyclass(name = "GaitNlp", module = "fbknee", frozen)]
 pub struct PyGaitNlp {
     inner: GaitProblem,
@@ -495,19 +503,27 @@ impl PyGaitNlp {
 #[pymethods]
 impl PyGaitNlp {
     /// Pickle (and `copy`) support: rebuilt from its gait (the start and bounds follow).
-    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (PyGait,))> {
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (PyGait, String))> {
         let cls = py.get_type::<PyGaitNlp>().into_any();
-        Ok((cls, (PyGait::new(self.inner.gait().clone()),)))
+        Ok((
+            cls,
+            (
+                PyGait::new(self.inner.gait().clone()),
+                self.inner.derivative_method().to_string(),
+            ),
+        ))
     }
 
     /// The NLP of a `Gait`; builds the chart and evaluates the built-in start once (which
     /// fixes `criterion_scale` and `n_ineq`). Raises the start's error if it cannot be
-    /// evaluated.
+    /// evaluated. `derivatives`: `"exact"` (default) or `"fd"`.
     #[new]
-    fn py_new(py: Python<'_>, gait: PyRef<'_, PyGait>) -> PyResult<Self> {
+    #[pyo3(signature = (gait, derivatives = "exact"))]
+    fn py_new(py: Python<'_>, gait: PyRef<'_, PyGait>, derivatives: &str) -> PyResult<Self> {
+        let method: DerivativeMethod = derivatives.parse().map_err(to_pyerr)?;
         let g = gait.inner.clone();
         let (inner, x0) = detach(py, move || {
-            let p = GaitProblem::new(g)?;
+            let p = GaitProblem::new(g)?.with_derivatives(method);
             let z = p.chart_from_params(&initial_guess(p.gait())?)?;
             let x0 = p.to_scaled(&z);
             Ok((p, x0))
@@ -518,6 +534,12 @@ impl PyGaitNlp {
             values: Mutex::new(None),
             derivatives: Mutex::new(None),
         })
+    }
+
+    /// How derivatives are computed: `"exact"` or `"fd"`.
+    #[getter]
+    fn derivative_method(&self) -> String {
+        self.inner.derivative_method().to_string()
     }
 
     /// The gait (a new `Gait`).
@@ -593,8 +615,9 @@ impl PyGaitNlp {
         Ok((f, PyArray1::from_vec(py, g)))
     }
 
-    /// The gradient of the objective at `x`, a new (n,) array (the core's central finite
-    /// differences, the SQP's own; computed with the Jacobian in one pass).
+    /// The gradient of the objective at `x`, a new (n,) array (exact, or central finite
+    /// differences with `derivatives="fd"`: the SQP's own; computed with the Jacobian in one
+    /// pass).
     fn gradient<'py>(
         &self,
         py: Python<'py>,
@@ -603,8 +626,8 @@ impl PyGaitNlp {
         Ok(PyArray1::from_vec(py, self.gradients(py, x)?.0))
     }
 
-    /// The Jacobian of the constraints at `x`, a new (n_ineq, n) array (central finite
-    /// differences, in parallel; scipy's SLSQP wants the Jacobian of `-g`: negate it).
+    /// The Jacobian of the constraints at `x`, a new (n_ineq, n) array (exact, or central
+    /// finite differences in parallel; scipy's SLSQP wants the Jacobian of `-g`: negate it).
     fn jacobian<'py>(
         &self,
         py: Python<'py>,
@@ -614,7 +637,7 @@ impl PyGaitNlp {
         self.jacobian_array(py, jac)
     }
 
-    /// `(gradient, jacobian)` at `x` from one finite-difference pass: a new (n,) and a new
+    /// `(gradient, jacobian)` at `x` from one derivative pass: a new (n,) and a new
     /// (n_ineq, n) array.
     #[allow(clippy::type_complexity)]
     fn derivatives<'py>(

@@ -74,6 +74,7 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
 /// - `warm_start`: start each speed from the previous speed's optimum when feasible;
 /// - `at_rest_first`: gait 2 with the impact heel-strike rows: optimise each case with the
 ///   heel landing at rest first (as `optimize`'s `at_rest_first`);
+/// - `derivatives`: `"exact"` (default) or `"fd"` (as `optimize`'s);
 /// - `jobs`: threads (default: every core). The rows do not depend on it.
 ///
 /// Returns one dict per case, sorted by (gait, knee in the order crossed/open/revolute,
@@ -96,10 +97,12 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
         max_iterations = IntArg::Small(300),
         warm_start = true,
         jobs = None,
-        at_rest_first = true
+        at_rest_first = true,
+        derivatives = "exact"
     ),
     text_signature = "(gaits, knees, speeds_kmh, model=None, starts=1, starts_gait2=None, \
-                      max_iterations=300, warm_start=True, jobs=None, at_rest_first=True)"
+                      max_iterations=300, warm_start=True, jobs=None, at_rest_first=True, \
+                      derivatives='exact')"
 )]
 #[allow(clippy::too_many_arguments)]
 fn run_sweep_cases<'py>(
@@ -114,6 +117,7 @@ fn run_sweep_cases<'py>(
     warm_start: bool,
     jobs: Option<IntArg>,
     at_rest_first: bool,
+    derivatives: &str,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let spec = (|| -> fbknee_core::Result<(SweepSpec, usize)> {
         let gaits = gaits
@@ -142,6 +146,7 @@ fn run_sweep_cases<'py>(
         };
         settings.sqp.max_iterations = count("max_iterations", max_iterations)?;
         settings.at_rest_first = at_rest_first;
+        settings.derivatives = derivatives.parse()?;
         let starts_gait2 = starts_gait2
             .map(|n| starts_count("starts_gait2", n))
             .transpose()?;

@@ -325,6 +325,13 @@ pub fn heel_strike_parser() -> impl TypedValueParser<Value = HeelStrike> {
     PossibleValuesParser::new(["impact", "at-rest"]).try_map(|s| s.parse::<HeelStrike>())
 }
 
+/// Parser of a derivative method (`exact`, `fd`), using the core's names.
+pub fn derivatives_parser(
+) -> impl TypedValueParser<Value = fbknee_core::gait::problem::DerivativeMethod> {
+    PossibleValuesParser::new(["exact", "fd"])
+        .try_map(|s| s.parse::<fbknee_core::gait::problem::DerivativeMethod>())
+}
+
 /// The model with its `run.heel_strike` replaced when `heel` is given.
 pub fn override_heel_strike(mut model: Model, heel: Option<HeelStrike>) -> Model {
     if let Some(h) = heel {

@@ -62,6 +62,12 @@ pub struct OptimizeArgs {
     #[arg(long)]
     pub no_at_rest_first: bool,
 
+    /// How the SQP's derivatives are computed: `exact` (forward-mode automatic
+    /// differentiation through the model) or `fd` (central finite differences, for
+    /// comparison).
+    #[arg(long, value_parser = super::derivatives_parser(), default_value = "exact")]
+    pub derivatives: fbknee_core::gait::problem::DerivativeMethod,
+
     /// `--model FILE`.
     #[command(flatten)]
     pub model: ModelFlag,
@@ -224,6 +230,7 @@ impl OptimizeArgs {
         settings.sqp.max_iterations = self.max_iterations;
         settings.sqp.verbose = self.verbose;
         settings.at_rest_first = !self.no_at_rest_first;
+        settings.derivatives = self.derivatives;
         // A result file's chart is the gait itself (its public parameters may mean the
         // mirror knee flexion, SPEC §9).
         let stop = super::ctrl_c();
@@ -482,6 +489,7 @@ mod tests {
             knee: None,
             heel_strike: None,
             no_at_rest_first: false,
+            derivatives: fbknee_core::gait::problem::DerivativeMethod::Exact,
             model: ModelFlag { model: None },
             speed: None,
             start: None,

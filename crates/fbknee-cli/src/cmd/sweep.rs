@@ -111,6 +111,12 @@ pub struct SweepArgs {
     #[arg(long)]
     pub no_at_rest_first: bool,
 
+    /// How the SQP's derivatives are computed: `exact` (forward-mode automatic
+    /// differentiation through the model) or `fd` (central finite differences, for
+    /// comparison).
+    #[arg(long, value_parser = super::derivatives_parser(), default_value = "exact")]
+    pub derivatives: fbknee_core::gait::problem::DerivativeMethod,
+
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -197,6 +203,7 @@ impl SweepArgs {
         };
         settings.sqp.max_iterations = self.max_iterations;
         settings.at_rest_first = !self.no_at_rest_first;
+        settings.derivatives = self.derivatives;
         let spec = SweepSpec {
             gaits: self.gait.clone(),
             knees: self.knee.clone(),

@@ -343,22 +343,11 @@ impl Gait {
         })
     }
 
-    /// Changes the samples per phase (validated as the model's are).
+    /// Changes the samples per phase (validated as the model's are:
+    /// [`crate::model::check_samples`], at most `MAX_SAMPLES / 4` so that the
+    /// record's 4x finer check grid fits).
     pub fn with_samples(mut self, ss: usize, ds: usize) -> Result<Self> {
-        if ss < 4 || !ss.is_multiple_of(4) || ss > MAX_SAMPLES {
-            return Err(Error::invalid(
-                "samples_ss",
-                ss as f64,
-                format!("must be a positive multiple of 4, at most {MAX_SAMPLES}"),
-            ));
-        }
-        if ds < 2 || !ds.is_multiple_of(2) || ds > MAX_SAMPLES {
-            return Err(Error::invalid(
-                "samples_ds",
-                ds as f64,
-                format!("must be a positive even number, at most {MAX_SAMPLES}"),
-            ));
-        }
+        crate::model::check_samples("samples_ss", ss, "samples_ds", ds)?;
         self.settings.samples_ss = ss;
         self.settings.samples_ds = ds;
         Ok(self)
@@ -389,10 +378,21 @@ impl Gait {
 
     /// The same gait on a grid `factor` times finer.
     pub fn refined(&self, factor: usize) -> Result<Gait> {
-        self.clone().with_samples(
-            self.settings.samples_ss * factor,
-            self.settings.samples_ds * factor,
-        )
+        let (ss, ds) = (
+            self.settings.samples_ss.saturating_mul(factor),
+            self.settings.samples_ds.saturating_mul(factor),
+        );
+        if ss > MAX_SAMPLES || ds > MAX_SAMPLES {
+            return Err(Error::invalid(
+                "samples",
+                ss.max(ds) as f64,
+                format!("a grid {factor} times finer exceeds {MAX_SAMPLES} intervals a phase"),
+            ));
+        }
+        let mut g = self.clone();
+        g.settings.samples_ss = ss;
+        g.settings.samples_ds = ds;
+        Ok(g)
     }
 
     /// The settings.

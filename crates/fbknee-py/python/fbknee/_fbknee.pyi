@@ -452,6 +452,7 @@ def optimize(
     verbose: bool = False,
     screening: Optional[float] = None,
     at_rest_first: bool = True,
+    derivatives: Literal["exact", "fd"] = "exact",
 ) -> OptimizeResult: ...
 
 class _SweepRow(TypedDict):
@@ -484,11 +485,14 @@ def run_sweep_cases(
     warm_start: bool = True,
     jobs: Optional[int] = None,
     at_rest_first: bool = True,
+    derivatives: Literal["exact", "fd"] = "exact",
 ) -> list[_SweepRow]: ...
 
 @final
 class GaitNlp:
-    def __new__(cls, gait: Gait) -> GaitNlp: ...
+    def __new__(cls, gait: Gait, derivatives: Literal["exact", "fd"] = "exact") -> GaitNlp: ...
+    @property
+    def derivative_method(self) -> Literal["exact", "fd"]: ...
     @property
     def gait(self) -> Gait: ...
     @property

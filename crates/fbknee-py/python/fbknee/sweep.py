@@ -186,6 +186,7 @@ def sweep(
     max_iterations=300,
     warm_start=True,
     at_rest_first=True,
+    derivatives="exact",
 ):
     """Optimises a gait at every (gait, knee, speed) (the data of Figs. 13 and 18).
 
@@ -198,6 +199,7 @@ def sweep(
       ``max_iterations``: SQP iterations per start; ``warm_start``: start each speed from
       the previous speed's optimum when feasible; ``at_rest_first``: gait 2 with the
       impact heel-strike rows, optimise with the heel landing at rest first (as
+      ``optimize``'s); ``derivatives``: ``"exact"`` (default) or ``"fd"`` (as
       ``optimize``'s);
     - ``jobs``: local threads (default every core; ignored with a client);
     - ``client``: a ``dask.distributed.Client``: one task per (gait, knee) series, each run
@@ -217,6 +219,7 @@ def sweep(
         max_iterations=max_iterations,
         warm_start=warm_start,
         at_rest_first=bool(at_rest_first),
+        derivatives=derivatives,
     )
     if client is None:
         rows = _fbknee.run_sweep_cases(

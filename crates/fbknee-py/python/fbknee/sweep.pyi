@@ -46,5 +46,6 @@ def sweep(
     max_iterations: int = 300,
     warm_start: bool = True,
     at_rest_first: bool = True,
+    derivatives: Literal["exact", "fd"] = "exact",
 ) -> Any:
     """Optimises a gait at every (gait, knee, speed); see ``fbknee.sweep.sweep``."""
