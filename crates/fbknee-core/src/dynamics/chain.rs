@@ -20,7 +20,8 @@ pub fn rot<T: Real>(q: T, r: &Vec2) -> V2<T> {
 #[inline]
 fn rot_cs<T: Real>(c: T, s: T, r: &Vec2) -> V2<T> {
     let (rx, ry) = (T::cst(r.x), T::cst(r.y));
-    V2::new(c * rx + -s * ry, s * rx + c * ry)
+    // `c rx - s ry` rounds as `c rx + (-s) ry` did, without negating a dual.
+    V2::new(c * rx - s * ry, s * rx + c * ry)
 }
 
 /// Maximum number of angle terms in a chain.
