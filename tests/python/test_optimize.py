@@ -323,3 +323,12 @@ def test_unknown_derivative_methods_are_refused(gait):
         fbknee.GaitNlp(gait, derivatives="symbolic")
     with pytest.raises(fbknee.UnknownOptionError):
         fbknee.optimize(gait=1, derivatives="symbolic", max_iterations=1)
+
+
+def test_the_time_split_adds_up(result):
+    t = result.time_split
+    assert set(t) == {"derivatives", "evaluations", "qp", "other"}
+    assert all(v >= 0.0 for v in t.values())
+    # one start, no threads: the parts are the SQP runs' wall time, within the whole run's
+    assert sum(t.values()) <= result.elapsed_s * 1.05 + 1e-3
+    assert t["derivatives"] > 0.0 and t["qp"] > 0.0

@@ -152,12 +152,27 @@ impl PyOptimizeResult {
         self.inner.evaluations
     }
 
-    /// Finite-difference derivative passes over all starts (the objective's gradient and
-    /// the constraints' Jacobian at one point each: `2 n` gait evaluations, `n` the
-    /// parameter count; not counted in `evaluations`).
+    /// Derivative passes over all starts (the objective's gradient and the constraints'
+    /// Jacobian at one point each: one dual pass with exact derivatives, `2 n` gait
+    /// evaluations with `"fd"`, `n` the parameter count; not counted in `evaluations`).
     #[getter]
     fn derivative_evaluations(&self) -> usize {
         self.inner.derivative_evaluations
+    }
+
+    /// Where the SQP runs' time went, summed over every start (s): a dict with
+    /// `derivatives`, `evaluations`, `qp` and `other`.
+    #[getter]
+    fn time_split(&self) -> std::collections::BTreeMap<&'static str, f64> {
+        let t = &self.inner.time;
+        [
+            ("derivatives", t.derivatives_s),
+            ("evaluations", t.evaluations_s),
+            ("qp", t.qp_s),
+            ("other", t.other_s),
+        ]
+        .into_iter()
+        .collect()
     }
 
     /// Wall time of the whole optimisation (s).

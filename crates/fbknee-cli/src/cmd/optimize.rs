@@ -381,13 +381,25 @@ fn write_summary(
                 ),
             },
         ),
-        (
-            "time".to_string(),
+        ("time".to_string(), {
+            let t = &r.time;
             format!(
-                "{:.2} s ({} gait evaluations, {} finite-difference derivative passes)",
-                r.elapsed_s, r.evaluations, r.derivative_evaluations
-            ),
-        ),
+                "{:.2} s ({} gait evaluations, {} {} derivative passes; summed over the \
+                     SQP runs: derivatives {:.2} s, evaluations {:.2} s, QPs {:.2} s, \
+                     other {:.2} s)",
+                r.elapsed_s,
+                r.evaluations,
+                r.derivative_evaluations,
+                match args.derivatives {
+                    fbknee_core::gait::problem::DerivativeMethod::Exact => "exact",
+                    fbknee_core::gait::problem::DerivativeMethod::Fd => "finite-difference",
+                },
+                t.derivatives_s,
+                t.evaluations_s,
+                t.qp_s,
+                t.other_s
+            )
+        }),
         (
             "result".to_string(),
             match write_error {

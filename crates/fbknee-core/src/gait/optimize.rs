@@ -185,10 +185,16 @@ pub struct OptimizeResult {
     pub starts: Vec<StartSummary>,
     /// Gait evaluations over all starts (line searches; finite differences not counted).
     pub evaluations: usize,
-    /// Finite-difference derivative passes over all starts (each is the objective's
-    /// gradient and the constraints' Jacobian at one point, `2 n` gait evaluations with
-    /// central differences; `n` the parameter count).
+    /// Derivative passes over all starts (each is the objective's gradient and the
+    /// constraints' Jacobian at one point: one pass of the kernel on dual numbers with exact
+    /// derivatives, `2 n` gait evaluations with central differences; `n` the parameter
+    /// count).
     pub derivative_evaluations: usize,
+    /// Where the SQP runs' time went, summed over every start (and projection, restart and
+    /// at-rest run): derivatives, evaluations, QPs and the rest. With starts in parallel the
+    /// sum can exceed `elapsed_s`. Result files without it read as zeros.
+    #[serde(default)]
+    pub time: crate::optim::TimeSplit,
     /// Wall time (s).
     pub elapsed_s: f64,
     /// With [`OptimizeSettings::at_rest_first`] on gait 2's SPEC rows: whether the at-rest
@@ -293,6 +299,7 @@ fn project_last_iterate(p: &GaitProblem, sol: &mut SqpSolution, sqp: &SqpSetting
     sol.evaluations += proj.evaluations;
     sol.derivative_evaluations += proj.derivative_evaluations;
     sol.qp_solves += proj.qp_solves;
+    sol.time = sol.time.plus(&proj.time);
     let Some(point) = proj.best_feasible else {
         return false;
     };
@@ -342,6 +349,7 @@ fn polish(
     sol.evaluations += re.evaluations;
     sol.derivative_evaluations += re.derivative_evaluations;
     sol.qp_solves += re.qp_solves;
+    sol.time = sol.time.plus(&re.time);
     // judged at the point the restart returns (its last iterate if it converged)
     let (_, f, viol) = returned_point(&re);
     let keep = viol <= sqp.tol_feasibility
@@ -374,6 +382,7 @@ fn polish(
     re.evaluations = sol.evaluations;
     re.derivative_evaluations = sol.derivative_evaluations;
     re.qp_solves = sol.qp_solves;
+    re.time = sol.time;
     *sol = re;
     Some(base)
 }
@@ -485,6 +494,7 @@ fn run_starts(
     let mut starts = Vec::new();
     let mut evaluations = 0;
     let mut derivative_evaluations = 0;
+    let mut time = crate::optim::TimeSplit::default();
     // One start: its own problem (each has its own residual cache), the same arithmetic
     // whichever thread runs it, so the outcome does not depend on the thread count.
     let run_start = |k: usize| -> Result<StartRun> {
@@ -537,6 +547,7 @@ fn run_starts(
         let sol = &run.0;
         evaluations += sol.evaluations;
         derivative_evaluations += sol.derivative_evaluations;
+        time = time.plus(&sol.time);
         let (_, f, viol) = returned_point(sol);
         let feasible = viol <= settings.feasibility_tolerance && f.is_finite();
         starts.push(StartSummary {
@@ -589,6 +600,7 @@ fn run_starts(
         starts,
         evaluations,
         derivative_evaluations,
+        time,
         elapsed_s: t0.elapsed().as_secs_f64(),
         at_rest_first: None,
     })
@@ -635,6 +647,7 @@ fn run_gait(
     let mut r = run_starts(gait, prob, &judged.chart, sqp, &one, t0)?;
     r.evaluations += judged.evaluations;
     r.derivative_evaluations += judged.derivative_evaluations;
+    r.time = r.time.plus(&judged.time);
     r.at_rest_first = Some(AtRestFirst::Continued);
     Ok(r)
 }

@@ -66,6 +66,6 @@ pub use problem::{ConstraintKind, Derivatives, FdOptions, Nlp, ResidualsResult, 
 pub use qp::QpStatus;
 pub use settings::{HessianMode, LineSearchMode, SqpSettings};
 pub use solution::{
-    BestPoint, ConstraintViolation, IterationRecord, KktResiduals, SqpSolution, Status,
+    BestPoint, ConstraintViolation, IterationRecord, KktResiduals, SqpSolution, Status, TimeSplit,
 };
 pub use solver::{solve, Solver};

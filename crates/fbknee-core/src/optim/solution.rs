@@ -162,6 +162,46 @@ pub struct ConstraintViolation {
     pub violation: f64,
 }
 
+/// Where an optimisation's time went (seconds of wall time on the solver's thread; a
+/// derivative pass that runs in parallel counts its wall time).
+///
+/// Timings are not part of a result's identity: any two splits compare equal (as
+/// [`IterationRecord`]'s `elapsed_s` is skipped), so runs can be compared bit for bit.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
+pub struct TimeSplit {
+    /// In `Nlp::derivatives` (and `Nlp::residuals`).
+    pub derivatives_s: f64,
+    /// In `Nlp::evaluate` (start and line-search trial points).
+    pub evaluations_s: f64,
+    /// Building and solving the QP (and LP) subproblems.
+    pub qp_s: f64,
+    /// Everything else (Hessian updates, filter, bookkeeping).
+    pub other_s: f64,
+}
+
+impl PartialEq for TimeSplit {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl TimeSplit {
+    /// The total.
+    pub fn total_s(&self) -> f64 {
+        self.derivatives_s + self.evaluations_s + self.qp_s + self.other_s
+    }
+
+    /// The sum of two splits (runs one after the other, or starts added up).
+    pub fn plus(&self, o: &TimeSplit) -> TimeSplit {
+        TimeSplit {
+            derivatives_s: self.derivatives_s + o.derivatives_s,
+            evaluations_s: self.evaluations_s + o.evaluations_s,
+            qp_s: self.qp_s + o.qp_s,
+            other_s: self.other_s + o.other_s,
+        }
+    }
+}
+
 /// Result of a solve.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SqpSolution {
@@ -194,6 +234,8 @@ pub struct SqpSolution {
     pub derivative_evaluations: usize,
     /// Number of QP (and LP) subproblems solved by Clarabel.
     pub qp_solves: usize,
+    /// Where the run's time went.
+    pub time: TimeSplit,
     /// Lowest objective among the iterates with violation `<= tol_feasibility`.
     pub best_feasible: Option<BestPoint>,
     /// Iterate of lowest violation (ties: lower objective).

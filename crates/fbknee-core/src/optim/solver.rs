@@ -15,7 +15,7 @@ use super::qp::{
 };
 use super::settings::{HessianMode, LineSearchMode, SqpSettings};
 use super::solution::{
-    BestPoint, ConstraintViolation, IterationRecord, KktResiduals, SqpSolution, Status,
+    BestPoint, ConstraintViolation, IterationRecord, KktResiduals, SqpSolution, Status, TimeSplit,
 };
 
 /// Entry point of the SQP solver.
@@ -186,6 +186,10 @@ struct Run<'a, P: ?Sized> {
     yc: DVector<f64>,
     sv: DVector<f64>,
     n_eval: usize,
+    /// Seconds in evaluations, derivatives and QPs ([`TimeSplit`]).
+    t_eval: f64,
+    t_deriv: f64,
+    t_qp: f64,
     n_deriv: usize,
     log: Vec<IterationRecord>,
     best_feasible: Option<BestPoint>,
@@ -289,6 +293,9 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             yc: DVector::zeros(n),
             sv: DVector::zeros(n),
             n_eval: 0,
+            t_eval: 0.0,
+            t_deriv: 0.0,
+            t_qp: 0.0,
             n_deriv: 0,
             log: Vec::new(),
             best_feasible: None,
@@ -384,13 +391,18 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
     /// Evaluates values and derivatives at `self.trial.x`.
     fn eval_trial_values(&mut self) -> bool {
         self.n_eval += 1;
-        Self::eval_values(self.nlp, &self.trial.x, &mut self.trial.v, self.me, self.mi).is_ok()
+        let t = std::time::Instant::now();
+        let ok =
+            Self::eval_values(self.nlp, &self.trial.x, &mut self.trial.v, self.me, self.mi).is_ok();
+        self.t_eval += t.elapsed().as_secs_f64();
+        ok
     }
 
     fn eval_trial_derivs(&mut self) -> bool {
         self.n_deriv += 1;
         let gn = self.hess.as_ref().is_some_and(|h| h.is_gauss_newton());
-        Self::eval_derivs(
+        let t = std::time::Instant::now();
+        let ok = Self::eval_derivs(
             self.nlp,
             &mut self.trial,
             self.fd,
@@ -399,7 +411,9 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             self.me,
             self.mi,
         )
-        .is_ok()
+        .is_ok();
+        self.t_deriv += t.elapsed().as_secs_f64();
+        ok
     }
 
     // ------------------------------------------------------------------ main loop
@@ -407,7 +421,10 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
     fn execute(mut self) -> Result<SqpSolution, SqpError> {
         // start point
         self.n_eval += 1;
-        match Self::eval_values(self.nlp, &self.cur.x, &mut self.cur.v, self.me, self.mi) {
+        let t = std::time::Instant::now();
+        let start = Self::eval_values(self.nlp, &self.cur.x, &mut self.cur.v, self.me, self.mi);
+        self.t_eval += t.elapsed().as_secs_f64();
+        match start {
             Ok(()) => {}
             Err(Fail::Shape(what, e, f)) => {
                 return Err(SqpError::DimensionMismatch {
@@ -438,7 +455,8 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         };
         let gauss_newton = residual_model.is_some();
         self.n_deriv += 1;
-        match Self::eval_derivs(
+        let t = std::time::Instant::now();
+        let first = Self::eval_derivs(
             self.nlp,
             &mut self.cur,
             self.fd,
@@ -446,7 +464,9 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             self.n,
             self.me,
             self.mi,
-        ) {
+        );
+        self.t_deriv += t.elapsed().as_secs_f64();
+        match first {
             Ok(()) => {}
             Err(Fail::Shape(what, e, f)) => {
                 return Err(SqpError::DimensionMismatch {
@@ -778,8 +798,16 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
         }
     }
 
-    /// QP step; elastic QP if the linearisation is inconsistent (or the QP fails).
+    /// QP step; elastic QP if the linearisation is inconsistent (or the QP fails). Its time
+    /// counts as QP time.
     fn compute_step(&mut self) -> Option<Step> {
+        let t = std::time::Instant::now();
+        let step = self.compute_step_untimed();
+        self.t_qp += t.elapsed().as_secs_f64();
+        step
+    }
+
+    fn compute_step_untimed(&mut self) -> Option<Step> {
         let mut normal = self.working_set_solve(None);
         if self.s.least_norm_multipliers
             && matches!(normal.outcome, QpOutcome::Solved | QpOutcome::Inaccurate)
@@ -1240,6 +1268,15 @@ impl<'a, P: Nlp + ?Sized> Run<'a, P> {
             evaluations: self.n_eval,
             derivative_evaluations: self.n_deriv,
             qp_solves: self.qp.solves,
+            time: {
+                let total = self.started.elapsed().as_secs_f64();
+                TimeSplit {
+                    derivatives_s: self.t_deriv,
+                    evaluations_s: self.t_eval,
+                    qp_s: self.t_qp,
+                    other_s: (total - self.t_deriv - self.t_eval - self.t_qp).max(0.0),
+                }
+            },
             best_feasible: self.best_feasible.take(),
             least_violation: self.least_violation.take(),
         }
