@@ -30,6 +30,17 @@ fn cases(default: u32) -> u32 {
         .unwrap_or(default)
 }
 
+/// Counts a property's executions and, at the last of `total`, reports them on the
+/// process's stderr directly (not through `eprintln!`, which the test harness captures), so
+/// that every run's output says how many cases each property ran.
+fn tally(name: &str, counter: &std::sync::atomic::AtomicUsize, total: u32) {
+    let k = counter.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+    if k == total as usize {
+        use std::io::Write;
+        let _ = writeln!(std::io::stderr(), "props: {name}: {total} cases ran");
+    }
+}
+
 /// The seed corpus: (file name, text).
 fn corpus() -> Vec<(String, String)> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/corpus");
@@ -184,6 +195,8 @@ proptest! {
     /// error; nothing panics.
     #[test]
     fn model_files_load_into_usable_models_or_are_refused((name, text) in mutated("model-")) {
+        static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        tally("model_files_load_into_usable_models_or_are_refused", &RUNS, cases(128));
         let loaded = std::panic::catch_unwind(|| Model::from_str_format(&text, format_of(&name)));
         let loaded = loaded.map_err(|_| TestCaseError::fail(format!("panic on {text:?}")))?;
         if let Ok(m) = loaded {
@@ -249,6 +262,8 @@ proptest! {
         (mname, mtext) in mutated("model-"),
         (sname, stext) in mutated("state-"),
     ) {
+        static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        tally("mutated_files_never_break_the_binary", &RUNS, cases(24));
         let dir = scratch("files");
         let p = dir.join(&pname);
         let m = dir.join(&mname);
@@ -299,6 +314,8 @@ proptest! {
             0..4,
         ),
     ) {
+        static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        tally("random_command_lines_never_break_the_binary", &RUNS, cases(24));
         let mut args = vec![cmd.to_string()];
         if cmd == "evaluate" {
             args.extend(["--gait".to_string(), "1".to_string()]);
