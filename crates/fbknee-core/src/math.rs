@@ -41,6 +41,14 @@ pub fn angle_of_v<T: Real>(w: &V2<T>) -> T {
     (-w.x).atan2(w.y)
 }
 
+/// `w` rotated by `q`: `R(q) w = (cos q w.x - sin q w.y, sin q w.x + cos q w.y)` (the
+/// rounding of [`crate::dynamics::chain::rot`], for a vector of the kernel's scalar).
+#[inline]
+pub fn rotate<T: Real>(q: T, w: &V2<T>) -> V2<T> {
+    let (c, s) = (q.cos(), q.sin());
+    V2::new(c * w.x - s * w.y, s * w.x + c * w.y)
+}
+
 /// A constant vector of the kernel's scalar.
 #[inline]
 pub fn lift2<T: Real>(a: &Vec2) -> V2<T> {

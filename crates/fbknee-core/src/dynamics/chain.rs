@@ -237,18 +237,11 @@ impl Chain {
         }
     }
 
-    /// Adds `m J^T (J ẍ + J̇ ẋ + g)` (2×n Jacobian of this chain, `g = (0, gravity)`) to
-    /// `f`: the point mass's share of `A ẍ + h` without forming `A` (one pass over the
-    /// chain's columns instead of their pairs). `t` is the [`Trig`] table of the positions.
-    pub fn add_point_force<T: Real>(
-        &self,
-        m: f64,
-        gravity: f64,
-        t: &Trig<T>,
-        xd: &[T],
-        xdd: &[T],
-        f: &mut [T],
-    ) {
+    /// The structurally non-zero columns of `J` as `(coordinate, 2-vector)`: the hip's two
+    /// (if any) then one per angle term; returns them, their count and the first angle
+    /// term's index. `t` is the [`Trig`] table of the positions.
+    #[allow(clippy::type_complexity)]
+    fn columns<T: Real>(&self, t: &Trig<T>) -> ([(usize, V2<T>); MAX_TERMS + 2], usize, usize) {
         let mut cols: [(usize, V2<T>); MAX_TERMS + 2] = [(0, V2::zeros()); MAX_TERMS + 2];
         let mut nc = 0;
         if let Some((ix, iy)) = self.hip {
@@ -261,6 +254,22 @@ impl Chain {
             cols[nc] = (k, t.rot(k, &perp(&r)));
             nc += 1;
         }
+        (cols, nc, terms0)
+    }
+
+    /// Adds `m J^T (J ẍ + J̇ ẋ + g)` (2×n Jacobian of this chain, `g = (0, gravity)`) to
+    /// `f`: the point mass's share of `A ẍ + h` without forming `A` (one pass over the
+    /// chain's columns instead of their pairs). `t` is the [`Trig`] table of the positions.
+    pub fn add_point_force<T: Real>(
+        &self,
+        m: f64,
+        gravity: f64,
+        t: &Trig<T>,
+        xd: &[T],
+        xdd: &[T],
+        f: &mut [T],
+    ) {
+        let (cols, nc, terms0) = self.columns(t);
         // J ẍ + J̇ ẋ, the angle terms' `R r_k = -perp(R perp(r_k))` from their columns.
         let mut a = V2::zeros();
         for (i, &(k, ck)) in cols[..nc].iter().enumerate() {
@@ -292,18 +301,8 @@ impl Chain {
         grav: &mut DVector<T>,
     ) {
         // Columns of J: (index, 2-vector).
-        let mut cols: [(usize, V2<T>); MAX_TERMS + 2] = [(0, V2::zeros()); MAX_TERMS + 2];
-        let mut nc = 0;
-        if let Some((ix, iy)) = self.hip {
-            cols[0] = (ix, V2::new(T::one(), T::zero()));
-            cols[1] = (iy, V2::new(T::zero(), T::one()));
-            nc = 2;
-        }
+        let (cols, nc, _) = self.columns(t);
         let m = T::cst(m);
-        for &(k, r) in self.terms() {
-            cols[nc] = (k, t.rot(k, &perp(&r)));
-            nc += 1;
-        }
         let jdxd = self.jdot_xd_trig(t, xd);
         let g = V2::new(T::zero(), T::cst(gravity));
         for i in 0..nc {

@@ -112,37 +112,29 @@ impl Biped {
         (j, jd)
     }
 
-    /// The constraint rows' velocities `J ẋ` and accelerations `J ẍ + J̇ ẋ` (loops, then
-    /// `contacts` in order), from the chains in one pass each.
-    fn constraint_rates_trig<T: Real>(
+    /// One value per constraint row (loops, then `contacts` in order): `point(chain)` for
+    /// each constrained point, `angle(foot)` for a flat foot's angle row. With the chains'
+    /// velocities, `J ẋ`; with their accelerations, `J ẍ + J̇ ẋ`.
+    fn constraint_rows<T: Real>(
         &self,
-        t: &Trig<T>,
-        xd: &[T],
-        xdd: &[T],
         contacts: &[Contact],
-    ) -> (Vec<T>, Vec<T>) {
-        let mut vel = Vec::with_capacity(self.n_loop() + 3 * contacts.len());
-        let mut acc = Vec::with_capacity(vel.capacity());
+        point: impl Fn(&super::chain::Chain) -> V2<T>,
+        angle: impl Fn(usize) -> T,
+    ) -> Vec<T> {
+        let mut rows = Vec::with_capacity(self.n_loop() + 3 * contacts.len());
         for l in self.loop_chains() {
-            let (v, a) = (l.velocity_trig(t, xd), l.acceleration_trig(t, xd, xdd));
-            vel.extend([v.x, v.y]);
-            acc.extend([a.x, a.y]);
+            let v = point(l);
+            rows.extend([v.x, v.y]);
         }
         for &c in contacts {
             let (chain, flat) = self.contact_chain(c);
-            let (v, a) = (
-                chain.velocity_trig(t, xd),
-                chain.acceleration_trig(t, xd, xdd),
-            );
-            vel.extend([v.x, v.y]);
-            acc.extend([a.x, a.y]);
+            let v = point(chain);
+            rows.extend([v.x, v.y]);
             if flat {
-                let foot = self.layout().legs[c.leg()].foot;
-                vel.push(xd[foot]);
-                acc.push(xdd[foot]);
+                rows.push(angle(self.layout().legs[c.leg()].foot));
             }
         }
-        (vel, acc)
+        rows
     }
 
     /// Given `x` and the independent entries of `ẋ`, `ẍ`, solves the constraints of
@@ -181,7 +173,7 @@ impl Biped {
                     .into(),
         };
         // Velocity: J ẋ = 0 with the dependent part zero so far.
-        let (vel, _) = self.constraint_rates_trig(&t, xd, xdd, contacts);
+        let vel = self.constraint_rows(contacts, |c| c.velocity_trig(&t, xd), |f| xd[f]);
         let mut sol: Vec<T> = vel.iter().map(|v| -*v).collect();
         if !lu.solve(&mut sol) {
             return Err(singular());
@@ -190,7 +182,7 @@ impl Biped {
             xd[i] = sol[k];
         }
         // Acceleration: J ẍ = -J̇ ẋ with the full ẋ (the dependent part of ẍ zero so far).
-        let (_, acc) = self.constraint_rates_trig(&t, xd, xdd, contacts);
+        let acc = self.constraint_rows(contacts, |c| c.acceleration_trig(&t, xd, xdd), |f| xdd[f]);
         let mut sol: Vec<T> = acc.iter().map(|v| -*v).collect();
         if !lu.solve(&mut sol) {
             return Err(singular());

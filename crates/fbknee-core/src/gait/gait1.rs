@@ -222,10 +222,7 @@ pub fn end_from_chart<T: Real>(
     let hp = gait.biped().model().foot.ankle_height;
     let leg = gait.leg();
     let (w1, _, _) = leg.hip_to_ankle(theta1)?;
-    // R(q) w for a vector w of T: (c w.x - s w.y, s w.x + c w.y).
-    let (cq, sq) = (q_shin1.cos(), q_shin1.sin());
-    let rw1 = V2::new(cq * w1.x + -sq * w1.y, sq * w1.x + cq * w1.y);
-    let hip = lift2::<T>(&Vec2::new(0.0, hp)) - rw1;
+    let hip = lift2::<T>(&Vec2::new(0.0, hp)) - crate::math::rotate(q_shin1, &w1);
     let (w2, _, _) = leg.hip_to_ankle(theta2)?;
     let l2 = w2.norm();
     let h = hip.y - T::cst(hp);

@@ -23,12 +23,6 @@ use crate::math::{lift2, Vec2, V2};
 use crate::model::HeelStrike;
 use crate::scalar::Real;
 
-/// `R(q) w` for a vector `w` of the kernel's scalar (the rounding of [`crate::dynamics::chain::rot`]).
-fn rot_t<T: Real>(q: T, w: &V2<T>) -> V2<T> {
-    let (c, s) = (q.cos(), q.sin());
-    V2::new(c * w.x + -s * w.y, s * w.x + c * w.y)
-}
-
 /// Parameter names of gait 2.
 pub const PARAM_NAMES: [&str; 30] = [
     "q_foot2(T_DS)",
@@ -290,7 +284,7 @@ pub fn heel_from_chart<T: Real>(
     let f = &gait.biped().model().foot;
     let leg = gait.leg();
     let (w1, _, _) = leg.hip_to_ankle(theta1)?;
-    let hip = lift2::<T>(&Vec2::new(0.0, f.ankle_height)) - rot_t(q_shin1, &w1);
+    let hip = lift2::<T>(&Vec2::new(0.0, f.ankle_height)) - crate::math::rotate(q_shin1, &w1);
     let (w2, _, _) = leg.hip_to_ankle(theta2)?;
     let l2 = w2.norm();
     let heel_off =
@@ -598,7 +592,7 @@ pub fn ds_end_from_chart<T: Real>(
     let f = &gait.biped().model().foot;
     let leg = gait.leg();
     let (w1, _, _) = leg.hip_to_ankle(theta1)?;
-    let hip = lift2::<T>(&Vec2::new(0.0, f.ankle_height)) - rot_t(q_shin1, &w1);
+    let hip = lift2::<T>(&Vec2::new(0.0, f.ankle_height)) - crate::math::rotate(q_shin1, &w1);
     let len = leg.length(theta_rear)?;
     let toe = V2::new(T::cst(f.length - f.heel_to_ankle) - step, T::zero());
     let r = Vec2::new(f.length - f.heel_to_ankle, -f.ankle_height);
