@@ -576,3 +576,52 @@ class Gait1Casadi:
         for k, val in (options or {}).items():
             opts["ipopt"][k] = val
         return ca.nlpsol("gait1", "ipopt", prob, opts)
+
+    def derivatives(self):
+        """A CasADi function `y` -> (gradient of `f`, Jacobian of `g`)."""
+        y = self.y
+        return ca.Function("derivatives", [y], [ca.gradient(self.f(y), y),
+                                                ca.jacobian(self.g(y), y)])
+
+
+def _our_optimum(peer: Gait1Casadi) -> np.ndarray:
+    """fbknee's optimum of the same gait in the NLP's scaled variables (`r.chart / scale`,
+    the scale checked against the NLP's own map: `solvers.ours_point`)."""
+    import solvers
+
+    r = fbknee.optimize(gait=1, model=peer.model, speed_kmh=peer.speed * 3.6, starts=1,
+                        derivatives="exact")
+    return solvers.ours_point(peer.nlp, r)
+
+
+def agreement(knee: str, mode: str = "sx") -> list[dict]:
+    """The CasADi model against `GaitNlp` at the built-in start and at our optimum: `C_W`,
+    the constraint vector, and the exact derivatives of both (gradient of `f`, Jacobian
+    of `g`, each difference relative to fbknee's largest entry)."""
+    peer = Gait1Casadi(knee, mode=mode)
+    names = [n for n, _, _ in peer.nlp.gait.constraint_names(peer.nlp.params(peer.nlp.x0))]
+    jac = peer.derivatives()
+    out = []
+    for point, y in (("start `nlp.x0`", peer.nlp.x0), ("our optimum", _our_optimum(peer))):
+        c = peer.check(y)
+        grad, jg = (np.asarray(v) for v in jac(y))
+        grad0, jg0 = peer.nlp.derivatives(np.ascontiguousarray(y))
+        out.append(dict(knee=knee, point=point, rows=len(names), worst=names[c["g_worst"]],
+                        grad_rel=float(np.abs(grad.ravel() - grad0).max()
+                                       / np.abs(grad0).max()),
+                        jac_rel=float(np.abs(jg - jg0).max() / np.abs(jg0).max()), **c))
+    return out
+
+
+def report(knees=("crossed", "revolute", "open"), log=print) -> list[str]:
+    """The agreement table of RESULTS.md (`run.py`)."""
+    lines = ["| knee | point | C_W (fbknee) | C_W (CasADi) | rel. diff | rows | "
+             "max abs. diff of g / max(1, max abs. g) (worst row) | gradient | Jacobian |",
+             "|---|---|---:|---:|---:|---:|---|---:|---:|"]
+    for knee in knees:
+        for a in agreement(knee):
+            lines.append(f"| {a['knee']} | {a['point']} | {a['cw_ref']:.12g} | {a['cw']:.12g} "
+                         f"| {a['cw_rel']:.1e} | {a['rows']} | {a['g_rel']:.1e} "
+                         f"(`{a['worst']}`) | {a['grad_rel']:.1e} | {a['jac_rel']:.1e} |")
+            log(lines[-1])
+    return lines

@@ -1,4 +1,4 @@
-"""Peer comparison: SLSQP, IPOPT and our SQP on the same gait NLP; Pinocchio dynamics.
+"""Peer comparison: SLSQP, IPOPT, CasADi and our SQP on the same gait NLP; Pinocchio dynamics.
 
     python benches/peers/run.py                    # everything, writes RESULTS.md
     python benches/peers/run.py --repeats 1 --rows 1:revolute --no-pinocchio --no-write
@@ -72,6 +72,14 @@ def versions() -> dict[str, str]:
     except ImportError:
         v["cyipopt"] = v["Ipopt"] = "not installed"
     try:
+        import casadi
+
+        v["casadi"] = casadi.__version__
+        libs = sorted(Path(casadi.__file__).parent.glob("libipopt.so.*.*"))
+        v["CasADi's Ipopt"] = libs[-1].name.split(".so.")[1] if libs else "unknown"
+    except ImportError:
+        v["casadi"] = "not installed"
+    try:
         import pinocchio
 
         v["pinocchio"] = pinocchio.__version__
@@ -80,7 +88,10 @@ def versions() -> dict[str, str]:
     return v
 
 
-def run_row(gait: int, knee: str, names: list[str], repeats: int, log) -> list[solvers.Run]:
+def run_row(gait: int, knee: str, names: list[str], repeats: int, log,
+            once_above_s: float = float("inf")) -> list[solvers.Run]:
+    """Every solver of `names` on one row, `repeats` times (once if its first run took
+    longer than `once_above_s`); the first run's figures with the median wall time."""
     out = []
     for name in names:
         runs = []
@@ -91,6 +102,8 @@ def run_row(gait: int, knee: str, names: list[str], repeats: int, log) -> list[s
             log(f"  gait {gait} {knee:8s} {r.solver:10s} run {i + 1}: {r.wall_s:8.3f} s  "
                 f"C_W {r.criterion:.6f}  max g {r.max_violation:.2e}  {r.status}")
             runs.append(r)
+            if r.wall_s > once_above_s:
+                break
         if not runs:
             continue
         first = runs[0]
@@ -107,60 +120,76 @@ def run_row(gait: int, knee: str, names: list[str], repeats: int, log) -> list[s
 OURS = ("fbknee SQP", "fbknee SQP, at rest first")
 
 
-def verdict(rows: list[solvers.Run], ours: solvers.Run) -> tuple[str, list[str]]:
-    """The goal of a row for one of our runs: >= 5x faster than each peer, to the same
-    or a lower C_W, every constraint satisfied."""
-    reasons = []
-    ok = ours.feasible
-    if not ours.feasible:
-        reasons.append(f"ours infeasible (max g {ours.max_violation:.1e})")
-    for p in rows:
-        if p.solver in OURS:
-            continue
-        ratio = p.wall_s / ours.wall_s
-        if ratio < SPEEDUP:
-            ok = False
-            reasons.append(f"only {ratio:.1f}x faster than {p.solver}")
-        else:
-            reasons.append(f"{ratio:.1f}x faster than {p.solver}")
-        if not p.feasible:
-            reasons.append(f"{p.solver} ended infeasible")
-        elif not ours.criterion <= p.criterion * (1 + SAME_CW_RTOL):
-            ok = False
-            reasons.append(f"{p.solver} reached a lower C_W "
-                           f"({(ours.criterion / p.criterion - 1) * 100:.3g}% above)")
-        elif ours.criterion < p.criterion * (1 - SAME_CW_RTOL):
-            reasons.append(f"lower C_W than {p.solver} "
-                           f"({(1 - ours.criterion / p.criterion) * 100:.3g}% below)")
-        else:
-            reasons.append(f"same C_W as {p.solver} (rel. diff "
-                           f"{ours.criterion / p.criterion - 1:+.1e})")
-    return ("yes" if ok else "no"), reasons
+def is_peer(r: solvers.Run) -> bool:
+    """A peer the goal is judged against: not ours, not a finite-difference reference."""
+    return r.solver not in OURS and r.derivatives != "fd"
 
 
-def time_to_target_lines(results: list[list[solvers.Run]]) -> list[str]:
-    """Ours against each peer's *own* final C_W: when did our run first hold a feasible
-    point at or below it? Median over our runs; the peer's median wall time over it."""
-    lines = ["| gait | knee | peer (its C_W, max g) | ours first there: iterate, time (s) "
-             "| peer wall (s) | ratio |", "|---|---|---|---:|---:|---:|"]
+def compare_cw(ours: solvers.Run, p: solvers.Run) -> tuple[bool, str]:
+    """Whether ours reached the same or a lower C_W than the peer (any C_W counts against
+    an infeasible peer), and how the two compare."""
+    if not p.feasible:
+        return True, f"{p.solver} infeasible"
+    if not ours.criterion <= p.criterion * (1 + SAME_CW_RTOL):
+        return False, f"{(ours.criterion / p.criterion - 1) * 100:.3g}% above"
+    if ours.criterion < p.criterion * (1 - SAME_CW_RTOL):
+        return True, f"{(1 - ours.criterion / p.criterion) * 100:.3g}% below"
+    return True, f"same (rel. {ours.criterion / p.criterion - 1:+.1e})"
+
+
+def goal_lines(results: list[list[solvers.Run]]) -> list[str]:
+    """The goal per row, ours against each peer, on two figures: the whole-run ratio (peer
+    wall / ours, ours feasible at the same or a lower C_W), and our time to the peer's
+    final C_W (when our run first held a feasible point at or below it, from the
+    iteration log; the median over our runs)."""
+    lines = ["| gait | knee | ours | peer (final C_W, max g) | whole run: peer / ours "
+             "| C_W ours vs peer | ours first at the peer's C_W: iterate, time (s) "
+             "| peer / that time | goal: whole run | goal: time to the peer's C_W |",
+             "|---|---|---|---|---:|---|---:|---:|---|---|"]
     for rows in results:
-        ours = next((r for r in rows if r.solver == "fbknee SQP"), None)
-        if ours is None or ours.trace is None:
-            continue
-        for p in rows:
-            if p.solver in OURS or not np.isfinite(p.criterion):
+        for ours in (r for r in rows if r.solver in OURS):
+            for p in (r for r in rows if is_peer(r)):
+                ratio = p.wall_s / ours.wall_s
+                cw_ok, cw_why = compare_cw(ours, p)
+                whole = ours.feasible and cw_ok and ratio >= SPEEDUP
+                if not ours.feasible:
+                    cw_why += f"; ours infeasible ({ours.max_violation:.1e})"
+                peer = f"{p.solver} ({p.criterion:.4f}, {p.max_violation:.1e})"
+                if ours.trace is None or not np.isfinite(p.criterion):
+                    reach, tratio, tgoal = "– (its log is another NLP's)", "–", "–"
+                else:
+                    hits = [solvers.time_to(r.trace, p.criterion, SAME_CW_RTOL)
+                            for r in (ours.runs or [ours])]
+                    if any(h is None for h in hits):
+                        reach, tratio, tgoal = "not reached", "–", "**no**"
+                    else:
+                        t = statistics.median(h[0] for h in hits)
+                        reach = f"{hits[0][1]}, {t:.3f}"
+                        tratio = f"{p.wall_s / t:.1f}x"
+                        tgoal = "**yes**" if p.wall_s / t >= SPEEDUP else "**no**"
+                lines.append(
+                    f"| {p.gait} | {p.knee} | {ours.solver} | {peer} | {ratio:.1f}x | {cw_why} "
+                    f"| {reach} | {tratio} | {'**yes**' if whole else '**no**'} | {tgoal} |")
+    return lines
+
+
+def casadi_lines(results: list[list[solvers.Run]]) -> list[str]:
+    """Where the CasADi peer's whole run goes (medians over its runs), and its model's
+    agreement with `GaitNlp` at the start."""
+    lines = ["| knee | CasADi peer | build expressions (s) | nlpsol (s) | solve (s) "
+             "| whole run (s) | IPOPT iterations | Hessians | C_W / g vs fbknee at `nlp.x0` |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    for rows in results:
+        for r in rows:
+            if r.details is None:
                 continue
-            hits = [solvers.time_to(r.trace, p.criterion, SAME_CW_RTOL)
-                    for r in (ours.runs or [ours])]
-            peer = f"{p.solver} ({p.criterion:.3f}, {p.max_violation:.1e})"
-            if any(h is None for h in hits):
-                lines.append(f"| {p.gait} | {p.knee} | {peer} | not reached | "
-                             f"{p.wall_s:.3f} | – |")
-                continue
-            t = statistics.median(h[0] for h in hits)
-            k = hits[0][1]
-            lines.append(f"| {p.gait} | {p.knee} | {peer} | {k}, {t:.3f} | {p.wall_s:.3f} "
-                         f"| {p.wall_s / t:.1f}x |")
+            runs = r.runs or [r]
+            med = {k: statistics.median(x.details[k] for x in runs)
+                   for k in ("build", "nlpsol", "solve")}
+            d = r.details
+            lines.append(f"| {r.knee} | {r.solver} | {med['build']:.3f} | {med['nlpsol']:.3f} "
+                         f"| {med['solve']:.3f} | {r.wall_s:.3f} | {r.iterations} "
+                         f"| {d['hess_evals']} | {d['cw_rel']:.1e} / {d['g_rel']:.1e} |")
     return lines
 
 
@@ -169,29 +198,17 @@ def fmt_int(v) -> str:
 
 
 def table(results: list[list[solvers.Run]]) -> list[str]:
-    lines = ["| gait | knee | solver | wall (s, median of runs) | f evals | derivative evals "
-             "| iterations | final C_W | max g(x) | status |",
-             "|---|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    lines = ["| gait | knee | solver | derivatives | wall (s, median of runs) | runs | f evals "
+             "| derivative evals | iterations | final C_W | max g(x) | status |",
+             "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
     for rows in results:
         for r in rows:
             d = fmt_int(r.d_evals)
             fail = f" ({r.failed_evals} failed)" if r.failed_evals else ""
             lines.append(
-                f"| {r.gait} | {r.knee} | {r.solver} | {r.wall_s:.3f} | {fmt_int(r.f_evals)}{fail}"
-                f" | {d} | {fmt_int(r.iterations)} | {r.criterion:.6f} "
-                f"| {r.max_violation:.2e} | {r.status} |")
-    return lines
-
-
-def verdict_lines(results: list[list[solvers.Run]]) -> list[str]:
-    lines = ["| gait | knee | ours | goal met | why |", "|---|---|---|---|---|"]
-    for rows in results:
-        if not any(r.solver not in OURS for r in rows):
-            continue
-        for ours in (r for r in rows if r.solver in OURS):
-            v, why = verdict(rows, ours)
-            lines.append(f"| {rows[0].gait} | {rows[0].knee} | {ours.solver} | **{v}** "
-                         f"| {'; '.join(why)} |")
+                f"| {r.gait} | {r.knee} | {r.solver} | {r.derivatives} | {r.wall_s:.3f} "
+                f"| {len(r.runs) or 1} | {fmt_int(r.f_evals)}{fail} | {d} | {fmt_int(r.iterations)} "
+                f"| {r.criterion:.6f} | {r.max_violation:.2e} | {r.status} |")
     return lines
 
 
@@ -232,11 +249,20 @@ def extras(log) -> list[str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--once-above", type=float, default=30.0, metavar="SECONDS",
+                    help="run a solver only once on a row where its first run took longer "
+                         "(IPOPT's 1000 limited-memory iterations; default 30)")
     ap.add_argument("--rows", nargs="*", default=["1:crossed", "1:revolute", "2:crossed",
                                                    "2:revolute"])
-    ap.add_argument("--solvers", nargs="*", default=["slsqp", "ipopt", "ours", "ours-default"],
-                    choices=sorted(solvers.SOLVERS))
+    ap.add_argument("--solvers", nargs="*",
+                    default=["slsqp", "slsqp-fd", "ipopt", "casadi", "casadi-mx", "ours",
+                             "ours-default"],
+                    choices=sorted(solvers.SOLVERS),
+                    help="`*-fd`: the peer on finite-difference derivatives (a reference, "
+                         "not judged); casadi / casadi-mx: gait 1 only")
     ap.add_argument("--no-pinocchio", action="store_true")
+    ap.add_argument("--no-agreement", action="store_true",
+                    help="skip the CasADi model's agreement table (three knees)")
     ap.add_argument("--extras", action="store_true",
                     help="also polish the peers' gait-2 end points with our SQP and run "
                          "our multistart (printed; the notes of RESULTS.md quote them)")
@@ -254,18 +280,28 @@ def main(argv=None) -> int:
     def log(s):
         print(s, flush=True)
 
+    started = datetime.datetime.now(datetime.timezone.utc)
     mach, vers = machine(), versions()
     log(f"machine: {mach}\nversions: {vers}")
     results = []
     for spec in a.rows:
         g, k = spec.split(":")
-        results.append(run_row(int(g), k, a.solvers, a.repeats, log))
+        results.append(run_row(int(g), k, a.solvers, a.repeats, log, a.once_above))
     t = table(results)
-    v = verdict_lines(results)
-    tt = time_to_target_lines(results)
+    v = goal_lines(results)
+    cas = casadi_lines(results)
     log("\n".join(t))
     log("\n".join(v))
-    log("\n".join(tt))
+    log("\n".join(cas))
+
+    agree: list[str] = []
+    if not a.no_agreement:
+        try:
+            import casadi_gait1
+        except ImportError as e:
+            agree = [f"CasADi agreement skipped: {e}"]
+        else:
+            agree = casadi_gait1.report(log=log)
 
     pin_lines: list[str] = []
     if not a.no_pinocchio:
@@ -282,12 +318,14 @@ def main(argv=None) -> int:
 
     if a.no_write:
         return 0
-    today = datetime.date.today().isoformat()
+    ended = datetime.datetime.now(datetime.timezone.utc)
     text = [
         "# Peer comparison results",
         "",
-        f"Generated by `python benches/peers/run.py` on {today}"
-        f" ({a.repeats} run(s) per solver and row, median wall time).",
+        f"Generated by `python benches/peers/run.py` on {started:%Y-%m-%d}, "
+        f"{started:%H:%M}-{ended:%H:%M} UTC ({a.repeats} run(s) per solver and row, median "
+        f"wall time; one run where the first took longer than {a.once_above:g} s: the "
+        "`runs` column).",
         "",
         "## Machine and versions",
         "",
@@ -296,49 +334,74 @@ def main(argv=None) -> int:
         "(other work may share the two cores; every time below is wall time)",
         "- versions: " + ", ".join(f"{k} {val}" for k, val in vers.items()),
         "",
-        "## Gait optimisation at 2.2 km/h: SLSQP, IPOPT and our SQP on the same NLP",
+        "## Gait optimisation at 2.2 km/h: SLSQP, IPOPT, CasADi and our SQP on the same NLP",
         "",
         "Same NLP for all (`fbknee.GaitNlp`: scaled chart variables, start `nlp.x0`, bounds "
-        "`nlp.bounds()`, `g(x) <= 0`). `GaitNlp.gradient`/`jacobian` are central finite "
-        "differences computed in Rust, in parallel: the same derivatives our SQP uses. "
-        "SLSQP: `maxiter` 500, `ftol` 1e-10. IPOPT: `tol` 1e-6, `constr_viol_tol` 1e-6, "
-        "`max_iter` 1000, `hessian_approximation` limited-memory. Ours: "
-        "`fbknee.optimize(gait, knee, speed_kmh=2.2, starts=1, at_rest_first=False)` (the "
-        "SQP on this NLP throughout), and on gait 2 also `fbknee.optimize`'s default, "
+        "`nlp.bounds()`, `g(x) <= 0`). `GaitNlp.gradient`/`jacobian` are **exact** "
+        "(`derivatives=\"exact\"`, the default: forward-mode AD through the Rust kernel, "
+        "one dual pass per point): the same derivatives our SQP uses. Rows marked `fd` "
+        "give the peer `GaitNlp(gait, derivatives=\"fd\")` instead (central finite "
+        "differences computed in Rust, in parallel, as in every earlier run of this file): "
+        "a reference, not judged. "
+        "SLSQP: `maxiter` 500, `ftol` 1e-10. IPOPT (cyipopt): `tol` 1e-6, `constr_viol_tol` "
+        "1e-6, `max_iter` 1000, `hessian_approximation` limited-memory (`GaitNlp` has no "
+        "Hessian). **CasADi + IPOPT** (gait 1): the NLP rebuilt in CasADi from the model's "
+        "data (`casadi_gait1.py`: chains, four-bar, chart, splines, inverse dynamics, impact "
+        "and every constraint row, agreeing with `GaitNlp` to ~1e-12, table below), exact "
+        "first and second derivatives by CasADi, solved by CasADi's bundled IPOPT "
+        "(`nlpsol('ipopt')`, exact Hessian of the Lagrangian, MUMPS, the same `tol`, "
+        "`constr_viol_tol` and `max_iter`), started at `nlp.x0` with `nlp.bounds()`; "
+        "(SX): one expanded SX graph; (MX, map): an MX graph calling SX functions, the "
+        "interior samples through `Function.map`. Its wall time is the whole run: building "
+        "the expressions, `nlpsol` (CasADi builds its derivative functions there) and the "
+        "solve. Ours: "
+        "`fbknee.optimize(gait, knee, speed_kmh=2.2, starts=1, at_rest_first=False, "
+        "derivatives=\"exact\")` (the SQP on this NLP throughout), and on gait 2 also "
+        "`fbknee.optimize`'s default, "
         "`at_rest_first=True` (\"fbknee SQP, at rest first\": the SQP first solves the "
         "problem with the heel landing at rest, keeps that optimum where it is one of this "
         "NLP (status `certified`), else goes on on this NLP (`continued`); its point is "
         "judged on this NLP like the others). `f evals` and "
-        "`derivative evals` count distinct points for the peers (the wrapper's count); for "
-        "ours `f evals` is the result's `evaluations` (line-search gait evaluations) and "
-        "`derivative evals` its `derivative_evaluations` (finite-difference passes: "
-        "gradient and Jacobian at one point). `max g(x)` is "
-        "`max(nlp.constraints(x))` at the returned point (<= 0 is feasible; we call "
-        f"<= {solvers.FEAS_TOL:g} feasible).",
+        "`derivative evals` count distinct points for SLSQP and IPOPT (the wrapper's "
+        "count), CasADi's constraint and constraint-Jacobian evaluations for the CasADi "
+        "peer; for ours `f evals` is the result's `evaluations` (line-search gait "
+        "evaluations) and `derivative evals` its `derivative_evaluations` (derivative "
+        "passes: gradient and Jacobian at one point). `max g(x)` is "
+        "`max(nlp.constraints(x))` at the returned point, recomputed by `GaitNlp` for every "
+        f"solver (<= 0 is feasible; we call <= {solvers.FEAS_TOL:g} feasible).",
         "",
         *t,
         "",
         "### The goal, per row",
         "",
-        f"Goal: ours at least {SPEEDUP:g}x faster (median wall time) than SLSQP and than "
-        "IPOPT, to the same or a lower C_W (same = within a relative "
-        f"{SAME_CW_RTOL:g}; compared only against peers that ended feasible), with every "
-        "constraint satisfied.",
+        f"Goal: ours at least {SPEEDUP:g}x faster than each peer (exact-derivative rows), "
+        "judged on two figures. **Whole run**: the peer's median wall time over ours, ours "
+        "feasible at the same or a lower C_W (same = within a relative "
+        f"{SAME_CW_RTOL:g}; against an infeasible peer any C_W counts). **Time to the "
+        "peer's C_W**: the peer's wall time over the time at which our run (the same runs) "
+        f"first held a feasible point (max g <= {solvers.FEAS_TOL:g}) with a C_W at or "
+        "below the peer's final one; it charges all of our call's set-up and finishing work "
+        "to that iterate (our whole wall time minus the solver's time after it, from the "
+        "log's `elapsed_s`); a solver stopped there would not know it had arrived. The "
+        "at-rest-first runs' log is of the at-rest NLP, so they have only the first figure.",
         "",
         *v,
         "",
-        "### Time to each peer's result (for reading, not the goal)",
-        "",
-        "The goal compares whole runs. This table asks a second question: how soon did "
-        "our run (the same runs as above) first hold a point that is feasible "
-        f"(max g <= {solvers.FEAS_TOL:g}) with a C_W at or below the peer's final one "
-        "(feasible or not)? The time charges all of our call's set-up and finishing work "
-        "to that iterate (our whole wall time minus the solver's time after it, from the "
-        "log's `elapsed_s`); a solver stopped there would not know it had arrived.",
-        "",
-        *tt,
-        "",
     ]
+    if cas[2:]:
+        text += ["### The CasADi peer's whole run", "",
+                 "Medians over the runs of each stage; `Hessians`: evaluations of the "
+                 "Lagrangian's Hessian; the last column compares its C_W and constraint "
+                 "vector with `GaitNlp` at the start (relative differences, `g` relative to "
+                 "`max(1, max abs. g)`).", "", *cas, ""]
+    if agree:
+        text += ["## The CasADi model against fbknee", "",
+                 "`casadi_gait1.agreement`: the CasADi expressions (SX) against "
+                 "`GaitNlp.evaluate` and `GaitNlp.derivatives` at the built-in start and at "
+                 "our optimum (`fbknee.optimize(gait=1, knee, 2.2 km/h, starts=1)`), gait 1 "
+                 "at 2.2 km/h. Differences relative: C_W to fbknee's C_W, `g` to `max(1, "
+                 "max abs. g)`, the gradient of `f` and the Jacobian of `g` (both exact, "
+                 "CasADi's and fbknee's own) to fbknee's largest entry.", "", *agree, ""]
     if pin_lines:
         text += ["## Single-support inverse dynamics against Pinocchio", "", *pin_lines, ""]
     # Keep the hand-written discussion (everything from NOTES_MARK on) across re-runs.

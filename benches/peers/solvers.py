@@ -3,12 +3,17 @@
 The NLP is `fbknee.GaitNlp(fbknee.Gait(gait=g, knee=k, speed_kmh=v))`: scaled chart
 variables `x`, start `nlp.x0`, bounds `nlp.bounds()`, objective `nlp.objective`
 (`C_W = objective * nlp.criterion_scale`), constraints `nlp.constraints(x) <= 0`, their
-derivatives `nlp.gradient` / `nlp.jacobian`. Those derivatives are the core's central
-finite differences, computed in Rust in parallel -- the very derivatives our SQP uses, so
-every solver gets the same first-order information at the same price.
+derivatives `nlp.gradient` / `nlp.jacobian`. Those derivatives are exact by default
+(`GaitNlp(gait, derivatives="exact")`: forward-mode AD through the Rust kernel, one dual
+pass) -- the very derivatives our SQP uses, so every solver gets the same first-order
+information at the same price; `derivatives="fd"` gives the old central finite
+differences (computed in Rust, in parallel) for the reference rows.
 
 - `run_slsqp`: `scipy.optimize.minimize(method="SLSQP")`, `ineq` constraints `-g >= 0`.
 - `run_ipopt`: IPOPT through cyipopt, limited-memory (L-BFGS) Hessian.
+- `run_casadi`: gait 1 only, the NLP rebuilt in CasADi (`casadi_gait1.py`) and solved by
+  CasADi's bundled IPOPT with CasADi's exact first and second derivatives; its whole
+  run (building the expressions and the solver, then solving) is timed.
 - `run_ours`: `fbknee.optimize(..., starts=1, at_rest_first=False)`, whose internal
   problem is the same NLP throughout.
 - `run_ours_default`: gait 2 only, `fbknee.optimize(..., starts=1)` with its default
@@ -56,6 +61,11 @@ class Run:
     max_violation: float
     x: np.ndarray
     failed_evals: int = 0
+    #: How the solver got its derivatives ("exact", "fd", or the CasADi peer's own).
+    derivatives: str = "exact"
+    #: CasADi only: seconds per stage of the whole run (`build`, `nlpsol`, `solve`) and
+    #: the agreement of its model with `GaitNlp` at the start (`cw_rel`, `g_rel`).
+    details: Optional[dict] = None
     #: Ours only: `(t, C_W, max g)` of every iterate, `t` the wall time at which the call
     #: had it, conservatively: the call's whole wall time minus the solver's time after
     #: that iterate (all set-up and finishing work is charged to every iterate).
@@ -80,8 +90,10 @@ def model_for(knee: str) -> fbknee.Model:
     return fbknee.Model.from_dict(d)
 
 
-def make_nlp(gait: int, knee: str, speed_kmh: float = 2.2) -> fbknee.GaitNlp:
-    return fbknee.GaitNlp(fbknee.Gait(gait=gait, model=model_for(knee), speed_kmh=speed_kmh))
+def make_nlp(gait: int, knee: str, speed_kmh: float = 2.2,
+             derivatives: str = "exact") -> fbknee.GaitNlp:
+    return fbknee.GaitNlp(fbknee.Gait(gait=gait, model=model_for(knee), speed_kmh=speed_kmh),
+                          derivatives=derivatives)
 
 
 class Counted:
@@ -133,11 +145,15 @@ def _final(nlp: fbknee.GaitNlp, x: np.ndarray) -> tuple[float, float]:
     return f * nlp.criterion_scale, float(np.max(g))
 
 
+def _label(solver: str, derivatives: str) -> str:
+    return solver if derivatives == "exact" else f"{solver}, fd"
+
+
 def run_slsqp(gait: int, knee: str, speed_kmh: float = 2.2, maxiter: int = 500,
-              ftol: float = 1e-10) -> Run:
+              ftol: float = 1e-10, derivatives: str = "exact") -> Run:
     from scipy.optimize import Bounds, minimize
 
-    nlp = make_nlp(gait, knee, speed_kmh)
+    nlp = make_nlp(gait, knee, speed_kmh, derivatives)
     c = Counted(nlp)
     lo, hi = nlp.bounds()
 
@@ -161,16 +177,17 @@ def run_slsqp(gait: int, knee: str, speed_kmh: float = 2.2, maxiter: int = 500,
                    options={"maxiter": maxiter, "ftol": ftol})
     wall = time.perf_counter() - t0
     cw, viol = _final(nlp, res.x)
-    return Run("SLSQP", gait, knee, f"{res.status}: {res.message}", bool(res.success), wall,
-               c.f_evals, c.d_evals, int(res.nit), cw, viol, np.asarray(res.x), c.failed)
+    return Run(_label("SLSQP", derivatives), gait, knee, f"{res.status}: {res.message}",
+               bool(res.success), wall, c.f_evals, c.d_evals, int(res.nit), cw, viol,
+               np.asarray(res.x), c.failed, derivatives=derivatives)
 
 
 def run_ipopt(gait: int, knee: str, speed_kmh: float = 2.2, tol: float = 1e-6,
               constr_viol_tol: float = 1e-6, max_iter: int = 1000,
-              extra_options: Optional[dict] = None) -> Run:
+              extra_options: Optional[dict] = None, derivatives: str = "exact") -> Run:
     import cyipopt
 
-    nlp = make_nlp(gait, knee, speed_kmh)
+    nlp = make_nlp(gait, knee, speed_kmh, derivatives)
     c = Counted(nlp)
     lo, hi = nlp.bounds()
     n, m = c.n, c.m
@@ -218,8 +235,49 @@ def run_ipopt(gait: int, knee: str, speed_kmh: float = 2.2, tol: float = 1e-6,
     cw, viol = _final(nlp, x)
     msg = info["status_msg"]
     msg = msg.decode() if isinstance(msg, bytes) else str(msg)
-    return Run("IPOPT", gait, knee, f"{info['status']}: {msg}", info["status"] in (0, 1), wall,
-               c.f_evals, c.d_evals, Problem.iterations, cw, viol, np.asarray(x), c.failed)
+    return Run(_label("IPOPT", derivatives), gait, knee, f"{info['status']}: {msg}",
+               info["status"] in (0, 1), wall, c.f_evals, c.d_evals, Problem.iterations, cw,
+               viol, np.asarray(x), c.failed, derivatives=derivatives)
+
+
+def run_casadi(gait: int, knee: str, speed_kmh: float = 2.2, mode: str = "sx",
+               tol: float = 1e-6, constr_viol_tol: float = 1e-6,
+               max_iter: int = 1000) -> Optional[Run]:
+    """Gait 1 in CasADi, solved by CasADi's IPOPT (exact Hessian); None for gait 2.
+
+    Timed as a whole run: building the expressions (`casadi_gait1.Gait1Casadi`, which
+    also builds fbknee's `GaitNlp` for the start, bounds and scales: a few ms), creating
+    the solver (`nlpsol`, where CasADi builds its derivative functions) and solving. The
+    model's agreement with `GaitNlp` at the start is checked outside the timing.
+    Counts: `f evals` are CasADi's constraint evaluations (`n_call_nlp_g`), `derivative
+    evals` its constraint-Jacobian evaluations (`n_call_nlp_jac_g`; Hessians of the
+    Lagrangian in `details`).
+    """
+    if gait != 1:
+        return None
+    import casadi_gait1
+
+    t0 = time.perf_counter()
+    peer = casadi_gait1.Gait1Casadi(model=model_for(knee), speed_kmh=speed_kmh, mode=mode)
+    t1 = time.perf_counter()
+    solver = peer.solver({"tol": tol, "constr_viol_tol": constr_viol_tol,
+                          "max_iter": max_iter})
+    t2 = time.perf_counter()
+    lo, hi = peer.nlp.bounds()
+    sol = solver(x0=peer.nlp.x0, lbx=lo, ubx=hi, lbg=-np.inf, ubg=0.0)
+    t3 = time.perf_counter()
+    st = solver.stats()
+    x = np.asarray(sol["x"]).ravel()
+    cw, viol = _final(peer.nlp, x)
+    agree = peer.check(peer.nlp.x0)
+    details = {"build": t1 - t0, "nlpsol": t2 - t1, "solve": t3 - t2,
+               "hess_evals": int(st.get("n_call_nlp_hess_l", 0)),
+               "cw_rel": agree["cw_rel"], "g_rel": agree["g_rel"]}
+    name = "CasADi + IPOPT (SX)" if mode == "sx" else "CasADi + IPOPT (MX, map)"
+    return Run(name, gait, knee, f"{st['return_status']}", bool(st["success"]), t3 - t0,
+               int(st.get("n_call_nlp_g", 0)), int(st.get("n_call_nlp_jac_g", 0)),
+               int(st["iter_count"]), cw, viol, x, derivatives="CasADi exact (Hessian too)",
+               details=details)
 
 
 def chart_scale(names: list[str]) -> np.ndarray:
@@ -266,7 +324,7 @@ def run_ours(gait: int, knee: str, speed_kmh: float = 2.2,
     t0 = time.perf_counter()
     r = fbknee.optimize(
         gait=gait, model=model_for(knee), speed_kmh=speed_kmh, starts=1,
-        at_rest_first=at_rest_first,
+        at_rest_first=at_rest_first, derivatives="exact",
     )
     wall = time.perf_counter() - t0
     x = ours_point(nlp, r)
@@ -296,5 +354,12 @@ def run_ours_default(gait: int, knee: str, speed_kmh: float = 2.2) -> Optional[R
 
 
 SOLVERS: dict[str, Callable[..., Optional[Run]]] = {
-    "slsqp": run_slsqp, "ipopt": run_ipopt, "ours": run_ours, "ours-default": run_ours_default,
+    "slsqp": run_slsqp,
+    "slsqp-fd": lambda g, k, **kw: run_slsqp(g, k, derivatives="fd", **kw),
+    "ipopt": run_ipopt,
+    "ipopt-fd": lambda g, k, **kw: run_ipopt(g, k, derivatives="fd", **kw),
+    "casadi": run_casadi,
+    "casadi-mx": lambda g, k, **kw: run_casadi(g, k, mode="mx", **kw),
+    "ours": run_ours,
+    "ours-default": run_ours_default,
 }
