@@ -159,6 +159,7 @@ fn is_input_error(e: &fbknee_core::Error) -> bool {
             | E::DimensionMismatch { .. }
             | E::NotFinite { .. }
             | E::UnknownOption { .. }
+            | E::BadFile { .. }
     )
 }
 

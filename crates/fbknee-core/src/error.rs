@@ -94,6 +94,16 @@ pub enum Error {
         /// Which system.
         what: String,
     },
+    /// A file's content is not what it must be (a result file without its record, a
+    /// sweep folder's journal line that is not a row, a sweep folder that cannot be
+    /// started or resumed as asked).
+    #[error("{path}: {message}")]
+    BadFile {
+        /// The file (or folder).
+        path: String,
+        /// What is wrong with it, and what to do.
+        message: String,
+    },
     /// An option value is not one of the known ones.
     #[error("unknown {what} `{}` (expected one of: {expected})", Cut(.value))]
     UnknownOption {
@@ -190,6 +200,14 @@ impl Error {
             field: field.into(),
             value,
             reason: reason.into(),
+        }
+    }
+
+    /// Shorthand for [`Error::BadFile`] on `path`.
+    pub fn bad_file(path: &std::path::Path, message: impl Into<String>) -> Self {
+        Error::BadFile {
+            path: path.display().to_string(),
+            message: message.into(),
         }
     }
 

@@ -11,7 +11,11 @@
 //! - [`model`]: the model as data (parameters, serde file format, validation, defaults);
 //! - [`kinematics`]: the four-bar knee ([`kinematics::fourbar`]) and the knee interface
 //!   shared by four-bar and revolute knees ([`kinematics::knee`]);
-//! - [`error`]: the crate's typed error.
+//! - [`error`]: the crate's typed error;
+//! - the `f64` report layer above the kernel, the one home of every rule the front ends
+//!   share: [`report`] (sample counts, records read back, the ZMP), [`speed`] (speeds as
+//!   text), [`sweep`] (sweeps, their journal and resume), [`gait::paper`] (the paper's
+//!   vectors).
 #![warn(missing_docs)]
 
 pub mod dynamics;
@@ -23,7 +27,9 @@ pub mod kinematics;
 pub mod math;
 pub mod model;
 pub mod optim;
+pub mod report;
 pub mod scalar;
+pub mod speed;
 pub mod sweep;
 
 pub use error::{Error, Result};

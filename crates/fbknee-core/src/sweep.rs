@@ -10,8 +10,8 @@
 //! shares nothing with the others), so the rows are bitwise identical whatever `jobs` is;
 //! they are returned sorted by (gait, knee, speed).
 //!
-//! [`parse_speeds`] reads the speeds of a sweep from a range (`1.0:4.0:0.2km/h`) or a list
-//! (`2.0,2.2,2.4km/h`).
+//! [`parse_speeds`] (from [`crate::speed`], re-exported here) reads the speeds of a sweep
+//! from a range (`1.0:4.0:0.2km/h`) or a list (`2.0,2.2,2.4km/h`).
 
 use std::collections::HashMap;
 
@@ -25,6 +25,7 @@ use crate::gait::{kmh_to_mps, Gait, GaitKind};
 use crate::interrupt::Interrupt;
 use crate::model::{KneeKind, Model};
 use crate::optim::Status;
+pub use crate::speed::{parse_speeds, SpeedsError, MAX_SPEEDS};
 
 /// What to sweep and how.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -478,194 +479,4 @@ fn run_series(
         rows.push(row);
     }
     Ok(rows)
-}
-
-/// Why a speed list was refused.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct SpeedsError(String);
-
-impl std::fmt::Display for SpeedsError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "{}: write a range START:STOP:STEP or a list, with a unit (km/h or m/s), e.g. \
-             1.0:4.0:0.2km/h or 2.0,2.2,2.4km/h",
-            self.0
-        )
-    }
-}
-
-impl std::error::Error for SpeedsError {}
-
-/// Most speeds a range may give.
-pub const MAX_SPEEDS: usize = 10_000;
-
-/// The units and their factor to km/h.
-const UNITS: [(&str, f64); 2] = [("km/h", 1.0), ("m/s", 3.6)];
-
-/// Rounds to 12 significant digits: `2.0 + 0.2` is 2.2, not 2.2000000000000002.
-fn snap(v: f64) -> f64 {
-    format!("{v:.11e}").parse().unwrap_or(v)
-}
-
-/// A unit: its name and its factor to km/h.
-type Unit = (&'static str, f64);
-
-/// Splits a trailing unit off `s`: (number text, the unit) or no unit. Text after the
-/// last digit of something that is not a number is an unknown unit (`2.2mph`).
-fn split_unit(s: &str) -> std::result::Result<(&str, Option<Unit>), SpeedsError> {
-    let s = s.trim();
-    for (name, factor) in UNITS {
-        if let Some(n) = s.strip_suffix(name) {
-            // `2.2km/s` ends in `m/s` but its unit is `km/s`.
-            let glued = n.ends_with(|c: char| c.is_ascii_alphabetic())
-                && n.contains(|c: char| c.is_ascii_digit());
-            if !glued {
-                return Ok((n.trim(), Some((name, factor))));
-            }
-        }
-    }
-    if s.parse::<f64>().is_err() {
-        if let Some(i) = s.rfind(|c: char| c.is_ascii_digit() || c == '.') {
-            let unit = s[i + 1..].trim();
-            if !unit.is_empty() {
-                return Err(SpeedsError(format!(
-                    "unknown speed unit `{unit}` (km/h or m/s)"
-                )));
-            }
-        }
-    }
-    Ok((s, None))
-}
-
-fn number(s: &str, what: &str) -> std::result::Result<f64, SpeedsError> {
-    if s.is_empty() {
-        return Err(SpeedsError(format!("the {what} is missing")));
-    }
-    let v: f64 = s
-        .parse()
-        .map_err(|_| SpeedsError(format!("the {what} `{s}` is not a number")))?;
-    if !v.is_finite() {
-        return Err(SpeedsError(format!("the {what} `{s}` is not finite")));
-    }
-    Ok(v)
-}
-
-/// Parses the speeds of a sweep, in km/h.
-///
-/// - A range `START:STOP:STEP UNIT` (`1.0:4.0:0.2km/h`): `START + i STEP` for
-///   `i = 0, 1, ..., floor((STOP - START) / STEP + 1e-9)` (each computed from `i`, so no
-///   drift accumulates): never past `STOP`, and `STOP` included when it lies on the grid
-///   up to round-off. `STEP > 0`, `STOP >= START`, at most [`MAX_SPEEDS`] speeds.
-/// - A list `2.0,2.2,2.4km/h`: each element may carry its own unit; one without takes the
-///   unit of the elements that have one, which must all have the same (with mixed units
-///   every element needs its own), and at least one must.
-///
-/// The unit is `km/h` or `m/s`; every value is rounded to 12 significant digits (so
-/// `1.0:4.0:0.2km/h` gives 1.6, not 1.6000000000000001), must be positive and appear once.
-pub fn parse_speeds(s: &str) -> std::result::Result<Vec<f64>, SpeedsError> {
-    let s = s.trim();
-    if s.is_empty() {
-        return Err(SpeedsError("no speeds given".into()));
-    }
-    let out: Vec<f64> = if s.contains(':') {
-        let (body, unit) = split_unit(s)?;
-        let (_, factor) = unit.ok_or_else(|| SpeedsError(format!("`{s}` has no unit")))?;
-        let parts: Vec<&str> = body.split(':').map(str::trim).collect();
-        if parts.len() != 3 {
-            return Err(SpeedsError(format!(
-                "`{s}`: a range has three parts START:STOP:STEP, got {}",
-                parts.len()
-            )));
-        }
-        let start = number(parts[0], "range start")?;
-        let stop = number(parts[1], "range stop")?;
-        let step = number(parts[2], "range step")?;
-        if start <= 0.0 {
-            return Err(SpeedsError(format!(
-                "`{s}`: the start must be positive, got {start}"
-            )));
-        }
-        if step <= 0.0 {
-            return Err(SpeedsError(format!(
-                "`{s}`: the step must be positive, got {step}"
-            )));
-        }
-        if stop < start {
-            return Err(SpeedsError(format!(
-                "`{s}`: the stop {stop} is below the start {start}"
-            )));
-        }
-        let x = (stop - start) / step;
-        if x.is_nan() || x >= MAX_SPEEDS as f64 {
-            return Err(SpeedsError(format!("`{s}`: more than {MAX_SPEEDS} speeds")));
-        }
-        // Never past the stop; a stop on the grid up to round-off is included.
-        let n = (x + 1e-9).floor().max(0.0) as usize;
-        (0..=n)
-            .map(|i| snap(snap(start + i as f64 * step) * factor))
-            .collect()
-    } else {
-        let items: Vec<&str> = s.split(',').map(str::trim).collect();
-        let split: Vec<(&str, &str, Option<Unit>)> = items
-            .iter()
-            .map(|item| split_unit(item).map(|(n, u)| (*item, n, u)))
-            .collect::<std::result::Result<_, _>>()?;
-        let mut units = split.iter().filter_map(|(_, _, u)| *u);
-        let first = units.next().ok_or_else(|| {
-            SpeedsError(format!("`{s}` has no unit (put it after the last speed)"))
-        })?;
-        // Bare elements take the unit only when it is unambiguous.
-        let shared = units.all(|u| u.0 == first.0).then_some(first);
-        let mut v = Vec::with_capacity(items.len());
-        for (item, n, unit) in split {
-            let x = number(n, "speed")?;
-            if x <= 0.0 {
-                return Err(SpeedsError(format!("the speed `{item}` is not positive")));
-            }
-            let (_, factor) = unit.or(shared).ok_or_else(|| {
-                SpeedsError(format!(
-                    "`{s}` mixes units and `{item}` has none: give every speed its unit"
-                ))
-            })?;
-            v.push(snap(x * factor));
-        }
-        v
-    };
-    for (i, &v) in out.iter().enumerate() {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(SpeedsError(format!("the speed {v} km/h is not positive")));
-        }
-        if out[..i].contains(&v) {
-            return Err(SpeedsError(format!("the speed {v} km/h is listed twice")));
-        }
-    }
-    Ok(out)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn ranges_snap_and_include_their_stop() {
-        let v = parse_speeds("1.0:4.0:0.2km/h").unwrap();
-        assert_eq!(v.len(), 16);
-        assert_eq!(v[3], 1.6);
-        assert_eq!(v[15], 4.0);
-        assert_eq!(
-            parse_speeds("0.5:0.7:0.1m/s").unwrap(),
-            vec![1.8, 2.16, 2.52]
-        );
-        assert_eq!(parse_speeds("2km/h").unwrap(), vec![2.0]);
-        assert_eq!(
-            parse_speeds("2, 0.5m/s,3 m/s").unwrap(),
-            vec![7.2, 1.8, 10.8]
-        );
-        assert_eq!(
-            parse_speeds("2km/h, 0.5m/s,3 km/h").unwrap(),
-            vec![2.0, 1.8, 3.0]
-        );
-        assert!(parse_speeds("2, 0.5m/s,3 km/h").is_err());
-    }
 }

@@ -75,6 +75,13 @@ create_exception!(
     "An option value is not one of the known ones. Attributes: what, value, expected."
 );
 
+create_exception!(
+    fbknee,
+    BadFileError,
+    FbkneeError,
+    "A file's content is not what it must be (a result file without its record, a sweep folder's journal line that is not a row, a sweep folder that cannot be started or resumed as asked). Attributes: path, message."
+);
+
 const IO_ERROR_DOC: &str = "Reading or writing a file failed; also an OSError (errno, strerror \
      and filename set when the operating system reported the failure). Attributes: path, message.";
 
@@ -175,6 +182,9 @@ fn build(py: Python<'_>, e: Error) -> PyResult<PyErr> {
             value,
             expected,
         } => exception!(py, UnknownOptionError::new_err(msg); what, value, expected),
+        Error::BadFile { path, message } => {
+            exception!(py, BadFileError::new_err(msg); path, message)
+        }
     })
 }
 
@@ -201,5 +211,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NotConvergedError", py.get_type::<NotConvergedError>())?;
     m.add("SingularError", py.get_type::<SingularError>())?;
     m.add("UnknownOptionError", py.get_type::<UnknownOptionError>())?;
+    m.add("BadFileError", py.get_type::<BadFileError>())?;
     Ok(())
 }

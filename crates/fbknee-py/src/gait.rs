@@ -10,7 +10,7 @@ use std::sync::OnceLock;
 
 use fbknee_core::error::Num;
 use fbknee_core::gait::initial::initial_guess;
-use fbknee_core::gait::paper::{paper_gait2_params, PAPER_GAIT1, PAPER_GAIT2};
+use fbknee_core::gait::paper::paper_params;
 use fbknee_core::gait::problem::GaitProblem;
 use fbknee_core::gait::{
     kmh_to_mps, Gait, GaitEvaluation, GaitImpact, GaitKind, GaitRecord, Sample,
@@ -161,12 +161,6 @@ pub fn json_error(what: &str, e: serde_json::Error) -> Error {
     }
 }
 
-/// The intervals per double-support phase that go with `ss` per single-support phase:
-/// a quarter of them rounded down to an even number, at least 2 (32 gives the default 8).
-pub fn samples_ds(ss: usize) -> usize {
-    (ss / 4 / 2 * 2).max(2)
-}
-
 /// The model of a gait: `model` (default: the built-in one) with its knee kind replaced by
 /// `knee` when given (and validated again).
 pub fn resolve_model(model: Option<&PyModel>, knee: Option<&str>) -> fbknee_core::Result<Model> {
@@ -208,23 +202,16 @@ pub fn build_gait(
     let g = Gait::new(&model, kind, kmh_to_mps(kmh))?;
     match samples {
         None => Ok(g),
-        Some(n) => {
-            let max = fbknee_core::model::MAX_SAMPLES;
-            let ss = usize::try_from(n)
-                .ok()
-                .filter(|&ss| ss >= 4 && ss % 4 == 0 && ss <= max)
-                .ok_or_else(|| {
-                    Error::invalid(
-                        "samples",
-                        n as f64,
-                        format!(
-                            "must be a positive multiple of 4, at most {max} (the check grid \
-                             is 4 times finer)"
-                        ),
-                    )
-                })?;
-            g.with_samples(ss, samples_ds(ss))
-        }
+        // The core's rule (`Gait::with_ss_samples`): double support gets a quarter,
+        // rounded up to even, as the CLI's `--samples`.
+        Some(n) => match usize::try_from(n) {
+            Ok(ss) => g.with_ss_samples(ss),
+            Err(_) => Err(Error::invalid(
+                "samples",
+                n as f64,
+                "must be a positive multiple of 4 (intervals per single-support phase)",
+            )),
+        },
     }
 }
 
@@ -239,7 +226,8 @@ pub fn build_gait(
 ///   positive, else InvalidParameterError);
 /// - `samples`: intervals per single-support phase, a multiple of 4 up to 1024 (default:
 ///   the model's `run.samples_single_support`); double support then gets a quarter of
-///   that, rounded down to an even number, at least 2 (32 and 8 by default).
+///   that, rounded up to an even number (32 and 8 by default; 12 and 4), the rule of the
+///   CLI's `--samples`.
 ///
 /// `gait` and `samples` are integers (a bool, float or string is a TypeError; one beyond
 /// 64 bits an InvalidParameterError), `speed_kmh` a number.
@@ -397,10 +385,7 @@ impl PyGait {
     /// "The paper's vectors"). Raises `OutOfReachError` when no step length assembles.
     fn paper_params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let g = &self.inner;
-        let p = detach(py, || match g.kind() {
-            GaitKind::One => Ok(PAPER_GAIT1.to_vec()),
-            GaitKind::Two => paper_gait2_params(g, &PAPER_GAIT2),
-        })?;
+        let p = detach(py, || paper_params(g))?;
         Ok(PyArray1::from_vec(py, p))
     }
 
@@ -526,15 +511,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn double_support_samples_follow_single_support() {
-        assert_eq!(samples_ds(32), 8);
-        assert_eq!(samples_ds(16), 4);
-        assert_eq!(samples_ds(20), 4);
-        assert_eq!(samples_ds(4), 2);
-        assert_eq!(samples_ds(0), 2);
-    }
-
-    #[test]
     fn gait_numbers_and_speeds_are_checked() {
         let m = Model::default();
         assert!(matches!(
@@ -555,8 +531,8 @@ mod tests {
                 Err(Error::InvalidParameter { field, .. }) if field == "samples"
             ));
         }
-        let g = build_gait(2, m, None, Some(16)).unwrap();
-        assert_eq!(g.settings().samples_ss, 16);
-        assert_eq!(g.settings().samples_ds, 4);
+        let g = build_gait(2, m, None, Some(12)).unwrap();
+        assert_eq!(g.settings().samples_ss, 12);
+        assert_eq!(g.settings().samples_ds, 4, "as the CLI's --samples 12");
     }
 }

@@ -15,8 +15,9 @@
 //! - [`gait`]: `Gait` (`fbknee_core::gait`, `fbknee_core::gait::initial`);
 //! - [`optimize`]: `optimize`, `OptimizeResult` and `GaitNlp`
 //!   (`fbknee_core::gait::optimize`, `fbknee_core::gait::problem`);
-//! - [`sweep`]: `run_sweep_cases` (`fbknee_core::sweep`), under the pure-Python
-//!   `fbknee.sweep`.
+//! - [`speed`]: `parse_speed`, `parse_speeds` (`fbknee_core::speed`);
+//! - [`sweep`]: `run_sweep_cases` (`fbknee_core::sweep`, its journal and resume), under the
+//!   pure-Python `fbknee.sweep`.
 //!
 //! pyo3's `extension-module` feature is off by default (maturin turns it on), so
 //! `cargo test --workspace` and clippy link this crate.
@@ -27,6 +28,7 @@ pub mod fourbar;
 pub mod gait;
 pub mod model;
 pub mod optimize;
+pub mod speed;
 pub mod sweep;
 pub mod util;
 
@@ -42,6 +44,7 @@ fn _fbknee(m: &Bound<'_, PyModule>) -> PyResult<()> {
     biped::register(m)?;
     gait::register(m)?;
     optimize::register(m)?;
+    speed::register(m)?;
     sweep::register(m)?;
     Ok(())
 }

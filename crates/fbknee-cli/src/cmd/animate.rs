@@ -17,14 +17,15 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, Context};
 use fbknee_core::dynamics::Biped;
-use fbknee_core::gait::{GaitRecord, Sample};
+use fbknee_core::gait::Sample;
 use fbknee_core::model::write_atomic;
-use fbknee_core::{KneeKind, Model};
+use fbknee_core::report::record::{result_from_json, GaitResult};
+use fbknee_core::report::zmp::double_support_zmp;
+use fbknee_core::KneeKind;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
-use serde::Deserialize;
 
 use super::{check_output_file, model_error, InputError};
 use crate::plot::colors::{BLUE, DARK, GREEN, GREY, ORANGE, RED};
@@ -169,31 +170,14 @@ fn tick(v: f64) -> String {
     }
 }
 
-/// A gait read from a result file.
-#[derive(Debug, Clone)]
-pub struct GaitResult {
-    /// 1 or 2.
-    pub gait: u8,
-    /// Knee kind's name.
-    pub knee: String,
-    /// Walking speed (km/h).
-    pub speed_kmh: f64,
-    /// The model the gait was computed with.
-    pub model: Model,
-    /// The record (its impacts and constraints are not read back: they are left empty).
-    pub record: GaitRecord,
-}
-
-impl GaitResult {
-    /// A label for figures and titles, e.g. `"gait 2, crossed knee, 2.2 km/h"`.
-    pub fn label(&self) -> String {
-        format!(
-            "gait {}, {} knee, {} km/h",
-            self.gait,
-            self.knee,
-            trim(self.speed_kmh, 2)
-        )
-    }
+/// A label for figures and titles, e.g. `"gait 2, crossed knee, 2.2 km/h"`.
+pub fn label(result: &GaitResult) -> String {
+    format!(
+        "gait {}, {} knee, {} km/h",
+        result.gait,
+        result.knee,
+        trim(result.speed_kmh, 2)
+    )
 }
 
 /// `v` with at most `digits` decimals, trailing zeros removed.
@@ -206,205 +190,16 @@ fn trim(v: f64, digits: usize) -> String {
     }
 }
 
-/// A record as a result file holds it (only what drawing needs is required).
-#[derive(Debug, Deserialize)]
-struct RecordIn {
-    #[serde(default)]
-    gait: Option<u8>,
-    #[serde(default)]
-    knee: Option<String>,
-    #[serde(default)]
-    speed: Option<f64>,
-    step_length: f64,
-    #[serde(default)]
-    duration: Option<f64>,
-    #[serde(default)]
-    duration_ds: f64,
-    #[serde(default)]
-    duration_ss: f64,
-    #[serde(default)]
-    criterion: f64,
-    #[serde(default)]
-    criterion_ds: f64,
-    #[serde(default)]
-    criterion_ss: f64,
-    #[serde(default)]
-    params: Vec<f64>,
-    #[serde(default)]
-    param_names: Vec<String>,
-    samples: Vec<SampleIn>,
-    #[serde(default)]
-    max_violation: f64,
-    /// `null` when the finer grid could not be assembled.
-    #[serde(default)]
-    max_violation_fine: Option<f64>,
-    #[serde(default)]
-    fine_grid_error: Option<String>,
-}
-
-/// A sample as a result file holds it.
-#[derive(Debug, Deserialize)]
-struct SampleIn {
-    t: f64,
-    phase: String,
-    x: Vec<f64>,
-    #[serde(default)]
-    xd: Vec<f64>,
-    #[serde(default)]
-    xdd: Vec<f64>,
-    #[serde(default)]
-    torques: [f64; 6],
-    #[serde(default)]
-    joint_speeds: [f64; 6],
-    #[serde(default)]
-    reaction: Vec<f64>,
-    #[serde(default)]
-    zmp_x: Option<f64>,
-    #[serde(default)]
-    com: Option<[f64; 2]>,
-    #[serde(default)]
-    hip: Option<[f64; 2]>,
-    #[serde(default)]
-    kinetic: f64,
-    #[serde(default)]
-    potential: Option<f64>,
-}
-
 /// Reads a result file of `fbknee optimize` (the record in `result.record`) or of `fbknee
-/// evaluate --out` (the record in `record`), with its model, checked against each other.
-/// Every failure is an [`InputError`] that starts with the file's name.
+/// evaluate --out` (the record in `record`), with its model, checked against each other
+/// (the core's [`fbknee_core::report::record::result_from_json`]). Every failure is an
+/// [`InputError`] that starts with the file's name.
 pub fn read_result(path: &Path) -> anyhow::Result<GaitResult> {
     let name = path.display().to_string();
-    let bad = |msg: String| InputError::new(format!("{name}: {msg}"));
     let text = super::read_input_file(path)?;
-    let value: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| bad(format!("not valid JSON: {e}")))?;
-    let not_result = || {
-        bad(
-            "not a result file of `fbknee optimize` or `fbknee evaluate --out` (it needs \
-             `model` and `result.record` or `record`)"
-                .into(),
-        )
-    };
-    let obj = value.as_object().ok_or_else(not_result)?;
-    let record_value = obj
-        .get("result")
-        .and_then(|r| r.get("record"))
-        .or_else(|| obj.get("record"))
-        .ok_or_else(not_result)?;
-    let model_value = obj.get("model").ok_or_else(not_result)?;
-    let model: Model = fbknee_core::model::parse_json_value(model_value)
-        .map_err(|e| bad(format!("`model` is not a model: {e}")))?;
-    model
-        .validate()
-        .map_err(|e| model_error(&format!("{name}: model"), &e))?;
-    let rec: RecordIn = fbknee_core::model::parse_json_value(record_value)
-        .map_err(|e| bad(format!("the record cannot be read: {e}")))?;
-    let biped = Biped::new(&model).map_err(|e| model_error(&format!("{name}: model"), &e))?;
-    let n = biped.n();
-    if rec.samples.len() < 2 {
-        return Err(bad("the record has fewer than two samples".into()).into());
-    }
-    if !(rec.step_length.is_finite() && rec.step_length >= 0.0) {
-        return Err(bad(format!("step_length {} is not a length", rec.step_length)).into());
-    }
-    let mut samples = Vec::with_capacity(rec.samples.len());
-    let mut last_t = f64::NEG_INFINITY;
-    for (i, s) in rec.samples.into_iter().enumerate() {
-        let phase: &'static str = match s.phase.as_str() {
-            "ss" => "ss",
-            "ds" => "ds",
-            other => {
-                return Err(bad(format!(
-                    "samples[{i}].phase is {other:?}, expected \"ss\" or \"ds\""
-                ))
-                .into())
-            }
-        };
-        if s.x.len() != n {
-            return Err(bad(format!(
-                "samples[{i}].x has {} coordinates, the model's {} knee has {n}",
-                s.x.len(),
-                model.knee.kind
-            ))
-            .into());
-        }
-        if !s.t.is_finite() || s.t < last_t || s.x.iter().any(|v| !v.is_finite()) {
-            return Err(bad(format!(
-                "samples[{i}]: times must be finite and in order, and x finite"
-            ))
-            .into());
-        }
-        last_t = s.t;
-        let com = s.com.unwrap_or_else(|| {
-            let c = biped.com(&s.x);
-            [c.x, c.y]
-        });
-        let lay = biped.layout();
-        let hip = s.hip.unwrap_or([s.x[lay.hip_x], s.x[lay.hip_y]]);
-        let potential = s.potential.unwrap_or_else(|| biped.potential_energy(&s.x));
-        samples.push(Sample {
-            t: s.t,
-            phase,
-            x: s.x,
-            xd: s.xd,
-            xdd: s.xdd,
-            torques: s.torques,
-            joint_speeds: s.joint_speeds,
-            reaction: s.reaction,
-            zmp_x: s.zmp_x,
-            com,
-            hip,
-            kinetic: s.kinetic,
-            potential,
-        });
-    }
-    let knee = rec
-        .knee
-        .or_else(|| obj.get("knee").and_then(|k| k.as_str()).map(String::from))
-        .unwrap_or_else(|| model.knee.kind.name().to_string());
-    let gait = rec
-        .gait
-        .or_else(|| obj.get("gait").and_then(|g| g.as_u64()).map(|g| g as u8))
-        .unwrap_or(if samples.iter().any(|s| s.phase == "ds") {
-            2
-        } else {
-            1
-        });
-    let speed = rec.speed.unwrap_or_else(|| {
-        obj.get("speed_kmh")
-            .and_then(|v| v.as_f64())
-            .map_or(f64::NAN, |v| v / 3.6)
-    });
-    let duration = rec.duration.unwrap_or(last_t);
-    let record = GaitRecord {
-        gait,
-        knee: knee.clone(),
-        speed,
-        step_length: rec.step_length,
-        duration,
-        duration_ds: rec.duration_ds,
-        duration_ss: rec.duration_ss,
-        criterion: rec.criterion,
-        criterion_ds: rec.criterion_ds,
-        criterion_ss: rec.criterion_ss,
-        params: rec.params,
-        param_names: rec.param_names,
-        samples,
-        impacts: Vec::new(),
-        constraints: Vec::new(),
-        constraint_info: Vec::new(),
-        max_violation: rec.max_violation,
-        max_violation_fine: rec.max_violation_fine.unwrap_or(f64::INFINITY),
-        fine_grid_error: rec.fine_grid_error,
-        heel_strike_cone: None,
-    };
-    Ok(GaitResult {
-        gait,
-        knee,
-        speed_kmh: speed * 3.6,
-        model,
-        record,
+    result_from_json(&name, &text).map_err(|e| match e {
+        fbknee_core::Error::BadFile { .. } => InputError::new(e.to_string()).into(),
+        e => model_error(&format!("{name}: model"), &e).into(),
     })
 }
 
@@ -502,9 +297,7 @@ fn pose(biped: &Biped, s: &Sample, shift: f64) -> Pose {
             let toe = get("toe2");
             forces.push(((heel.0, 0.0), (fxh, fyh)));
             forces.push(((toe.0, 0.0), (fxt, fyt)));
-            if fyh + fyt > 1e-9 {
-                zmp = Some((fyh * heel.0 + fyt * toe.0) / (fyh + fyt));
-            }
+            zmp = double_support_zmp(heel.0, fyh, toe.0, fyt);
         }
         _ => {}
     }
@@ -675,7 +468,7 @@ impl Animation {
         );
         let mut title = format!(
             "{}: step {} m in {} s, C_W = {} (N m)² s / m",
-            result.label(),
+            label(result),
             trim(r.step_length, 3),
             trim(duration, 3),
             trim(r.criterion, 2),
@@ -1413,6 +1206,7 @@ mod tests {
     use super::*;
     use crate::cmd::evaluate::EvaluationFile;
     use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind};
+    use fbknee_core::Model;
 
     /// A scratch folder for one test.
     fn scratch(name: &str) -> PathBuf {

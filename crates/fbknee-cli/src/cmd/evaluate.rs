@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use anyhow::anyhow;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use fbknee_core::error::Cut;
-use fbknee_core::gait::paper::{paper_gait2_params, PAPER_GAIT1, PAPER_GAIT2, PAPER_SPEED_KMH};
+use fbknee_core::gait::paper::{paper_label, paper_params, PAPER_SPEED_KMH};
 use fbknee_core::gait::problem::GaitProblem;
 use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind, GaitRecord};
 use fbknee_core::model::write_atomic;
@@ -28,10 +28,6 @@ use crate::speed::{speed_parser, Speed};
 
 /// A gait is feasible when its largest constraint value is at most this.
 pub const FEASIBILITY_TOLERANCE: f64 = 1e-6;
-
-/// Largest `--samples` accepted: the core's bound on a model's samples (its check on a grid
-/// four times finer must fit the gait's own bound).
-pub const MAX_SAMPLES: usize = fbknee_core::model::MAX_SAMPLES;
 
 /// Flags of `fbknee evaluate`.
 #[derive(Debug, clap::Args)]
@@ -157,14 +153,6 @@ pub(crate) fn criterion_text(r: &GaitRecord, criterion: f64, digits: usize) -> S
     )
 }
 
-/// The paper's vector for `gait` (module [`fbknee_core::gait::paper`]).
-fn paper_params(gait: &Gait) -> fbknee_core::Result<Vec<f64>> {
-    match gait.kind() {
-        GaitKind::One => Ok(PAPER_GAIT1.to_vec()),
-        GaitKind::Two => paper_gait2_params(gait, &PAPER_GAIT2),
-    }
-}
-
 /// Where the parameters came from, and what their file says about them.
 pub(crate) struct ParamsSource {
     /// For the report: the file's name, or the built-in start.
@@ -243,11 +231,15 @@ pub(crate) fn warn_about_source(
     }
 }
 
-/// Samples per double-support phase for `ss` per single-support phase: `ss / 4` rounded
-/// up to even.
-pub fn double_support_samples(ss: usize) -> usize {
-    let ds = ss.div_ceil(4);
-    ds + ds % 2
+/// `gait` with `--samples ss` (the core's rule: double support gets a quarter, rounded up
+/// to even); a refusal names the flag.
+pub(crate) fn with_samples_flag(gait: Gait, ss: usize) -> anyhow::Result<Gait> {
+    gait.with_ss_samples(ss).map_err(|e| match e {
+        fbknee_core::Error::InvalidParameter { reason, .. } => {
+            InputError::new(format!("--samples {ss}: {reason}")).into()
+        }
+        e => anyhow::Error::new(e).context(format!("--samples {ss}")),
+    })
 }
 
 /// Reads a parameter file for `gait`: a JSON array of numbers, or an object with a
@@ -381,14 +373,7 @@ impl EvaluateArgs {
         warn_gait2_only(self.gait, &[("--heel-strike", self.heel_strike.is_some())]);
         let mut gait = Gait::new(&model, self.gait, speed.mps())?;
         if let Some(ss) = self.samples {
-            if ss < 4 || !ss.is_multiple_of(4) || ss > MAX_SAMPLES {
-                return Err(InputError::new(format!(
-                    "--samples {ss}: must be a multiple of 4 between 4 and {MAX_SAMPLES} \
-                     (intervals per single-support phase)"
-                ))
-                .into());
-            }
-            gait = gait.with_samples(ss, double_support_samples(ss))?;
+            gait = with_samples_flag(gait, ss)?;
         }
         let (params, source) = match (&self.params, self.paper) {
             (Some(path), _) => read_params(path, &gait)?,
@@ -400,12 +385,7 @@ impl EvaluateArgs {
                     )
                 })?,
                 ParamsSource {
-                    label: match self.gait {
-                        GaitKind::One => "the paper's gait-1 vector (Eq. (44))".into(),
-                        GaitKind::Two => {
-                            "the paper's gait-2 vector (x_h, y_h, d, q_foot2(T) repaired)".into()
-                        }
-                    },
+                    label: paper_label(self.gait).into(),
                     knee: None,
                     speed_kmh: Some(PAPER_SPEED_KMH),
                     chart: None,
@@ -637,19 +617,4 @@ fn write_report(
         &rows,
     )?;
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn double_support_gets_a_quarter_rounded_up_to_even() {
-        assert_eq!(double_support_samples(32), 8);
-        assert_eq!(double_support_samples(4), 2);
-        assert_eq!(double_support_samples(12), 4);
-        assert_eq!(double_support_samples(64), 16);
-        assert_eq!(double_support_samples(40), 10);
-        assert_eq!(double_support_samples(44), 12);
-    }
 }

@@ -19,8 +19,7 @@ use fbknee_core::{HeelStrike, KneeKind, Model};
 use serde::Serialize;
 
 use super::evaluate::{
-    criterion_text, double_support_samples, duration_text, gait_parser, read_params,
-    warn_about_source,
+    criterion_text, duration_text, gait_parser, read_params, warn_about_source, with_samples_flag,
 };
 use super::{
     check_output_file, heel_strike_parser, knee_parser, override_heel_strike, override_knee,
@@ -129,9 +128,6 @@ pub struct OptimizeArgs {
     pub worst: usize,
 }
 
-/// Largest `--samples` of an optimisation: the same bound as `evaluate`'s.
-use super::evaluate::MAX_SAMPLES;
-
 /// The result file.
 #[derive(Debug, Serialize)]
 pub struct ResultFile<'a> {
@@ -170,13 +166,7 @@ impl OptimizeArgs {
         let n = self.gait.number();
         let mut gait = Gait::new(&model, self.gait, speed.mps())?;
         if let Some(ss) = self.samples {
-            if ss < 4 || !ss.is_multiple_of(4) || ss > MAX_SAMPLES {
-                return Err(InputError::new(format!(
-                    "--samples {ss}: must be a multiple of 4 between 4 and {MAX_SAMPLES}"
-                ))
-                .into());
-            }
-            gait = gait.with_samples(ss, double_support_samples(ss))?;
+            gait = with_samples_flag(gait, ss)?;
         }
         let starts = self.starts.unwrap_or(match self.gait {
             GaitKind::One => 1,

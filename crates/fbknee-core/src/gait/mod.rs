@@ -60,7 +60,7 @@ impl GaitKind {
 }
 
 /// Where a constraint applies.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ConstraintInfo {
     /// Name, e.g. `ss.friction+[12]`, `impact.cop_toe`.
     pub name: String,
@@ -168,8 +168,9 @@ pub struct GaitImpact {
     pub impact: Impact,
 }
 
-/// A gait's full evaluation record (JSON through serde).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// A gait's full evaluation record (JSON through serde, both ways:
+/// [`crate::report::record`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GaitRecord {
     /// 1 or 2.
     pub gait: u8,
@@ -210,6 +211,7 @@ pub struct GaitRecord {
     /// `+inf` (JSON `null`) when the step cannot be assembled on the finer grid (a double
     /// support whose rear leg leaves its reach between two samples), with the reason in
     /// `fine_grid_error`.
+    #[serde(deserialize_with = "crate::report::record::number_or_infinity")]
     pub max_violation_fine: f64,
     /// Why the finer grid could not be evaluated, if it could not.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -26,6 +26,9 @@
 //! (front shin 0.1339 rad, thigh 0.2044 rad) leaves the rear leg only ~0.3 m of step on
 //! SPEC's crossed knee. [`paper_gait2_literal`] gives the literal reading, which does not
 //! assemble.
+//!
+//! [`paper_params`] is the one reading every front end uses (`fbknee evaluate --paper`,
+//! `fbknee.Gait.paper_params()`), and [`paper_label`] says in words which vector it is.
 
 use super::initial::initial_guess;
 use super::{Gait, GaitKind};
@@ -96,6 +99,23 @@ pub fn paper_gait2_params(gait: &Gait, paper: &[f64; 30]) -> Result<Vec<f64>> {
         }
     }
     Err(last.unwrap_or_else(|| Error::invalid("d", start[22], "no step length assembles")))
+}
+
+/// The paper's vector for `gait`, made evaluable: [`PAPER_GAIT1`] as published for gait 1,
+/// [`paper_gait2_params`] of [`PAPER_GAIT2`] for gait 2.
+pub fn paper_params(gait: &Gait) -> Result<Vec<f64>> {
+    match gait.kind() {
+        GaitKind::One => Ok(PAPER_GAIT1.to_vec()),
+        GaitKind::Two => paper_gait2_params(gait, &PAPER_GAIT2),
+    }
+}
+
+/// What [`paper_params`] gives for `kind`, in words (for a report's `parameters` line).
+pub fn paper_label(kind: GaitKind) -> &'static str {
+    match kind {
+        GaitKind::One => "the paper's gait-1 vector (Eq. (44))",
+        GaitKind::Two => "the paper's gait-2 vector (x_h, y_h, d, q_foot2(T) repaired)",
+    }
 }
 
 /// Grid (m) on which [`paper_gait2_params`] shortens the step until it assembles.

@@ -18,12 +18,15 @@ the shin's top point K_s. Arrays come back as new 1-D C-contiguous float64 numpy
 - ``sweep``: gait optimisations over every (gait, knee, speed) (Figs. 13 and 18), locally
   (``run_sweep_cases``, the core's threaded sweep) or per series on a ``dask.distributed``
   cluster (pure Python, ``fbknee.sweep``).
+- ``parse_speed``, ``parse_speeds``: speeds as text (``"2.2km/h"``, ``"1.0:4.0:0.2km/h"``),
+  read by the core's one parser, the CLI's, into km/h.
 - Errors: every exception is a ``FbkneeError``, itself a ``ValueError``; one subclass per
   kind of bad input (``InvalidParameterError``, ``ParseError``, ...), carrying the offending
   field and value as attributes.
 """
 
 from fbknee._fbknee import (
+    BadFileError,
     Biped,
     CannotAssembleError,
     DimensionError,
@@ -43,6 +46,8 @@ from fbknee._fbknee import (
     UnknownOptionError,
     __version__,
     optimize,
+    parse_speed,
+    parse_speeds,
     run_sweep_cases,
 )
 from fbknee.sweep import sweep, to_array as sweep_to_array
@@ -58,6 +63,8 @@ __all__ = [
     "run_sweep_cases",
     "sweep",
     "sweep_to_array",
+    "parse_speed",
+    "parse_speeds",
     "FbkneeError",
     "InvalidParameterError",
     "ParseError",
@@ -69,5 +76,6 @@ __all__ = [
     "NotConvergedError",
     "SingularError",
     "UnknownOptionError",
+    "BadFileError",
     "__version__",
 ]

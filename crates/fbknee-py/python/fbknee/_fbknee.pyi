@@ -224,6 +224,25 @@ class UnknownOptionError(FbkneeError):
     value: str
     expected: str
 
+class BadFileError(FbkneeError):
+    """A file's content is not what it must be (a result file without its record, a
+    sweep folder's journal line that is not a row, a sweep folder that cannot be started
+    or resumed as asked)."""
+
+    path: str
+    message: str
+
+def parse_speed(text: str) -> float:
+    """One walking speed with its unit (``"2.2km/h"``, ``"0.61 m/s"``), read as the
+    CLI's ``--speed`` reads it, in km/h. Raises InvalidParameterError (field ``speed``)
+    for a bare number, another unit, or a speed that is not positive and finite."""
+
+def parse_speeds(text: str) -> list[float]:
+    """The speeds of a sweep, read as the CLI's ``--speeds`` reads them, in km/h: a
+    range ``"START:STOP:STEP UNIT"`` (``"1.0:4.0:0.2km/h"``, the stop included when on
+    the grid) or a list ``"2.0,2.2,2.4km/h"``. Raises InvalidParameterError (field
+    ``speeds``) when refused."""
+
 @final
 class Model:
     @staticmethod

@@ -1,0 +1,17 @@
+//! The `f64` report layer above the numeric kernel: the rules and analyses that every front
+//! end (the CLI, the Python bindings) needs and that therefore live once, here. The kernel
+//! (kinematics, dynamics, impacts, gait evaluation; generic over the scalar) computes; this
+//! layer decides how a request is read and what a result says:
+//!
+//! - [`samples`]: the double-support sample count that goes with a single-support one
+//!   (`Gait::with_ss_samples`);
+//! - [`record`]: reading a [`GaitRecord`](crate::gait::GaitRecord) back from JSON, and the
+//!   result files of `evaluate --out` / `optimize --out`;
+//! - [`zmp`]: the zero-moment point on the ground in both phases.
+//!
+//! Elsewhere in the same layer: the sweep journal and resume ([`crate::sweep`]), speeds
+//! as text ([`crate::speed`]), the paper's vectors ([`crate::gait::paper`]).
+
+pub mod record;
+pub mod samples;
+pub mod zmp;
