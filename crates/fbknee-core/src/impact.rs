@@ -83,12 +83,60 @@ fn contact_kind(c: Contact) -> &'static str {
 }
 
 impl Biped {
+    /// The contact impulses of an impact per unit pre-impact velocity of the rows of
+    /// `after[contact]`: column `k` holds every contact impulse of `after` (stacked in
+    /// order, as in [`Impact::contacts`]) for a pre-impact velocity whose constraint rows
+    /// (loops and `after`) are all zero but row `k` of that contact, which is one. The
+    /// impact is linear in those rows (the system of [`Biped::impact`] with
+    /// `ẋ⁺ = ẋ⁻ + δ`: `A δ = J^T i`, `J δ = -J ẋ⁻`), so the impulses of a pre-impact
+    /// velocity that keeps the loops and the other contacts closed are this matrix times
+    /// that contact's velocity (gait 2's heel strike: docs/MODEL.md).
+    pub fn impulse_response(
+        &self,
+        x: &[f64],
+        after: &[Contact],
+        contact: usize,
+        data: &mut BipedData,
+    ) -> Result<DMatrix<f64>> {
+        let n = self.n();
+        if contact >= after.len() {
+            return Err(Error::DimensionMismatch {
+                what: "impulse_response: contact index".into(),
+                expected: after.len(),
+                got: contact,
+            });
+        }
+        let (k, jd) = self.kkt_matrix(x, &vec![0.0; n], after, data)?;
+        let m = jd.len();
+        let nl = self.n_loop();
+        let lu = k.lu();
+        let first = nl + after[..contact].iter().map(|c| c.rows()).sum::<usize>();
+        let rows = after[contact].rows();
+        let mut out = DMatrix::zeros(m - nl, rows);
+        for r in 0..rows {
+            let mut rhs = DVector::zeros(n + m);
+            rhs[n + first + r] = -1.0;
+            let sol = lu.solve(&rhs).ok_or_else(|| Error::Singular {
+                what: "impact KKT matrix".into(),
+            })?;
+            if sol.iter().any(|v| !v.is_finite()) {
+                return Err(Error::Singular {
+                    what: "impact KKT matrix".into(),
+                });
+            }
+            out.column_mut(r).copy_from(&sol.rows(n + nl, m - nl));
+        }
+        Ok(out)
+    }
+}
+
+impl<T: Real> Biped<T> {
     /// The impact at configuration `x` with velocities `xd_minus`, the contacts in `after`
     /// constrained (and impulsive) afterwards. `leaving` names the contacts that were active
     /// before and end here (the taking-off foot): their points (heel and toe of a flat
     /// contact, the pivot otherwise) must move upwards after the impact. A contact both in
     /// `after` and in `leaving`, or twice in `leaving`, is an `InvalidParameter`.
-    pub fn impact<T: Real>(
+    pub fn impact(
         &self,
         x: &[T],
         xd_minus: &[T],
@@ -186,51 +234,5 @@ impl Biped {
             foot_vy_plus,
             validity,
         })
-    }
-
-    /// The contact impulses of an impact per unit pre-impact velocity of the rows of
-    /// `after[contact]`: column `k` holds every contact impulse of `after` (stacked in
-    /// order, as in [`Impact::contacts`]) for a pre-impact velocity whose constraint rows
-    /// (loops and `after`) are all zero but row `k` of that contact, which is one. The
-    /// impact is linear in those rows (the system of [`Biped::impact`] with
-    /// `ẋ⁺ = ẋ⁻ + δ`: `A δ = J^T i`, `J δ = -J ẋ⁻`), so the impulses of a pre-impact
-    /// velocity that keeps the loops and the other contacts closed are this matrix times
-    /// that contact's velocity (gait 2's heel strike: docs/MODEL.md).
-    pub fn impulse_response(
-        &self,
-        x: &[f64],
-        after: &[Contact],
-        contact: usize,
-        data: &mut BipedData,
-    ) -> Result<DMatrix<f64>> {
-        let n = self.n();
-        if contact >= after.len() {
-            return Err(Error::DimensionMismatch {
-                what: "impulse_response: contact index".into(),
-                expected: after.len(),
-                got: contact,
-            });
-        }
-        let (k, jd) = self.kkt_matrix(x, &vec![0.0; n], after, data)?;
-        let m = jd.len();
-        let nl = self.n_loop();
-        let lu = k.lu();
-        let first = nl + after[..contact].iter().map(|c| c.rows()).sum::<usize>();
-        let rows = after[contact].rows();
-        let mut out = DMatrix::zeros(m - nl, rows);
-        for r in 0..rows {
-            let mut rhs = DVector::zeros(n + m);
-            rhs[n + first + r] = -1.0;
-            let sol = lu.solve(&rhs).ok_or_else(|| Error::Singular {
-                what: "impact KKT matrix".into(),
-            })?;
-            if sol.iter().any(|v| !v.is_finite()) {
-                return Err(Error::Singular {
-                    what: "impact KKT matrix".into(),
-                });
-            }
-            out.column_mut(r).copy_from(&sol.rows(n + nl, m - nl));
-        }
-        Ok(out)
     }
 }

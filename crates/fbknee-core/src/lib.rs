@@ -37,4 +37,4 @@ pub use kinematics::fourbar::{
     FourBar, FourBarKind, FourBarPose, Grashof, Singularity, SingularityKind,
 };
 pub use kinematics::knee::{Knee, KneeState};
-pub use model::{HeelStrike, KneeKind, Model, MotorPlace};
+pub use model::{HeelStrike, KneeKind, Model, ModelParam, MotorPlace};

@@ -4,8 +4,10 @@
 //! number ([`Dual`], `num-dual`'s `DualSVec64<N>`) for exact first derivatives in `N`
 //! directions at once.
 //!
-//! Model constants stay `f64` and are lifted with [`Real::cst`] (Pinocchio's
-//! `model.cast<T>()`, done where they are used).
+//! The model's constants live in `f64` ([`crate::dynamics::Biped`] from a model) and are
+//! cast to `T` once (`Biped::cast`, Pinocchio's `model.cast<T>()`): as constants (no
+//! tangents) for derivatives in the state, or with some of them seeded as variables (the
+//! four-bar's lengths, the masses) for derivatives in the model's parameters.
 //!
 //! Two rules keep derivatives exact *and* cheap (docs/MODEL.md, "Exact derivatives"):
 //! - **no dual numbers through factorisations**: a linear system `A x = b` whose entries
@@ -38,6 +40,13 @@ pub trait Real: RealField + Copy + std::fmt::Debug + Send + Sync + 'static {
 
     /// Tangent `k` (0 for `f64` or a constant).
     fn tangent(&self, k: usize) -> f64;
+
+    /// The independent variable `v` with tangent `e_k` (`v` itself for `f64`; a constant
+    /// when `k` is beyond the directions).
+    fn variable(v: f64, k: usize) -> Self;
+
+    /// Whether this value carries no tangent (always for `f64`).
+    fn is_constant(&self) -> bool;
 
     /// `value` with every tangent of `like` multiplied by `slope`: the lift of an iterative
     /// solve's root through its defining equation ([`Real::implicit`]) and of any scalar
@@ -162,6 +171,16 @@ impl Real for f64 {
     }
 
     #[inline]
+    fn variable(v: f64, _k: usize) -> Self {
+        v
+    }
+
+    #[inline]
+    fn is_constant(&self) -> bool {
+        true
+    }
+
+    #[inline]
     fn with_tangents_of(value: f64, _like: &Self, _slope: f64) -> Self {
         value
     }
@@ -188,6 +207,23 @@ impl<const N: usize> Real for Dual<N> {
     #[inline]
     fn tangent(&self, k: usize) -> f64 {
         self.eps.0.as_ref().map_or(0.0, |e| e[k])
+    }
+
+    #[inline]
+    fn variable(v: f64, k: usize) -> Self {
+        if k < N {
+            Dual::from_re(v).derivative(k)
+        } else {
+            Dual::from_re(v)
+        }
+    }
+
+    #[inline]
+    fn is_constant(&self) -> bool {
+        self.eps
+            .0
+            .as_ref()
+            .is_none_or(|e| e.iter().all(|d| *d == 0.0))
     }
 
     #[inline]

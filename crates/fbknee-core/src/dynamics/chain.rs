@@ -19,9 +19,21 @@ pub fn rot<T: Real>(q: T, r: &Vec2) -> V2<T> {
 /// `R(q) r` from `cos q`, `sin q` (the same rounding as [`rot`] for `f64`).
 #[inline]
 fn rot_cs<T: Real>(c: T, s: T, r: &Vec2) -> V2<T> {
-    let (rx, ry) = (T::cst(r.x), T::cst(r.y));
+    rot_cs_t(c, s, &V2::new(T::cst(r.x), T::cst(r.y)))
+}
+
+/// [`rot_cs`] of an offset already of type `T` (a cast model constant).
+#[inline]
+fn rot_cs_t<T: Real>(c: T, s: T, r: &V2<T>) -> V2<T> {
+    let (rx, ry) = (r.x, r.y);
     // `c rx - s ry` rounds as `c rx + (-s) ry` did, without negating a dual.
     V2::new(c * rx - s * ry, s * rx + c * ry)
+}
+
+/// `R(q) r` of an offset of type `T`.
+#[inline]
+pub fn rot_t<T: Real>(q: T, r: &V2<T>) -> V2<T> {
+    rot_cs_t(q.cos(), q.sin(), r)
 }
 
 /// Maximum number of angle terms in a chain.
@@ -57,26 +69,41 @@ impl<T: Real> Trig<T> {
 
     /// `R(x_k) r`, as [`rot`] computes it.
     #[inline]
-    pub fn rot(&self, k: usize, r: &Vec2) -> V2<T> {
-        rot_cs(self.cos[k], self.sin[k], r)
+    pub fn rot(&self, k: usize, r: &V2<T>) -> V2<T> {
+        rot_cs_t(self.cos[k], self.sin[k], r)
     }
 }
 
-/// A point (or a relative vector) as a chain of body-fixed offsets.
+/// A point (or a relative vector) as a chain of body-fixed offsets. The offsets are model
+/// constants of the kernel's scalar (`f64`, or cast to a dual number, possibly carrying
+/// derivatives with respect to the model's parameters).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Chain {
+pub struct Chain<T: Real = f64> {
     len: usize,
-    terms: [(usize, Vec2); MAX_TERMS],
+    terms: [(usize, V2<T>); MAX_TERMS],
     /// Hip coordinate indices `(x_hip, y_hip)` if the chain starts at the hip.
     hip: Option<(usize, usize)>,
 }
 
-impl Chain {
+impl<T: Real> Chain<T> {
+    /// This chain with every offset mapped by `f` (a cast of its constants).
+    pub fn map<U: Real>(&self, f: impl Fn(T) -> U) -> Chain<U> {
+        let mut terms = [(0, V2::zeros()); MAX_TERMS];
+        for (t, &(k, r)) in terms.iter_mut().zip(self.terms()) {
+            *t = (k, V2::new(f(r.x), f(r.y)));
+        }
+        Chain {
+            len: self.len,
+            terms,
+            hip: self.hip,
+        }
+    }
+
     /// A chain starting at the hip whose coordinates are `(ix, iy)`.
     pub fn from_hip(ix: usize, iy: usize) -> Self {
         Chain {
             len: 0,
-            terms: [(0, Vec2::zeros()); MAX_TERMS],
+            terms: [(0, V2::zeros()); MAX_TERMS],
             hip: Some((ix, iy)),
         }
     }
@@ -85,14 +112,14 @@ impl Chain {
     pub fn relative() -> Self {
         Chain {
             len: 0,
-            terms: [(0, Vec2::zeros()); MAX_TERMS],
+            terms: [(0, V2::zeros()); MAX_TERMS],
             hip: None,
         }
     }
 
     /// This chain followed by the offset `r` in the frame of angle coordinate `k`
     /// (merged with an existing term of the same coordinate).
-    pub fn then(mut self, k: usize, r: Vec2) -> Self {
+    pub fn then(mut self, k: usize, r: V2<T>) -> Self {
         if let Some(t) = self.terms[..self.len].iter_mut().find(|t| t.0 == k) {
             t.1 += r;
             return self;
@@ -104,10 +131,10 @@ impl Chain {
     }
 
     /// `self - other` as a relative vector (hips cancel when both have one).
-    pub fn minus(&self, other: &Chain) -> Chain {
+    pub fn minus(&self, other: &Chain<T>) -> Chain<T> {
         let mut c = Chain {
             len: 0,
-            terms: [(0, Vec2::zeros()); MAX_TERMS],
+            terms: [(0, V2::zeros()); MAX_TERMS],
             hip: if self.hip.is_some() && other.hip.is_none() {
                 self.hip
             } else {
@@ -124,7 +151,7 @@ impl Chain {
     }
 
     /// The angle terms `(coordinate, body-fixed offset)`.
-    pub fn terms(&self) -> &[(usize, Vec2)] {
+    pub fn terms(&self) -> &[(usize, V2<T>)] {
         &self.terms[..self.len]
     }
 
@@ -134,41 +161,41 @@ impl Chain {
     }
 
     /// Position at `x`.
-    pub fn position<T: Real>(&self, x: &[T]) -> V2<T> {
+    pub fn position(&self, x: &[T]) -> V2<T> {
         let mut p = match self.hip {
             Some((ix, iy)) => V2::new(x[ix], x[iy]),
             None => V2::zeros(),
         };
         for &(k, r) in self.terms() {
-            p += rot(x[k], &r);
+            p += rot_t(x[k], &r);
         }
         p
     }
 
     /// Velocity `J ẋ`.
-    pub fn velocity<T: Real>(&self, x: &[T], xd: &[T]) -> V2<T> {
+    pub fn velocity(&self, x: &[T], xd: &[T]) -> V2<T> {
         let mut p = match self.hip {
             Some((ix, iy)) => V2::new(xd[ix], xd[iy]),
             None => V2::zeros(),
         };
         for &(k, r) in self.terms() {
-            p += rot(x[k], &perp(&r)) * xd[k];
+            p += rot_t(x[k], &perp(&r)) * xd[k];
         }
         p
     }
 
     /// `J̇ ẋ = -sum_k q̇_k² R(q_k) r_k`.
-    pub fn jdot_xd<T: Real>(&self, x: &[T], xd: &[T]) -> V2<T> {
-        self.jdot_xd_with(|k, r| rot(x[k], r), xd)
+    pub fn jdot_xd(&self, x: &[T], xd: &[T]) -> V2<T> {
+        self.jdot_xd_with(|k, r| rot_t(x[k], r), xd)
     }
 
     /// Acceleration `J ẍ + J̇ ẋ`.
-    pub fn acceleration<T: Real>(&self, x: &[T], xd: &[T], xdd: &[T]) -> V2<T> {
+    pub fn acceleration(&self, x: &[T], xd: &[T], xdd: &[T]) -> V2<T> {
         self.velocity(x, xdd) + self.jdot_xd(x, xd)
     }
 
     /// Velocity `J ẋ` from a [`Trig`] table of `x`.
-    pub fn velocity_trig<T: Real>(&self, t: &Trig<T>, xd: &[T]) -> V2<T> {
+    pub fn velocity_trig(&self, t: &Trig<T>, xd: &[T]) -> V2<T> {
         let mut p = match self.hip {
             Some((ix, iy)) => V2::new(xd[ix], xd[iy]),
             None => V2::zeros(),
@@ -181,7 +208,7 @@ impl Chain {
 
     /// Acceleration `J ẍ + J̇ ẋ` from a [`Trig`] table of `x` (one pass over the terms:
     /// `R(q_k) r_k = -perp(R(q_k) perp(r_k))`).
-    pub fn acceleration_trig<T: Real>(&self, t: &Trig<T>, xd: &[T], xdd: &[T]) -> V2<T> {
+    pub fn acceleration_trig(&self, t: &Trig<T>, xd: &[T], xdd: &[T]) -> V2<T> {
         let mut p = match self.hip {
             Some((ix, iy)) => V2::new(xdd[ix], xdd[iy]),
             None => V2::zeros(),
@@ -194,21 +221,21 @@ impl Chain {
     }
 
     /// [`Chain::jdot_xd`] from a [`Trig`] table of `x`.
-    pub fn jdot_xd_trig<T: Real>(&self, t: &Trig<T>, xd: &[T]) -> V2<T> {
+    pub fn jdot_xd_trig(&self, t: &Trig<T>, xd: &[T]) -> V2<T> {
         self.jdot_xd_with(|k, r| t.rot(k, r), xd)
     }
 
     /// [`Chain::jacobian_into`] from a [`Trig`] table of `x`.
-    pub fn jacobian_into_trig<T: Real>(&self, t: &Trig<T>, jac: &mut DMatrix<T>, row: usize) {
+    pub fn jacobian_into_trig(&self, t: &Trig<T>, jac: &mut DMatrix<T>, row: usize) {
         self.jacobian_with(|k, r| t.rot(k, r), jac, row);
     }
 
     /// Writes the 2×n Jacobian into rows `row`, `row + 1` of `jac` (other columns zeroed).
-    pub fn jacobian_into<T: Real>(&self, x: &[T], jac: &mut DMatrix<T>, row: usize) {
-        self.jacobian_with(|k, r| rot(x[k], r), jac, row);
+    pub fn jacobian_into(&self, x: &[T], jac: &mut DMatrix<T>, row: usize) {
+        self.jacobian_with(|k, r| rot_t(x[k], r), jac, row);
     }
 
-    fn jdot_xd_with<T: Real>(&self, rot: impl Fn(usize, &Vec2) -> V2<T>, xd: &[T]) -> V2<T> {
+    fn jdot_xd_with(&self, rot: impl Fn(usize, &V2<T>) -> V2<T>, xd: &[T]) -> V2<T> {
         let mut p = V2::zeros();
         for &(k, r) in self.terms() {
             p -= rot(k, &r) * (xd[k] * xd[k]);
@@ -216,9 +243,9 @@ impl Chain {
         p
     }
 
-    fn jacobian_with<T: Real>(
+    fn jacobian_with(
         &self,
-        rot: impl Fn(usize, &Vec2) -> V2<T>,
+        rot: impl Fn(usize, &V2<T>) -> V2<T>,
         jac: &mut DMatrix<T>,
         row: usize,
     ) {
@@ -241,7 +268,7 @@ impl Chain {
     /// (if any) then one per angle term; returns them, their count and the first angle
     /// term's index. `t` is the [`Trig`] table of the positions.
     #[allow(clippy::type_complexity)]
-    fn columns<T: Real>(&self, t: &Trig<T>) -> ([(usize, V2<T>); MAX_TERMS + 2], usize, usize) {
+    fn columns(&self, t: &Trig<T>) -> ([(usize, V2<T>); MAX_TERMS + 2], usize, usize) {
         let mut cols: [(usize, V2<T>); MAX_TERMS + 2] = [(0, V2::zeros()); MAX_TERMS + 2];
         let mut nc = 0;
         if let Some((ix, iy)) = self.hip {
@@ -260,9 +287,9 @@ impl Chain {
     /// Adds `m J^T (J ẍ + J̇ ẋ + g)` (2×n Jacobian of this chain, `g = (0, gravity)`) to
     /// `f`: the point mass's share of `A ẍ + h` without forming `A` (one pass over the
     /// chain's columns instead of their pairs). `t` is the [`Trig`] table of the positions.
-    pub fn add_point_force<T: Real>(
+    pub fn add_point_force(
         &self,
-        m: f64,
+        m: T,
         gravity: f64,
         t: &Trig<T>,
         xd: &[T],
@@ -279,7 +306,7 @@ impl Chain {
             }
         }
         a.y += T::cst(gravity);
-        let force = a * T::cst(m);
+        let force = a * m;
         for &(k, ck) in &cols[..nc] {
             f[k] += ck.dot(&force);
         }
@@ -290,9 +317,9 @@ impl Chain {
     /// into `grav`. Only the structurally non-zero columns are visited. `t` is the
     /// [`Trig`] table of the state's positions.
     #[allow(clippy::too_many_arguments)]
-    pub fn add_point_mass<T: Real>(
+    pub fn add_point_mass(
         &self,
-        m: f64,
+        m: T,
         gravity: f64,
         t: &Trig<T>,
         xd: &[T],
@@ -302,7 +329,6 @@ impl Chain {
     ) {
         // Columns of J: (index, 2-vector).
         let (cols, nc, _) = self.columns(t);
-        let m = T::cst(m);
         let jdxd = self.jdot_xd_trig(t, xd);
         let g = V2::new(T::zero(), T::cst(gravity));
         for i in 0..nc {

@@ -44,15 +44,9 @@ fn check3<T: Real>(what: &str, q: &[T], qd: &[T], qdd: &[T], n: usize) -> Result
     Ok(())
 }
 
-impl Biped {
+impl<T: Real> Biped<T> {
     /// Sets the bar angles of `leg` (and their rates) from its shin and thigh.
-    fn fill_bars<T: Real>(
-        &self,
-        leg: usize,
-        x: &mut [T],
-        xd: &mut [T],
-        xdd: &mut [T],
-    ) -> Result<()> {
+    fn fill_bars(&self, leg: usize, x: &mut [T], xd: &mut [T], xdd: &mut [T]) -> Result<()> {
         let lc = self.layout().legs[leg];
         let Some([ib, id]) = lc.bars else {
             return Ok(());
@@ -70,7 +64,7 @@ impl Biped {
     }
 
     /// Places the hip so that the chain `anchor` sits at `target` (position only).
-    fn place_hip<T: Real>(&self, anchor: &super::chain::Chain, target: V2<T>, x: &mut [T]) {
+    fn place_hip(&self, anchor: &super::chain::Chain<T>, target: V2<T>, x: &mut [T]) {
         let (ix, iy) = (self.layout().hip_x, self.layout().hip_y);
         x[ix] = T::zero();
         x[iy] = T::zero();
@@ -82,7 +76,7 @@ impl Biped {
     /// Stacks the loop rows and the contacts' rows: `(J, J̇ ẋ)`.
     ///
     /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
-    pub fn constraint_jacobian<T: Real>(
+    pub fn constraint_jacobian(
         &self,
         x: &[T],
         xd: &[T],
@@ -93,7 +87,7 @@ impl Biped {
     }
 
     /// [`Biped::constraint_jacobian`] from the [`Trig`] table of `x`.
-    fn constraint_jacobian_trig<T: Real>(
+    fn constraint_jacobian_trig(
         &self,
         t: &Trig<T>,
         xd: &[T],
@@ -115,10 +109,10 @@ impl Biped {
     /// One value per constraint row (loops, then `contacts` in order): `point(chain)` for
     /// each constrained point, `angle(foot)` for a flat foot's angle row. With the chains'
     /// velocities, `J ẋ`; with their accelerations, `J ẍ + J̇ ẋ`.
-    fn constraint_rows<T: Real>(
+    fn constraint_rows(
         &self,
         contacts: &[Contact],
-        point: impl Fn(&super::chain::Chain) -> V2<T>,
+        point: impl Fn(&super::chain::Chain<T>) -> V2<T>,
         angle: impl Fn(usize) -> T,
     ) -> Vec<T> {
         let mut rows = Vec::with_capacity(self.n_loop() + 3 * contacts.len());
@@ -141,7 +135,7 @@ impl Biped {
     /// `contacts` (and the loops) for the dependent entries `dep`.
     ///
     /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
-    pub fn complete_rates<T: Real>(
+    pub fn complete_rates(
         &self,
         x: &[T],
         contacts: &[Contact],
@@ -196,12 +190,7 @@ impl Biped {
 
     /// Single support on the flat foot of leg 1, its ankle at `(0, H_p)` (SPEC §1):
     /// `q = [q_foot2, q_shin1, q_thigh1, q_thigh2, q_shin2, q_trunk]` and rates.
-    pub fn complete_single_support<T: Real>(
-        &self,
-        q: &[T],
-        qd: &[T],
-        qdd: &[T],
-    ) -> Result<State<T>> {
+    pub fn complete_single_support(&self, q: &[T], qd: &[T], qdd: &[T]) -> Result<State<T>> {
         check3("q", q, qd, qdd, 6)?;
         let n = self.n();
         let lay = *self.layout();
@@ -236,7 +225,7 @@ impl Biped {
     /// the rear foot (leg 2) on its toe at `(L_p - l_p - step, 0)`;
     /// `q = [q_foot1, q_foot2, q_shin1, q_thigh1, q_trunk]` and rates. The rear leg closes
     /// by inverse kinematics with its knee flexion on `rear_branch`.
-    pub fn complete_double_support<T: Real>(
+    pub fn complete_double_support(
         &self,
         q: &[T],
         qd: &[T],

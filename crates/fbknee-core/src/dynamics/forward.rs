@@ -6,6 +6,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::biped::{Biped, BipedData, Contact};
 use crate::error::{check_finite, check_len, Error, Result};
+use crate::scalar::Real;
 
 /// Result of [`Biped::forward_dynamics`].
 #[derive(Debug, Clone, PartialEq)]
@@ -43,11 +44,13 @@ impl Biped {
             multipliers: sol.rows(n, m).iter().copied().collect(),
         })
     }
+}
 
+impl<T: Real> Biped<T> {
     /// The constrained system's KKT matrix `[A -J^T; J 0]` at `(x, ẋ)` (`J` the loops' and
     /// `contacts`' rows; `data` filled at `(x, ẋ)`) and `J̇ ẋ`, shared by the forward
     /// dynamics and the impacts (whose matrix does not depend on `ẋ`).
-    pub(crate) fn kkt_matrix<T: crate::scalar::Real>(
+    pub(crate) fn kkt_matrix(
         &self,
         x: &[T],
         xd: &[T],

@@ -140,52 +140,6 @@ fn system_entry<T: Real>(
 }
 
 impl Biped {
-    /// Checks a motion's sizes and finiteness, fills the loop and actuation parts of `data`
-    /// and returns the [`Trig`] table of `x` (the inverse dynamics' common start; the mass
-    /// matrix is not formed: [`Biped::generalized_forces`] gives `A ẍ + h`).
-    fn constraints_with_trig<T: Real>(
-        &self,
-        x: &[T],
-        xd: &[T],
-        xdd: &[T],
-        data: &mut BipedData<T>,
-    ) -> Result<super::chain::Trig<T>> {
-        self.check_state("x", x)?;
-        self.check_state("xd", xd)?;
-        self.check_state("xdd", xdd)?;
-        let t = super::chain::Trig::new(x);
-        self.compute_constraints_trig(&t, xd, data);
-        Ok(t)
-    }
-
-    /// Full-model single-support inverse dynamics: solves
-    /// `[D_Gamma | J_loop^T | J_c1^T] [Gamma; f_loop; r1] = A ẍ + h` (n×n). Fills `data`'s
-    /// loop and actuation parts; `A ẍ + h` comes from [`Biped::generalized_forces`].
-    pub fn inverse_dynamics_single_support<T: Real>(
-        &self,
-        x: &[T],
-        xd: &[T],
-        xdd: &[T],
-        data: &mut BipedData<T>,
-    ) -> Result<SingleSupportForces<T>> {
-        let t = self.constraints_with_trig(x, xd, xdd, data)?;
-        let n = self.n();
-        let nl = self.n_loop();
-        let (jc, _) = self.contact_jacobian_trig(Contact::Flat(0), &t, xd);
-        let d = &*data;
-        let col = |r: usize, c: usize| system_entry(d, &[jc.rows(0, 3)], r, c);
-        let rhs = self.generalized_forces_trig(&t, xd, xdd);
-        let z = solve_columns(n, col, rhs, "single-support inverse dynamics")?;
-        let torques = [z[0], z[1], z[2], z[3], z[4], z[5]];
-        let reaction = [z[6 + nl], z[7 + nl], z[8 + nl]];
-        Ok(SingleSupportForces {
-            torques,
-            loop_forces: z.rows(6, nl).iter().copied().collect(),
-            reaction,
-            zmp_x: reaction[2] / reaction[1],
-        })
-    }
-
     /// The reduced single-support model at `(x, ẋ)` (stance foot 1 flat).
     pub fn reduced_model(
         &self,
@@ -265,11 +219,59 @@ impl Biped {
             zmp_x: couple / fy,
         })
     }
+}
+
+impl<T: Real> Biped<T> {
+    /// Checks a motion's sizes and finiteness, fills the loop and actuation parts of `data`
+    /// and returns the [`Trig`] table of `x` (the inverse dynamics' common start; the mass
+    /// matrix is not formed: [`Biped::generalized_forces`] gives `A ẍ + h`).
+    fn constraints_with_trig(
+        &self,
+        x: &[T],
+        xd: &[T],
+        xdd: &[T],
+        data: &mut BipedData<T>,
+    ) -> Result<super::chain::Trig<T>> {
+        self.check_state("x", x)?;
+        self.check_state("xd", xd)?;
+        self.check_state("xdd", xdd)?;
+        let t = super::chain::Trig::new(x);
+        self.compute_constraints_trig(&t, xd, data);
+        Ok(t)
+    }
+
+    /// Full-model single-support inverse dynamics: solves
+    /// `[D_Gamma | J_loop^T | J_c1^T] [Gamma; f_loop; r1] = A ẍ + h` (n×n). Fills `data`'s
+    /// loop and actuation parts; `A ẍ + h` comes from [`Biped::generalized_forces`].
+    pub fn inverse_dynamics_single_support(
+        &self,
+        x: &[T],
+        xd: &[T],
+        xdd: &[T],
+        data: &mut BipedData<T>,
+    ) -> Result<SingleSupportForces<T>> {
+        let t = self.constraints_with_trig(x, xd, xdd, data)?;
+        let n = self.n();
+        let nl = self.n_loop();
+        let (jc, _) = self.contact_jacobian_trig(Contact::Flat(0), &t, xd);
+        let d = &*data;
+        let col = |r: usize, c: usize| system_entry(d, &[jc.rows(0, 3)], r, c);
+        let rhs = self.generalized_forces_trig(&t, xd, xdd);
+        let z = solve_columns(n, col, rhs, "single-support inverse dynamics")?;
+        let torques = [z[0], z[1], z[2], z[3], z[4], z[5]];
+        let reaction = [z[6 + nl], z[7 + nl], z[8 + nl]];
+        Ok(SingleSupportForces {
+            torques,
+            loop_forces: z.rows(6, nl).iter().copied().collect(),
+            reaction,
+            zmp_x: reaction[2] / reaction[1],
+        })
+    }
 
     /// Double-support inverse dynamics (front heel of leg 1, rear toe of leg 2) with the
     /// rear toe's horizontal reaction `rear_toe_fx` prescribed (paper Eq. (36)). Fills
     /// `data` as [`Biped::inverse_dynamics_single_support`] does.
-    pub fn inverse_dynamics_double_support<T: Real>(
+    pub fn inverse_dynamics_double_support(
         &self,
         x: &[T],
         xd: &[T],

@@ -41,15 +41,15 @@ pub const PARAM_NAMES: [&str; 16] = [
 /// stance ankle, the swing ankle `d` ahead, the trunk at `q_trunk`; returns the six
 /// single-support coordinates.
 pub fn end_configuration_flat<T: Real>(
-    gait: &Gait,
+    b: &Biped<T>,
     x_h: T,
     y_h: T,
     d: T,
     q_trunk: T,
 ) -> Result<[T; 6]> {
-    let hp = gait.biped().model().foot.ankle_height;
+    let hp = b.model().foot.ankle_height;
     let hip = V2::new(x_h, y_h + T::cst(hp));
-    let leg = gait.leg();
+    let leg = b.leg();
     let (qs1, qt1) = leg.inverse(
         hip,
         lift2(&Vec2::new(0.0, hp)),
@@ -78,7 +78,7 @@ pub(crate) fn single_support_phase<T: Real>(
     vn: &[T],
 ) -> Result<(T, State<T>)> {
     let gait = ctx.gait;
-    let b = gait.biped();
+    let b = ctx.biped;
     let n = gait.settings().samples_ss;
     let c = T::cst;
     let knots = [t0, t0 + c(0.5) * dur, t0 + dur];
@@ -88,7 +88,7 @@ pub(crate) fn single_support_phase<T: Real>(
     let w = simpson_weights(n, dur / c(n as f64));
     let m = b.model();
     let f = &m.foot;
-    let weight = c(b.total_mass() * m.gravity);
+    let weight = b.total_mass() * c(m.gravity);
     let mu = c(m.run.friction);
     let clearance = c(m.run.clearance);
     let mut integral = T::zero();
@@ -169,7 +169,7 @@ pub(crate) fn flat_impulse_constraints<T: Real>(
     tag: &str,
     imp: &[T],
 ) {
-    let [fp, fm, toe, heel] = flat_impulse_rows(ctx.gait.biped(), imp);
+    let [fp, fm, toe, heel] = flat_impulse_rows(ctx.biped, imp);
     let sink = &mut ctx.sink;
     sink.push(fp, phase, t, || format!("{phase}.{tag}_friction+"));
     sink.push(fm, phase, t, || format!("{phase}.{tag}_friction-"));
@@ -180,18 +180,18 @@ pub(crate) fn flat_impulse_constraints<T: Real>(
 /// The rows of a flat-foot impulse `(ix, iy, c)`, each `<= 0`: friction `+`, `-`, CoP
 /// behind the toe, CoP ahead of the heel (impulses scaled by `m * (1 m/s)`, the CoP rows
 /// also by the foot's length). Linear in the impulse.
-pub(crate) fn flat_impulse_rows<T: Real>(b: &Biped, imp: &[T]) -> [T; 4] {
+pub(crate) fn flat_impulse_rows<T: Real>(b: &Biped<T>, imp: &[T]) -> [T; 4] {
     let m = b.model();
     let f = &m.foot;
     let k = T::cst;
     let mu = k(m.run.friction);
-    let scale = k(b.total_mass());
+    let scale = b.total_mass();
     let (ix, iy, c) = (imp[0], imp[1], imp[2]);
     [
         (ix - mu * iy) / scale,
         (-ix - mu * iy) / scale,
-        (c - k(f.length - f.heel_to_ankle) * iy) / k(b.total_mass() * f.length),
-        (k(-f.heel_to_ankle) * iy - c) / k(b.total_mass() * f.length),
+        (c - k(f.length - f.heel_to_ankle) * iy) / (b.total_mass() * k(f.length)),
+        (k(-f.heel_to_ankle) * iy - c) / (b.total_mass() * k(f.length)),
     ]
 }
 
@@ -213,14 +213,14 @@ pub struct Gait1Config<T: Real = f64> {
 /// angle, both knee flexions and the trunk angle at `T`. Returns the configuration and the
 /// step length.
 pub fn end_from_chart<T: Real>(
-    gait: &Gait,
+    b: &Biped<T>,
     q_shin1: T,
     theta1: T,
     theta2: T,
     q_trunk: T,
 ) -> Result<([T; 6], T)> {
-    let hp = gait.biped().model().foot.ankle_height;
-    let leg = gait.leg();
+    let hp = b.model().foot.ankle_height;
+    let leg = b.leg();
     let (w1, _, _) = leg.hip_to_ankle(theta1)?;
     let hip = lift2::<T>(&Vec2::new(0.0, hp)) - crate::math::rotate(q_shin1, &w1);
     let (w2, _, _) = leg.hip_to_ankle(theta2)?;
@@ -258,7 +258,7 @@ impl Gait1Config {
         if d <= 0.0 {
             return Err(Error::invalid("d", d, "the step length must be positive"));
         }
-        let end = end_configuration_flat(gait, p[0], p[1], d, p[3])?;
+        let end = end_configuration_flat(gait.biped(), p[0], p[1], d, p[3])?;
         Ok(Gait1Config {
             end,
             d,
@@ -296,7 +296,7 @@ fn step<T: Real>(
     cfg: &Gait1Config<T>,
     ctx: &mut Ctx<T>,
 ) -> Result<(T, State<T>, crate::impact::Impact<T>)> {
-    let b = gait.biped();
+    let b = ctx.biped;
     let d = cfg.d;
     if d.re().is_nan() || d.re() <= 0.0 {
         return Err(Error::invalid(
@@ -340,9 +340,10 @@ fn step<T: Real>(
 /// record): with dual numbers, their exact derivatives.
 pub(crate) fn evaluate_kernel<T: Real>(
     gait: &Gait,
+    biped: &Biped<T>,
     cfg: &Gait1Config<T>,
 ) -> Result<super::KernelValues<T>> {
-    let mut ctx = Ctx::new(gait, false);
+    let mut ctx = Ctx::new(gait, biped, false);
     let (criterion, _, _) = step(gait, cfg, &mut ctx)?;
     Ok(super::KernelValues {
         criterion,
@@ -360,7 +361,7 @@ pub fn evaluate_config(
 ) -> Result<GaitEvaluation> {
     let b = gait.biped();
     let d = cfg.d;
-    let mut ctx = Ctx::new(gait, record);
+    let mut ctx = Ctx::new(gait, b, record);
     let (criterion, pre, imp) = step(gait, cfg, &mut ctx)?;
     let dur = d / gait.settings().speed;
     let constraints = std::mem::take(&mut ctx.sink.values);

@@ -69,16 +69,16 @@ pub const MIN_T_SS: f64 = 0.05;
 /// the ground at `d - l_p` with foot angle `q_foot2`; returns the six single-support
 /// coordinates.
 pub fn end_configuration_heel<T: Real>(
-    gait: &Gait,
+    b: &Biped<T>,
     x_h: T,
     y_h: T,
     q_trunk: T,
     d: T,
     q_foot2: T,
 ) -> Result<[T; 6]> {
-    let f = &gait.biped().model().foot;
+    let f = &b.model().foot;
     let hip = V2::new(x_h, y_h + T::cst(f.ankle_height));
-    let leg = gait.leg();
+    let leg = b.leg();
     let (qs1, qt1) = leg.inverse(
         hip,
         lift2(&Vec2::new(0.0, f.ankle_height)),
@@ -114,7 +114,7 @@ fn double_support_phase<T: Real>(
     rx: [T; 3],
 ) -> Result<T> {
     let gait = ctx.gait;
-    let b = gait.biped();
+    let b = ctx.biped;
     let n = gait.settings().samples_ds;
     let c = T::cst;
     let splines: Vec<CubicSpline<T>> = (0..5)
@@ -122,7 +122,7 @@ fn double_support_phase<T: Real>(
         .collect::<Result<_>>()?;
     let w = simpson_weights(n, dur / c(n as f64));
     let m = b.model();
-    let weight = c(b.total_mass() * m.gravity);
+    let weight = b.total_mass() * c(m.gravity);
     let mu = c(m.run.friction);
     let mut integral = T::zero();
     for (k, wk) in w.iter().enumerate() {
@@ -172,7 +172,7 @@ fn double_support_phase<T: Real>(
             });
         }
         // The rear knee stays on its side of the fold (maximum reach) with a margin.
-        let (ts, _) = gait.leg().max_reach();
+        let ts = b.leg().theta_star();
         let l2 = lay.legs[1];
         let th2 = s.x[l2.thigh] - s.x[l2.shin];
         let side = if branch == FlexionBranch::Extended {
@@ -181,7 +181,7 @@ fn double_support_phase<T: Real>(
             1.0
         };
         ctx.sink
-            .push(c(side) * (c(ts) - th2) + c(FOLD_MARGIN), "ds", t, || {
+            .push(c(side) * (ts - th2) + c(FOLD_MARGIN), "ds", t, || {
                 format!("ds.rear_knee_fold[{k}]")
             });
         ctx.joint_constraints("ds", t, k, &s.x, &fr.torques, &speeds)?;
@@ -233,7 +233,7 @@ impl Gait2Config {
             return Err(Error::invalid("d", d, "the step length must be positive"));
         }
         Ok(Gait2Config {
-            ss_end: end_configuration_heel(gait, p[19], p[20], p[21], d, p[23])?,
+            ss_end: end_configuration_heel(gait.biped(), p[19], p[20], p[21], d, p[23])?,
             d,
             ds_end: arr(&p[0..4]),
             ds_vn: arr(&p[4..9]),
@@ -274,15 +274,15 @@ impl Gait2Config {
 /// foot angles; the swing heel on the ground ahead. Returns the configuration and the step
 /// length (stance ankle to the swing ankle once its foot is flat).
 pub fn heel_from_chart<T: Real>(
-    gait: &Gait,
+    b: &Biped<T>,
     q_shin1: T,
     theta1: T,
     theta2: T,
     q_trunk: T,
     q_foot2: T,
 ) -> Result<([T; 6], T)> {
-    let f = &gait.biped().model().foot;
-    let leg = gait.leg();
+    let f = &b.model().foot;
+    let leg = b.leg();
     let (w1, _, _) = leg.hip_to_ankle(theta1)?;
     let hip = lift2::<T>(&Vec2::new(0.0, f.ankle_height)) - crate::math::rotate(q_shin1, &w1);
     let (w2, _, _) = leg.hip_to_ankle(theta2)?;
@@ -335,7 +335,7 @@ struct Step2<T: Real> {
 
 /// The step of a gait-2 configuration on the kernel's scalar: samples into `ctx`.
 fn step<T: Real>(gait: &Gait, cfg: &Gait2Config<T>, ctx: &mut Ctx<T>) -> Result<Step2<T>> {
-    let b = gait.biped();
+    let b = ctx.biped;
     let t_ds = cfg.t_ds;
     let d = cfg.d;
     let k = T::cst;
@@ -464,9 +464,10 @@ fn step<T: Real>(gait: &Gait, cfg: &Gait2Config<T>, ctx: &mut Ctx<T>) -> Result<
 /// record): with dual numbers, their exact derivatives.
 pub(crate) fn evaluate_kernel<T: Real>(
     gait: &Gait,
+    biped: &Biped<T>,
     cfg: &Gait2Config<T>,
 ) -> Result<super::KernelValues<T>> {
-    let mut ctx = Ctx::new(gait, false);
+    let mut ctx = Ctx::new(gait, biped, false);
     let st = step(gait, cfg, &mut ctx)?;
     let d = cfg.d;
     Ok(super::KernelValues {
@@ -485,7 +486,7 @@ pub fn evaluate_config(
 ) -> Result<GaitEvaluation> {
     let b = gait.biped();
     let (t_ds, d) = (cfg.t_ds, cfg.d);
-    let mut ctx = Ctx::new(gait, record);
+    let mut ctx = Ctx::new(gait, b, record);
     let Step2 {
         integral_ds,
         integral_ss,
@@ -569,7 +570,7 @@ pub fn evaluate_config(
 /// whose rear foot stays flat). Returns `[q_foot2, q_shin1, q_thigh1, q_trunk]` (the
 /// public double-support end parameters).
 pub fn ds_end_from_chart<T: Real>(
-    gait: &Gait,
+    b: &Biped<T>,
     q_shin1: T,
     theta1: T,
     q_trunk: T,
@@ -577,7 +578,7 @@ pub fn ds_end_from_chart<T: Real>(
     step: T,
     branch: FlexionBranch,
 ) -> Result<[T; 4]> {
-    let (ts, _) = gait.leg().max_reach();
+    let (ts, _) = b.leg().max_reach();
     let on_side = match branch {
         FlexionBranch::Extended => theta_rear.re() <= ts,
         _ => theta_rear.re() >= ts,
@@ -589,8 +590,8 @@ pub fn ds_end_from_chart<T: Real>(
             format!("is on the other side of the fold ({ts} rad) than the {branch:?} branch"),
         ));
     }
-    let f = &gait.biped().model().foot;
-    let leg = gait.leg();
+    let f = &b.model().foot;
+    let leg = b.leg();
     let (w1, _, _) = leg.hip_to_ankle(theta1)?;
     let hip = lift2::<T>(&Vec2::new(0.0, f.ankle_height)) - crate::math::rotate(q_shin1, &w1);
     let len = leg.length(theta_rear)?;
@@ -662,9 +663,9 @@ pub fn heel_strike_cone(b: &Biped, pre: &State, data: &mut BipedData) -> Result<
 
 /// The friction rows of a pivot's impulse `(ix, iy)`, `+` and `-`, each `<= 0` (scaled by
 /// `m * (1 m/s)`). Linear in the impulse.
-fn pivot_impulse_rows<T: Real>(b: &Biped, imp: &[T]) -> [T; 2] {
+fn pivot_impulse_rows<T: Real>(b: &Biped<T>, imp: &[T]) -> [T; 2] {
     let mu = T::cst(b.model().run.friction);
-    let scale = T::cst(b.total_mass());
+    let scale = b.total_mass();
     [
         (imp[0] - mu * imp[1]) / scale,
         (-imp[0] - mu * imp[1]) / scale,

@@ -73,7 +73,7 @@ fn heuristic(gait: &Gait) -> Result<Vec<f64>> {
             let x_h = 0.5 * d;
             let len = 0.995 * reach;
             let y_h = (len * len - x_h * x_h).sqrt();
-            let end = end_configuration_flat(gait, x_h, y_h, d, 0.0)?;
+            let end = end_configuration_flat(gait.biped(), x_h, y_h, d, 0.0)?;
             let x_end = b.complete_single_support(&end, &[0.0; 6], &[0.0; 6])?.x;
             let start = ss_coords(b, &relabel(b, &x_end, d));
             let mid = mid_posture(&start, &end);
@@ -99,7 +99,7 @@ fn heuristic(gait: &Gait) -> Result<Vec<f64>> {
             let y1 = (len * len - x_h * x_h).sqrt();
             let y2 = a2.y - hp + (len * len - (a2.x - x_h).powi(2)).sqrt();
             let y_h = y1.min(y2);
-            let ss_end = end_configuration_heel(gait, x_h, y_h, 0.0, d, qf2)?;
+            let ss_end = end_configuration_heel(gait.biped(), x_h, y_h, 0.0, d, qf2)?;
             let x_heel = b.complete_single_support(&ss_end, &[0.0; 6], &[0.0; 6])?.x;
             let x0 = relabel(b, &x_heel, d);
             let branch = rear_branch(gait, b.flexions(&x0)[1]);
@@ -113,7 +113,7 @@ fn heuristic(gait: &Gait) -> Result<Vec<f64>> {
                 crate::kinematics::leg::FlexionBranch::SmallestNonNegative,
             )?;
             let theta_rear = b.flexions(&x0)[1] + 0.1;
-            let ds = ds_end_from_chart(gait, qs1, qt1 - qs1, 0.0, theta_rear, d, branch)?;
+            let ds = ds_end_from_chart(gait.biped(), qs1, qt1 - qs1, 0.0, theta_rear, d, branch)?;
             // ds = [q_foot2, q_shin1, q_thigh1, q_trunk]
             let x_ds = b
                 .complete_double_support(

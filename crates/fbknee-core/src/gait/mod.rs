@@ -442,6 +442,8 @@ impl Gait {
 /// record, when asked for, holds real parts).
 pub(crate) struct Ctx<'a, T: Real = f64> {
     pub gait: &'a Gait,
+    /// The gait's biped on the kernel's scalar (`gait.biped()` itself for `f64`).
+    pub biped: &'a Biped<T>,
     pub data: BipedData<T>,
     pub sink: ConstraintSink<T>,
     pub samples: Option<Vec<Sample>>,
@@ -452,10 +454,11 @@ pub(crate) struct Ctx<'a, T: Real = f64> {
 }
 
 impl<'a, T: Real> Ctx<'a, T> {
-    pub fn new(gait: &'a Gait, record: bool) -> Self {
+    pub fn new(gait: &'a Gait, biped: &'a Biped<T>, record: bool) -> Self {
         Ctx {
             gait,
-            data: gait.biped.data(),
+            biped,
+            data: biped.data(),
             sink: ConstraintSink::new(record),
             samples: record.then(Vec::new),
             weights: Vec::with_capacity(64),
@@ -607,7 +610,7 @@ pub(crate) fn fine_grid(fine: Result<GaitEvaluation>) -> (f64, Option<String>) {
 
 /// The independent single-support coordinates `[q_foot2, q_shin1, q_thigh1, q_thigh2,
 /// q_shin2, q_trunk]` of a full vector.
-pub(crate) fn ss_coords<T: Real>(b: &Biped, x: &[T]) -> [T; 6] {
+pub(crate) fn ss_coords<T: Real, B: Real>(b: &Biped<B>, x: &[T]) -> [T; 6] {
     let l = b.layout();
     let [l1, l2] = l.legs;
     [
@@ -622,7 +625,7 @@ pub(crate) fn ss_coords<T: Real>(b: &Biped, x: &[T]) -> [T; 6] {
 
 /// The independent double-support coordinates `[q_foot1, q_foot2, q_shin1, q_thigh1,
 /// q_trunk]` of a full vector.
-pub(crate) fn ds_coords<T: Real>(b: &Biped, x: &[T]) -> [T; 5] {
+pub(crate) fn ds_coords<T: Real, B: Real>(b: &Biped<B>, x: &[T]) -> [T; 5] {
     let l = b.layout();
     let [l1, l2] = l.legs;
     [x[l1.foot], x[l2.foot], x[l1.shin], x[l1.thigh], x[l.trunk]]
@@ -630,7 +633,7 @@ pub(crate) fn ds_coords<T: Real>(b: &Biped, x: &[T]) -> [T; 5] {
 
 /// Relabels a state at the end of a step (legs swap, paper Eq. (33)) and shifts the world
 /// by `-shift` in x (positions only: pass `0` for velocities).
-pub fn relabel<T: Real>(b: &Biped, x: &[T], shift: T) -> Vec<T> {
+pub fn relabel<T: Real, B: Real>(b: &Biped<B>, x: &[T], shift: T) -> Vec<T> {
     let perm = b.layout().swap_permutation();
     let mut y: Vec<T> = perm.iter().map(|&i| x[i]).collect();
     y[b.layout().hip_x] -= shift;

@@ -8,9 +8,11 @@
 use super::gait1::{end_from_chart, Gait1Config};
 use super::gait2::{ds_end_from_chart, heel_from_chart, rear_branch, Gait2Config};
 use super::{initial::initial_guess, relabel, Gait, GaitEvaluation, GaitKind, KernelValues};
-use crate::error::{check_finite, check_len, Result};
+use crate::dynamics::Biped;
+use crate::error::{check_finite, check_len, Error, Result};
 use crate::interrupt::Interrupt;
 use crate::kinematics::leg::FlexionBranch;
+use crate::model::ModelParam;
 use crate::scalar::{Dual, Real};
 use serde::{Deserialize, Serialize};
 use std::sync::{Mutex, OnceLock};
@@ -137,6 +139,27 @@ struct ResidualCache {
     y: Vec<f64>,
     r: Vec<f64>,
     jr: DMatrix<f64>,
+}
+
+/// A gait evaluation's exact derivatives with respect to model parameters
+/// ([`GaitProblem::model_sensitivity`]): `C_W`, the constraints and the residuals at fixed
+/// chart values, each with its derivatives (one column per parameter, in `params` order).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelSensitivity {
+    /// The parameters, in column order.
+    pub params: Vec<ModelParam>,
+    /// `C_W` (as [`GaitEvaluation::criterion`]).
+    pub criterion: f64,
+    /// `d C_W / d p`.
+    pub criterion_gradient: Vec<f64>,
+    /// Constraint values (`<= 0` feasible).
+    pub constraints: Vec<f64>,
+    /// `d g / d p` (constraints × parameters).
+    pub constraint_jacobian: DMatrix<f64>,
+    /// Least-squares residuals (`C_W` is their squared norm).
+    pub residuals: Vec<f64>,
+    /// `d r / d p` (residuals × parameters).
+    pub residual_jacobian: DMatrix<f64>,
 }
 
 impl Clone for GaitProblem {
@@ -314,8 +337,11 @@ impl GaitProblem {
                 Dual::new(y[j] * self.scale[j], num_dual::Derivative::some(e))
             })
             .collect();
+        // The biped cast once per pass (its constants without tangents: a few microseconds
+        // against the pass's milliseconds).
+        let b = self.gait.biped().cast::<Dual<N>>(&[]);
         let e = self
-            .kernel_chart(&z)
+            .kernel_chart(&b, &z)
             .map_err(|e| EvalError::Undefined(e.to_string()))?;
         if e.constraints.len() != self.n_ineq || e.residuals.len() != self.n_res {
             return Err(EvalError::Undefined(
@@ -453,8 +479,8 @@ impl GaitProblem {
     }
 
     /// The gait-1 configuration of chart values `z` (length checked by the caller).
-    fn config1<T: Real>(&self, z: &[T]) -> Result<Gait1Config<T>> {
-        let (end, d) = end_from_chart(&self.gait, z[0], z[1], z[2], z[3])?;
+    fn config1<T: Real>(&self, b: &Biped<T>, z: &[T]) -> Result<Gait1Config<T>> {
+        let (end, d) = end_from_chart(b, z[0], z[1], z[2], z[3])?;
         Ok(Gait1Config {
             end,
             d,
@@ -463,16 +489,15 @@ impl GaitProblem {
         })
     }
 
-    fn config2<T: Real>(&self, z: &[T]) -> Result<Gait2Config<T>> {
-        let g = &self.gait;
-        let (ss_end, d) = heel_from_chart(g, z[19], z[20], z[21], z[22], z[23])?;
-        let (ts, _) = g.leg().max_reach();
+    fn config2<T: Real>(&self, b: &Biped<T>, z: &[T]) -> Result<Gait2Config<T>> {
+        let (ss_end, d) = heel_from_chart(b, z[19], z[20], z[21], z[22], z[23])?;
+        let (ts, _) = b.leg().max_reach();
         let branch = if z[0].re() >= ts {
             FlexionBranch::Flexed
         } else {
             FlexionBranch::Extended
         };
-        let ds_end = ds_end_from_chart(g, z[1], z[2], z[3], z[0], d, branch)?;
+        let ds_end = ds_end_from_chart(b, z[1], z[2], z[3], z[0], d, branch)?;
         Ok(Gait2Config {
             ss_end,
             d,
@@ -488,13 +513,13 @@ impl GaitProblem {
 
     /// The kernel's `(C_W, constraints, residuals)` at chart values `z` on any scalar (no
     /// record): on dual numbers, with their exact derivatives.
-    fn kernel_chart<T: Real>(&self, z: &[T]) -> Result<KernelValues<T>> {
+    fn kernel_chart<T: Real>(&self, b: &Biped<T>, z: &[T]) -> Result<KernelValues<T>> {
         let g = &self.gait;
         check_len("chart", z, g.n_params())?;
         check_finite("chart", &crate::scalar::re_vec(z))?;
         match g.kind() {
-            GaitKind::One => super::gait1::evaluate_kernel(g, &self.config1(z)?),
-            GaitKind::Two => super::gait2::evaluate_kernel(g, &self.config2(z)?),
+            GaitKind::One => super::gait1::evaluate_kernel(g, b, &self.config1(b, z)?),
+            GaitKind::Two => super::gait2::evaluate_kernel(g, b, &self.config2(b, z)?),
         }
     }
 
@@ -503,8 +528,8 @@ impl GaitProblem {
         let g = &self.gait;
         check_len("chart", z, g.n_params())?;
         match g.kind() {
-            GaitKind::One => self.config1(z)?.to_params(g),
-            GaitKind::Two => self.config2(z)?.to_params(g),
+            GaitKind::One => self.config1(g.biped(), z)?.to_params(g),
+            GaitKind::Two => self.config2(g.biped(), z)?.to_params(g),
         }
     }
 
@@ -515,12 +540,12 @@ impl GaitProblem {
         check_finite("chart", z)?;
         match g.kind() {
             GaitKind::One => {
-                let c = self.config1(z)?;
+                let c = self.config1(g.biped(), z)?;
                 let p = if record { c.to_params(g)? } else { Vec::new() };
                 super::gait1::evaluate_config(g, &c, p, record)
             }
             GaitKind::Two => {
-                let c = self.config2(z)?;
+                let c = self.config2(g.biped(), z)?;
                 let p = if record { c.to_params(g)? } else { Vec::new() };
                 super::gait2::evaluate_config(g, &c, p, record)
             }
@@ -530,6 +555,63 @@ impl GaitProblem {
     /// Unscaled bounds of the chart variables.
     pub fn chart_bounds(&self) -> (&[f64], &[f64]) {
         (&self.lower, &self.upper)
+    }
+
+    /// `C_W`, the constraints and the residuals at chart values `z` with their exact
+    /// derivatives with respect to the model parameters `params` (at most
+    /// [`ModelParam::ALL`]'s count, none twice; four-bar ones only for a four-bar knee),
+    /// the chart held fixed: the same joint-space step (stance shin, flexions, trunk,
+    /// mid-step angles, end velocities) on a changed robot, so a changed linkage moves the
+    /// hip, the step length and every torque. One pass of the kernel on a biped cast with
+    /// the parameters seeded ([`Biped::cast`]).
+    pub fn model_sensitivity(&self, z: &[f64], params: &[ModelParam]) -> Result<ModelSensitivity> {
+        const P: usize = ModelParam::ALL.len();
+        if params.len() > P {
+            return Err(Error::invalid(
+                "params",
+                params.len() as f64,
+                format!("at most {P} model parameters"),
+            ));
+        }
+        let four_bar = self.gait.biped().knee().four_bar().is_some();
+        for (i, p) in params.iter().enumerate() {
+            if params[..i].contains(p) {
+                return Err(Error::invalid(p.name(), 0.0, "listed twice"));
+            }
+            if p.is_four_bar() && !four_bar {
+                return Err(Error::invalid(
+                    p.name(),
+                    p.value(self.gait.biped().model()),
+                    "a revolute knee has no four-bar to differentiate with respect to",
+                ));
+            }
+        }
+        let b = self.gait.biped().cast::<Dual<P>>(params);
+        let zt: Vec<Dual<P>> = crate::scalar::lift_vec(z);
+        let e = self.kernel_chart(&b, &zt)?;
+        let k = params.len();
+        let grad = |x: &Dual<P>| (0..k).map(|j| x.tangent(j)).collect::<Vec<f64>>();
+        let jac = |v: &[Dual<P>]| DMatrix::from_fn(v.len(), k, |i, j| v[i].tangent(j));
+        let out = ModelSensitivity {
+            params: params.to_vec(),
+            criterion: e.criterion.re(),
+            criterion_gradient: grad(&e.criterion),
+            constraints: crate::scalar::re_vec(&e.constraints),
+            constraint_jacobian: jac(&e.constraints),
+            residuals: crate::scalar::re_vec(&e.residuals),
+            residual_jacobian: jac(&e.residuals),
+        };
+        if out
+            .criterion_gradient
+            .iter()
+            .chain(out.constraint_jacobian.iter())
+            .any(|v| !v.is_finite())
+        {
+            return Err(Error::NotFinite {
+                what: "model-parameter derivatives".into(),
+            });
+        }
+        Ok(out)
     }
 }
 

@@ -27,7 +27,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::math::{angle_of_v, cross, lift2, perp, u, v, Vec2, V2};
+use crate::math::{angle_of_v, cross, perp, u, v, Vec2, V2};
 use crate::model::{KneeKind, KneeParams, MotorPlace};
 use crate::scalar::Real;
 
@@ -240,16 +240,20 @@ impl<T: Real> MotorState<T> {
 pub type MotorForm = [f64; 4];
 
 /// A four-bar knee: lengths, topology, assembly branch and motor place.
+///
+/// The lengths are of the kernel's scalar: `f64` (built from a model, where every analysis
+/// lives), or cast to a dual number ([`FourBar::cast`]) for derivatives with respect to the
+/// lengths themselves; topology, branch and motor place are discrete.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct FourBar {
+pub struct FourBar<T: Real = f64> {
     /// Shin bar AB (m).
-    pub a: f64,
+    pub a: T,
     /// Moving bar at B (m).
-    pub b: f64,
+    pub b: T,
     /// Thigh bar CD (m).
-    pub c: f64,
+    pub c: T,
     /// Moving bar at A (m).
-    pub d: f64,
+    pub d: T,
     /// Topology.
     pub kind: FourBarKind,
     /// Motor place.
@@ -259,6 +263,150 @@ pub struct FourBar {
     /// The usable range of `cached_motor`, computed once at construction.
     #[serde(skip)]
     cached_range: Option<(MotorPlace, f64, f64)>,
+}
+
+impl<T: Real> FourBar<T> {
+    /// This four-bar with its lengths cast by `f` (to a dual number: constants, or seeded as
+    /// variables for derivatives with respect to the lengths).
+    pub fn map<U: Real>(&self, f: impl Fn(T) -> U) -> FourBar<U> {
+        FourBar {
+            a: f(self.a),
+            b: f(self.b),
+            c: f(self.c),
+            d: f(self.d),
+            kind: self.kind,
+            motor: self.motor,
+            branch: self.branch,
+            cached_range: self.cached_range,
+        }
+    }
+
+    /// Whether no length carries a tangent (always for `f64`).
+    pub fn lengths_constant(&self) -> bool {
+        [self.a, self.b, self.c, self.d]
+            .iter()
+            .all(Real::is_constant)
+    }
+
+    fn point_a(&self) -> V2<T> {
+        V2::new(self.a * T::cst(-0.5), T::zero())
+    }
+
+    fn point_b(&self) -> V2<T> {
+        V2::new(self.a * T::cst(0.5), T::zero())
+    }
+
+    /// `A' = A - s_c c u(theta)`: the centre of the second circle.
+    fn a_prime(&self, theta: T) -> V2<T> {
+        self.point_a() - u(theta) * (self.c * T::cst(self.kind.sign()))
+    }
+
+    /// The linear form of the motor's joint variable in `(q_shin, q_thigh, q_b, q_d)`.
+    pub fn motor_form(&self) -> MotorForm {
+        let crossed = self.kind == FourBarKind::Crossed;
+        match self.motor {
+            MotorPlace::ShinB => [-1.0, 0.0, 1.0, 0.0],
+            MotorPlace::ShinA => [-1.0, 0.0, 0.0, 1.0],
+            // The bar ending at C is the `b` bar when crossed, the `d` bar when open.
+            MotorPlace::ThighC if crossed => [0.0, -1.0, 1.0, 0.0],
+            MotorPlace::ThighC => [0.0, -1.0, 0.0, 1.0],
+            MotorPlace::ThighD if crossed => [0.0, -1.0, 0.0, 1.0],
+            MotorPlace::ThighD => [0.0, -1.0, 1.0, 0.0],
+            MotorPlace::Flexion => [-1.0, 1.0, 0.0, 0.0],
+        }
+    }
+
+    /// The lengths' real parts: the `f64` four-bar every analysis and iteration runs on.
+    pub fn re(&self) -> FourBar {
+        self.map(|x| x.re())
+    }
+
+    /// The free end of the `b` bar on branch `s`, or `None` where the circles do not meet.
+    fn free_end(&self, theta: T, s: f64) -> Option<V2<T>> {
+        let p1 = self.point_b();
+        let delta = self.a_prime(theta) - p1;
+        let l = delta.norm();
+        if l.re() < 1e-300 {
+            return None;
+        }
+        let e = delta / l;
+        let x = (l * l + self.b * self.b - self.d * self.d) / (T::cst(2.0) * l);
+        let h2 = self.b * self.b - x * x;
+        if h2.re() < 0.0 {
+            return None;
+        }
+        Some(p1 + e * x + perp(&e) * (T::cst(s) * h2.sqrt()))
+    }
+
+    /// Solves the knee at flexion `theta` on its branch: bar angles, points, and first and
+    /// second derivatives with respect to `theta`.
+    pub fn pose(&self, theta: T) -> Result<FourBarPose<T>> {
+        if !theta.re().is_finite() {
+            return Err(Error::NotFinite {
+                what: "theta".into(),
+            });
+        }
+        let x = self
+            .free_end(theta, self.branch)
+            .ok_or_else(|| Error::cannot_assemble(theta.re()))?;
+        let pa = self.point_a();
+        let pb = self.point_b();
+        let phi_b = angle_of_v(&(x - pb));
+        let phi_d = angle_of_v(&(x - self.a_prime(theta)));
+        let (ub, ud) = (u(phi_b), u(phi_d));
+        let (vb, vd) = (v(phi_b), v(phi_d));
+        let sc = self.kind.sign();
+        let (b, d) = (self.b, self.d);
+        // dG/dphi = [-b u_b | d u_d];  dG/dtheta = s_c c v(theta).
+        let det = cross(&(ub * -b), &(ud * d));
+        if det.re().abs() < 1e-14 * self.b.re() * self.d.re() {
+            return Err(Error::Singular {
+                what: format!("four-bar bars parallel at theta = {}", theta.re()),
+            });
+        }
+        let solve = |rhs: V2<T>| -> [T; 2] {
+            let c0 = ub * -b;
+            let c1 = ud * d;
+            [cross(&rhs, &c1) / det, cross(&c0, &rhs) / det]
+        };
+        let dphi = solve(v(theta) * (self.c * T::cst(-sc)));
+        // Second derivative: [-b u_b | d u_d] phi'' = b v_b phi_b'² - d v_d phi_d'² + s_c c u(theta).
+        let ddphi = solve(
+            vb * (b * dphi[0] * dphi[0]) - vd * (d * dphi[1] * dphi[1])
+                + u(theta) * (self.c * T::cst(sc)),
+        );
+        let half_c = self.c * T::cst(0.5);
+        let sc_half_c = half_c * T::cst(sc);
+        let k_t = pb + vb * b + u(theta) * sc_half_c;
+        let dk_t = ub * (-b * dphi[0]) + v(theta) * sc_half_c;
+        let ddk_t = vb * (-b * dphi[0] * dphi[0]) + ub * (-b * ddphi[0]) - u(theta) * sc_half_c;
+        Ok(FourBarPose {
+            theta,
+            phi_b,
+            phi_d,
+            dphi,
+            ddphi,
+            a_point: pa,
+            b_point: pb,
+            c_point: k_t - u(theta) * half_c,
+            d_point: k_t + u(theta) * half_c,
+            k_t,
+            dk_t,
+            ddk_t,
+            kind: self.kind,
+        })
+    }
+
+    /// The motor's joint variable and its `theta`-derivatives at a solved pose.
+    pub fn motor_of_pose(&self, p: &FourBarPose<T>) -> MotorState<T> {
+        // In the shin frame q_shin = 0, q_thigh = theta, q_b = phi_b, q_d = phi_d.
+        let f = self.motor_form().map(T::cst);
+        MotorState {
+            angle: f[1] * p.theta + f[2] * p.phi_b + f[3] * p.phi_d,
+            d1: f[1] + f[2] * p.dphi[0] + f[3] * p.dphi[1],
+            d2: f[2] * p.ddphi[0] + f[3] * p.ddphi[1],
+        }
+    }
 }
 
 impl FourBar {
@@ -332,19 +480,6 @@ impl FourBar {
             .unwrap_or_else(|_| unreachable!("Table 1 four-bar assembles"))
     }
 
-    fn point_a(&self) -> Vec2 {
-        Vec2::new(-0.5 * self.a, 0.0)
-    }
-
-    fn point_b(&self) -> Vec2 {
-        Vec2::new(0.5 * self.a, 0.0)
-    }
-
-    /// `A' = A - s_c c u(theta)`: the centre of the second circle.
-    fn a_prime<T: Real>(&self, theta: T) -> V2<T> {
-        lift2::<T>(&self.point_a()) - u(theta) * T::cst(self.kind.sign() * self.c)
-    }
-
     /// Normalised discriminant `h² / b²` of the circle intersection: positive where the
     /// knee assembles, zero at an assembly limit.
     pub fn discriminant(&self, theta: f64) -> f64 {
@@ -356,83 +491,6 @@ impl FourBar {
         }
         let x = (l * l + self.b * self.b - self.d * self.d) / (2.0 * l);
         (self.b * self.b - x * x) / (self.b * self.b)
-    }
-
-    /// The free end of the `b` bar on branch `s`, or `None` where the circles do not meet.
-    fn free_end<T: Real>(&self, theta: T, s: f64) -> Option<V2<T>> {
-        let p1 = lift2::<T>(&self.point_b());
-        let delta = self.a_prime(theta) - p1;
-        let l = delta.norm();
-        if l.re() < 1e-300 {
-            return None;
-        }
-        let e = delta / l;
-        let x = (l * l + T::cst(self.b * self.b) - T::cst(self.d * self.d)) / (T::cst(2.0) * l);
-        let h2 = T::cst(self.b * self.b) - x * x;
-        if h2.re() < 0.0 {
-            return None;
-        }
-        Some(p1 + e * x + perp(&e) * (T::cst(s) * h2.sqrt()))
-    }
-
-    /// Solves the knee at flexion `theta` on its branch: bar angles, points, and first and
-    /// second derivatives with respect to `theta`.
-    pub fn pose<T: Real>(&self, theta: T) -> Result<FourBarPose<T>> {
-        if !theta.re().is_finite() {
-            return Err(Error::NotFinite {
-                what: "theta".into(),
-            });
-        }
-        let x = self
-            .free_end(theta, self.branch)
-            .ok_or_else(|| Error::cannot_assemble(theta.re()))?;
-        let pa = lift2::<T>(&self.point_a());
-        let pb = lift2::<T>(&self.point_b());
-        let phi_b = angle_of_v(&(x - pb));
-        let phi_d = angle_of_v(&(x - self.a_prime(theta)));
-        let (ub, ud) = (u(phi_b), u(phi_d));
-        let (vb, vd) = (v(phi_b), v(phi_d));
-        let sc = self.kind.sign();
-        let (b, d) = (T::cst(self.b), T::cst(self.d));
-        // dG/dphi = [-b u_b | d u_d];  dG/dtheta = s_c c v(theta).
-        let det = cross(&(ub * T::cst(-self.b)), &(ud * d));
-        if det.re().abs() < 1e-14 * self.b * self.d {
-            return Err(Error::Singular {
-                what: format!("four-bar bars parallel at theta = {}", theta.re()),
-            });
-        }
-        let solve = |rhs: V2<T>| -> [T; 2] {
-            let c0 = ub * T::cst(-self.b);
-            let c1 = ud * d;
-            [cross(&rhs, &c1) / det, cross(&c0, &rhs) / det]
-        };
-        let dphi = solve(v(theta) * T::cst(-sc * self.c));
-        // Second derivative: [-b u_b | d u_d] phi'' = b v_b phi_b'² - d v_d phi_d'² + s_c c u(theta).
-        let ddphi = solve(
-            vb * (b * dphi[0] * dphi[0]) - vd * (d * dphi[1] * dphi[1])
-                + u(theta) * T::cst(sc * self.c),
-        );
-        let half_c = 0.5 * self.c;
-        let k_t = pb + vb * b + u(theta) * T::cst(sc * half_c);
-        let dk_t = ub * (T::cst(-self.b) * dphi[0]) + v(theta) * T::cst(sc * half_c);
-        let ddk_t = vb * (T::cst(-self.b) * dphi[0] * dphi[0]) + ub * (T::cst(-self.b) * ddphi[0])
-            - u(theta) * T::cst(sc * half_c);
-        let half_c = T::cst(half_c);
-        Ok(FourBarPose {
-            theta,
-            phi_b,
-            phi_d,
-            dphi,
-            ddphi,
-            a_point: pa,
-            b_point: pb,
-            c_point: k_t - u(theta) * half_c,
-            d_point: k_t + u(theta) * half_c,
-            k_t,
-            dk_t,
-            ddk_t,
-            kind: self.kind,
-        })
     }
 
     /// The loop residual `G` of a pose (shin frame); zero up to round-off.
@@ -493,32 +551,6 @@ impl FourBar {
                 2 => Grashof::DoubleRocker,
                 _ => Grashof::RockerCrank,
             }
-        }
-    }
-
-    /// The linear form of the motor's joint variable in `(q_shin, q_thigh, q_b, q_d)`.
-    pub fn motor_form(&self) -> MotorForm {
-        let crossed = self.kind == FourBarKind::Crossed;
-        match self.motor {
-            MotorPlace::ShinB => [-1.0, 0.0, 1.0, 0.0],
-            MotorPlace::ShinA => [-1.0, 0.0, 0.0, 1.0],
-            // The bar ending at C is the `b` bar when crossed, the `d` bar when open.
-            MotorPlace::ThighC if crossed => [0.0, -1.0, 1.0, 0.0],
-            MotorPlace::ThighC => [0.0, -1.0, 0.0, 1.0],
-            MotorPlace::ThighD if crossed => [0.0, -1.0, 0.0, 1.0],
-            MotorPlace::ThighD => [0.0, -1.0, 1.0, 0.0],
-            MotorPlace::Flexion => [-1.0, 1.0, 0.0, 0.0],
-        }
-    }
-
-    /// The motor's joint variable and its `theta`-derivatives at a solved pose.
-    pub fn motor_of_pose<T: Real>(&self, p: &FourBarPose<T>) -> MotorState<T> {
-        // In the shin frame q_shin = 0, q_thigh = theta, q_b = phi_b, q_d = phi_d.
-        let f = self.motor_form().map(T::cst);
-        MotorState {
-            angle: f[1] * p.theta + f[2] * p.phi_b + f[3] * p.phi_d,
-            d1: f[1] + f[2] * p.dphi[0] + f[3] * p.dphi[1],
-            d2: f[2] * p.ddphi[0] + f[3] * p.ddphi[1],
         }
     }
 

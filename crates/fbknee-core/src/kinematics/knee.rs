@@ -9,11 +9,11 @@ use crate::math::V2;
 use crate::model::{KneeKind, KneeParams};
 use crate::scalar::Real;
 
-/// A knee of any kind.
+/// A knee of any kind, its constants of the kernel's scalar (see [`FourBar`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Knee {
+pub enum Knee<T: Real = f64> {
     /// A four-bar linkage (crossed or open).
-    FourBar(FourBar),
+    FourBar(FourBar<T>),
     /// A revolute joint: `K_t = K_s`, the motor acts on `theta`.
     Revolute,
 }
@@ -49,6 +49,21 @@ impl Knee {
             _ => Knee::FourBar(FourBar::from_params(k)?),
         })
     }
+}
+
+impl<T: Real> Knee<T> {
+    /// This knee with its constants cast by `f`.
+    pub fn map<U: Real>(&self, f: impl Fn(T) -> U) -> Knee<U> {
+        match self {
+            Knee::FourBar(fb) => Knee::FourBar(fb.map(f)),
+            Knee::Revolute => Knee::Revolute,
+        }
+    }
+
+    /// The `f64` knee of the constants' real parts.
+    pub fn re(&self) -> Knee {
+        self.map(|x| x.re())
+    }
 
     /// The knee's kind.
     pub fn kind(&self) -> KneeKind {
@@ -70,7 +85,7 @@ impl Knee {
     }
 
     /// The four-bar, if this knee is one.
-    pub fn four_bar(&self) -> Option<&FourBar> {
+    pub fn four_bar(&self) -> Option<&FourBar<T>> {
         match self {
             Knee::FourBar(fb) => Some(fb),
             Knee::Revolute => None,
@@ -87,15 +102,19 @@ impl Knee {
 
     /// Solves the knee at flexion `theta`.
     ///
-    /// On a scalar with several tangent directions, the knee is solved on a one-direction
-    /// dual flexion and lifted by the chain rule (everything here is a function of `theta`
-    /// alone): the same tangents as solving it on all directions, at a fraction of the cost.
-    pub fn state<T: Real>(&self, theta: T) -> Result<KneeState<T>> {
+    /// On a scalar with several tangent directions and constant lengths, the knee is
+    /// solved on a one-direction dual flexion and lifted by the chain rule (everything here
+    /// is then a function of `theta` alone): the same tangents as solving it on all
+    /// directions, at a fraction of the cost. Lengths that carry tangents (derivatives with
+    /// respect to the linkage) are solved on all directions.
+    pub fn state(&self, theta: T) -> Result<KneeState<T>> {
         match self {
             Knee::FourBar(fb) => {
-                let p = if T::DIRECTIONS > 1 {
+                let p = if T::DIRECTIONS > 1 && fb.lengths_constant() {
                     let t1 = crate::scalar::Dual::<1>::from_re(theta.re()).derivative(0);
-                    fb.pose(t1)?.lift(&theta)
+                    fb.map(|x| crate::scalar::Dual::<1>::from_re(x.re()))
+                        .pose(t1)?
+                        .lift(&theta)
                 } else {
                     fb.pose(theta)?
                 };

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use super::knee::Knee;
 use crate::error::{Error, Result};
-use crate::math::{angle_of_v, lift2, v, Vec2, V2};
+use crate::math::{angle_of_v, v, V2};
 use crate::model::Model;
 use crate::scalar::Real;
 
@@ -28,16 +28,21 @@ pub enum FlexionBranch {
     SmallestNonNegative,
 }
 
-/// One leg: the knee and the two segment lengths.
+/// One leg: the knee and the two segment lengths, of the kernel's scalar (`f64` from a
+/// model, or cast, see [`LegGeometry::map`]); the flexion of maximum reach and the search
+/// bracket are the `f64` leg's.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LegGeometry {
+pub struct LegGeometry<T: Real = f64> {
     /// The knee.
-    pub knee: Knee,
+    pub knee: Knee<T>,
     /// Shin length ankle → K_s.
-    pub shin: f64,
+    pub shin: T,
     /// Thigh length K_t → hip.
-    pub thigh: f64,
+    pub thigh: T,
     theta_star: f64,
+    /// `theta_star` on the scalar `T`: with the tangents of the argmax of the leg length
+    /// when the leg's constants carry some ([`LegGeometry::with_lifted_reach`]).
+    theta_star_t: T,
     reach: f64,
     /// Bracket of flexions searched by the inverse kinematics.
     range: (f64, f64),
@@ -52,6 +57,7 @@ impl LegGeometry {
             shin: model.shin.length,
             thigh: model.thigh.length,
             theta_star: 0.0,
+            theta_star_t: 0.0,
             reach: 0.0,
             range: (-2.6, 2.6),
         };
@@ -80,33 +86,29 @@ impl LegGeometry {
                 fd = f(d);
             }
         }
-        let ts = 0.5 * (a + b);
+        // Golden section locates the flat maximum only to ~sqrt(eps) (1e-8 rad); Newton on
+        // its defining equation `w . w' = 0` polishes it to round-off, so that theta* moves
+        // smoothly with the four-bar (its derivatives, docs/MODEL.md).
+        let mut ts = 0.5 * (a + b);
+        for _ in 0..4 {
+            let Ok((w, dw, ddw)) = g.hip_to_ankle(ts) else {
+                break;
+            };
+            let (gt, g_theta) = (w.dot(&dw), dw.dot(&dw) + w.dot(&ddw));
+            if g_theta >= 0.0 || gt == 0.0 {
+                break;
+            }
+            let next = ts - gt / g_theta;
+            if (next - ts).abs() > 1e-6 {
+                break;
+            }
+            ts = next;
+        }
         let reach = f(ts).sqrt();
         g.theta_star = ts;
+        g.theta_star_t = ts;
         g.reach = reach;
         Ok(g)
-    }
-
-    /// The flexion of maximum reach `theta*` and the maximum leg length.
-    pub fn max_reach(&self) -> (f64, f64) {
-        (self.theta_star, self.reach)
-    }
-
-    /// `w(theta)` (hip → ankle, shin frame) and its first two `theta`-derivatives.
-    pub fn hip_to_ankle<T: Real>(&self, theta: T) -> Result<(V2<T>, V2<T>, V2<T>)> {
-        let k = self.knee.state(theta)?;
-        let vt = v(theta);
-        let ut = crate::math::u(theta);
-        let thigh = T::cst(self.thigh);
-        let w = lift2::<T>(&Vec2::new(0.0, -self.shin)) - k.k_t - vt * thigh;
-        let dw = -k.dk_t + ut * thigh;
-        let ddw = -k.ddk_t + vt * thigh;
-        Ok((w, dw, ddw))
-    }
-
-    /// Leg length (hip to ankle) at a flexion.
-    pub fn length<T: Real>(&self, theta: T) -> Result<T> {
-        Ok(self.hip_to_ankle(theta)?.0.norm())
     }
 
     /// The flexion giving leg length `len` on a branch, to 1e-14 rad.
@@ -198,34 +200,106 @@ impl LegGeometry {
             },
         }
     }
+}
+
+impl<T: Real> LegGeometry<T> {
+    /// This leg with its constants cast by `f` (the flexion of maximum reach and the
+    /// bracket stay the `f64` leg's).
+    pub fn map<U: Real>(&self, f: impl Fn(T) -> U) -> LegGeometry<U> {
+        LegGeometry {
+            knee: self.knee.map(&f),
+            shin: f(self.shin),
+            thigh: f(self.thigh),
+            theta_star: self.theta_star,
+            theta_star_t: f(self.theta_star_t),
+            reach: self.reach,
+            range: self.range,
+        }
+    }
+
+    /// The flexion of maximum reach on the scalar `T` ([`LegGeometry::max_reach`]'s
+    /// `theta*` with tangents once [`LegGeometry::with_lifted_reach`] has run).
+    pub fn theta_star(&self) -> T {
+        self.theta_star_t
+    }
+
+    /// This leg with `theta*` lifted to `T` by the implicit-function rule on its defining
+    /// equation `w . w' = 0` (the derivative of `|w|² / 2` in the flexion): exact tangents
+    /// in the leg's constants (the four-bar's lengths). A no-op when they carry none.
+    pub fn with_lifted_reach(mut self) -> Result<Self> {
+        let ts = self.theta_star;
+        self.theta_star_t = T::cst(ts);
+        if !self.constants_constant() {
+            let (w, dw, ddw) = self.re().hip_to_ankle(ts)?;
+            let g_theta = dw.dot(&dw) + w.dot(&ddw);
+            let (wt, dwt, _) = self.hip_to_ankle(T::cst(ts))?;
+            if g_theta != 0.0 {
+                self.theta_star_t = T::implicit(ts, &wt.dot(&dwt), g_theta);
+            }
+        }
+        Ok(self)
+    }
+
+    /// The `f64` leg of the constants' real parts (where the iterations run).
+    pub fn re(&self) -> LegGeometry {
+        self.map(|x| x.re())
+    }
+
+    /// The flexion of maximum reach `theta*` and the maximum leg length.
+    pub fn max_reach(&self) -> (f64, f64) {
+        (self.theta_star, self.reach)
+    }
+
+    /// Whether no constant of the leg carries a tangent.
+    fn constants_constant(&self) -> bool {
+        self.shin.is_constant()
+            && self.thigh.is_constant()
+            && self.knee.four_bar().is_none_or(|fb| fb.lengths_constant())
+    }
+
+    /// `w(theta)` (hip → ankle, shin frame) and its first two `theta`-derivatives.
+    pub fn hip_to_ankle(&self, theta: T) -> Result<(V2<T>, V2<T>, V2<T>)> {
+        let k = self.knee.state(theta)?;
+        let vt = v(theta);
+        let ut = crate::math::u(theta);
+        let thigh = self.thigh;
+        let w = V2::new(T::zero(), -self.shin) - k.k_t - vt * thigh;
+        let dw = -k.dk_t + ut * thigh;
+        let ddw = -k.ddk_t + vt * thigh;
+        Ok((w, dw, ddw))
+    }
+
+    /// Leg length (hip to ankle) at a flexion.
+    pub fn length(&self, theta: T) -> Result<T> {
+        Ok(self.hip_to_ankle(theta)?.0.norm())
+    }
 
     /// Inverse kinematics: shin and thigh angles `(q_shin, q_thigh)` placing the ankle at
     /// `ankle` for a hip at `hip`, with the flexion on `branch`.
     ///
     /// Generic over the scalar: the flexion is found in `f64` and lifted to `T` by the
     /// implicit-function rule on `|w(theta)| - |ankle - hip| = 0` (exact tangents).
-    pub fn inverse<T: Real>(
-        &self,
-        hip: V2<T>,
-        ankle: V2<T>,
-        branch: FlexionBranch,
-    ) -> Result<(T, T)> {
+    pub fn inverse(&self, hip: V2<T>, ankle: V2<T>, branch: FlexionBranch) -> Result<(T, T)> {
         let wv = ankle - hip;
         let len = wv.norm();
-        let theta0 = self.flexion_for_length(len.re(), branch)?;
+        let theta0 = self.re().flexion_for_length(len.re(), branch)?;
         let theta = if T::DIRECTIONS == 0 {
             T::cst(theta0)
         } else {
-            // g(theta, len) = |w(theta)| - len: g' = -len', g_theta = w.w'/|w|.
-            let (w0, dw0, _) = self.hip_to_ankle(theta0)?;
+            // g(theta, len) = |w(theta)| - len: g' = -len' (+ the tangents of |w| in the
+            // leg's constants, when they carry some), g_theta = w.w'/|w|.
+            let (w0, dw0, _) = self.re().hip_to_ankle(theta0)?;
             let l0 = w0.norm();
             let slope = if l0 > 0.0 { w0.dot(&dw0) / l0 } else { 0.0 };
             if slope == 0.0 {
                 // A straight leg at full reach: the flexion is not differentiable in the
                 // length there; its tangent is taken as zero (held at theta*).
                 T::cst(theta0)
-            } else {
+            } else if self.constants_constant() {
                 T::implicit(theta0, &(T::cst(l0) - len), slope)
+            } else {
+                let l0 = self.length(T::cst(theta0))?;
+                T::implicit(theta0, &(l0 - len), slope)
             }
         };
         let (w, _, _) = self.hip_to_ankle(theta)?;

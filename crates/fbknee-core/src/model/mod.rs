@@ -7,6 +7,8 @@ pub use file::{
     not_replaceable, parse_json, parse_json_value, read_input, temp_path, write_atomic, Format,
     MAX_INPUT_BYTES,
 };
+mod param;
+pub use param::ModelParam;
 mod validate;
 pub use validate::{
     check_samples, MAX_FRICTION, MAX_GRAVITY, MAX_INERTIA, MAX_JOINT_DEG, MAX_LENGTH, MAX_MASS,
