@@ -581,7 +581,7 @@ fn generalized_forces_are_the_mass_matrix_times_accelerations_plus_bias() {
             let xdd: Vec<f64> = (0..n).map(|_| rng.uniform(-10.0, 10.0)).collect();
             b.compute(&x, &xd, &mut d).unwrap();
             let want = &d.mass_matrix * nalgebra::DVector::from_column_slice(&xdd) + &d.bias;
-            let got = b.generalized_forces(&x, &xd, &xdd);
+            let got = b.generalized_forces(&d, &xd, &xdd);
             let scale = want.amax().max(1.0);
             assert!((got - &want).amax() <= 1e-12 * scale, "{knee:?}");
         }

@@ -207,11 +207,12 @@ impl<T: Real> Biped<T> {
             });
         }
         let mut foot_vy_plus = [[T::zero(); 2]; 2];
+        let t = crate::dynamics::chain::Trig::new(x);
         for (leg, v) in foot_vy_plus.iter_mut().enumerate() {
             let lp = self.leg_points(leg);
             *v = [
-                lp.heel.velocity(x, &xd_plus).y,
-                lp.toe.velocity(x, &xd_plus).y,
+                lp.heel.velocity(&t, &xd_plus).y,
+                lp.toe.velocity(&t, &xd_plus).y,
             ];
         }
         for &c in leaving {

@@ -192,6 +192,9 @@ pub struct BipedData<T: Real = f64> {
     pub loop_jacobian: DMatrix<T>,
     /// `J̇_loop ẋ`.
     pub loop_bias: DVector<T>,
+    /// The sin/cos table of the positions last computed ([`Biped::compute`],
+    /// [`Biped::compute_constraints`]): the chains of that state read it.
+    pub trig: Trig<T>,
 }
 
 /// A ground contact of one foot (SPEC §6).
@@ -245,22 +248,6 @@ impl Biped {
             .unwrap_or_else(|_| unreachable!("built-in model is valid"))
     }
 
-    /// Writes a contact's Jacobian rows (from `row`) and `J̇ ẋ` entries.
-    ///
-    /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
-    pub fn contact_into(
-        &self,
-        c: Contact,
-        x: &[f64],
-        xd: &[f64],
-        jac: &mut DMatrix<f64>,
-        jdxd: &mut DVector<f64>,
-        row: usize,
-    ) {
-        self.assert_len("x", x);
-        self.contact_into_trig(c, &Trig::new(x), xd, jac, jdxd, row);
-    }
-
     /// A contact's Jacobian and `J̇ ẋ` (allocating).
     ///
     /// Panics unless `x` has [`Biped::n`] entries (check with [`Biped::check_state`]).
@@ -271,7 +258,7 @@ impl Biped {
         xd: &[f64],
     ) -> (DMatrix<f64>, DVector<f64>) {
         self.assert_len("x", x);
-        self.contact_jacobian_trig(c, &Trig::new(x), xd)
+        self.contact_rows(c, &Trig::new(x), xd)
     }
 
     /// A contact's constraint value: the constrained point's world position (and foot angle).
@@ -320,9 +307,10 @@ impl Biped {
     pub fn com_velocity(&self, x: &[f64], xd: &[f64]) -> Vec2 {
         self.assert_len("x", x);
         self.assert_len("xd", xd);
+        let t = Trig::new(x);
         let mut s = Vec2::zeros();
         for b in &self.bodies {
-            s += b.com.velocity(x, xd) * b.mass;
+            s += b.com.velocity(&t, xd) * b.mass;
         }
         s / self.total_mass
     }
@@ -350,10 +338,11 @@ impl Biped {
     pub fn angular_momentum(&self, x: &[f64], xd: &[f64], p: Vec2) -> f64 {
         self.assert_len("x", x);
         self.assert_len("xd", xd);
+        let t = Trig::new(x);
         let mut l = 0.0;
         for b in &self.bodies {
             let r = b.com.position(x) - p;
-            let vc = b.com.velocity(x, xd);
+            let vc = b.com.velocity(&t, xd);
             l += b.mass * crate::math::cross(&r, &vc);
             if let Some(k) = b.angle {
                 l += b.inertia * xd[k];
@@ -648,6 +637,7 @@ impl<T: Real> Biped<T> {
             actuation: DMatrix::zeros(n, 6),
             loop_jacobian: DMatrix::zeros(self.n_loop(), n),
             loop_bias: DVector::zeros(self.n_loop()),
+            trig: Trig::new(&[]),
         }
     }
 
@@ -672,35 +662,26 @@ impl<T: Real> Biped<T> {
         );
     }
 
-    /// Fills `data` with `A(x)`, `h(x, ẋ)`, gravity, `D_Gamma`, `J_loop`, `J̇_loop ẋ`.
+    /// Fills `data` with `A(x)`, `h(x, ẋ)`, gravity, `D_Gamma`, `J_loop`, `J̇_loop ẋ` and
+    /// the sin/cos table of `x`.
     pub fn compute(&self, x: &[T], xd: &[T], data: &mut BipedData<T>) -> Result<()> {
-        self.compute_with_trig(x, xd, data).map(|_| ())
-    }
-
-    /// [`Biped::compute`], handing back the [`Trig`] table of `x` it used (for the
-    /// contacts of the same state).
-    pub(crate) fn compute_with_trig(
-        &self,
-        x: &[T],
-        xd: &[T],
-        data: &mut BipedData<T>,
-    ) -> Result<Trig<T>> {
         self.check_state("x", x)?;
         self.check_state("xd", xd)?;
-        let t = Trig::new(x);
-        self.compute_trig(&t, xd, data);
-        Ok(t)
+        self.compute_unchecked(x, xd, data);
+        Ok(())
     }
 
     /// [`Biped::compute`] without argument checks (sizes are `debug_assert`ed).
     pub fn compute_unchecked(&self, x: &[T], xd: &[T], data: &mut BipedData<T>) {
         debug_assert_eq!(x.len(), self.n());
-        self.compute_trig(&Trig::new(x), xd, data);
+        data.trig = Trig::new(x);
+        self.fill(xd, data);
     }
 
-    /// [`Biped::compute_unchecked`] from the [`Trig`] table of `x`.
-    pub(crate) fn compute_trig(&self, t: &Trig<T>, xd: &[T], data: &mut BipedData<T>) {
+    /// The mass matrix, bias, loops and actuation of `data` at the positions of its table.
+    fn fill(&self, xd: &[T], data: &mut BipedData<T>) {
         debug_assert_eq!(xd.len(), self.n());
+        let t = &data.trig;
         let g = self.model.gravity;
         data.mass_matrix.fill(T::zero());
         data.bias.fill(T::zero());
@@ -719,20 +700,26 @@ impl<T: Real> Biped<T> {
                 data.mass_matrix[(k, k)] += b.inertia;
             }
         }
-        self.loops_into_trig(t, xd, &mut data.loop_jacobian, &mut data.loop_bias);
+        self.loops_into(t, xd, &mut data.loop_jacobian, &mut data.loop_bias);
         self.actuation_into(&mut data.actuation);
     }
 
-    /// `A(x) ẍ + h(x, ẋ)` (n) without forming `A`: per body, its mass times `J^T` of its
-    /// CoM's acceleration plus gravity, and its inertia times its angular acceleration (the
-    /// right-hand side of every inverse dynamics; `O(terms)` per body instead of the mass
-    /// matrix's `O(terms²)`). `t` is the [`Trig`] table of `x`.
-    pub(crate) fn generalized_forces_trig(&self, t: &Trig<T>, xd: &[T], xdd: &[T]) -> DVector<T> {
+    /// `A(x) ẍ + h(x, ẋ)` (n), the generalised forces of the unconstrained tree along a
+    /// motion, at the positions of `data`'s table ([`Biped::compute`] or
+    /// [`Biped::compute_constraints`] at `x`), without forming `A`: per body, its mass
+    /// times `J^T` of its CoM's acceleration plus gravity, and its inertia times its angular
+    /// acceleration (the right-hand side of every inverse dynamics; `O(terms)` per body
+    /// instead of the mass matrix's `O(terms²)`).
+    ///
+    /// Panics unless `xd`, `xdd` have [`Biped::n`] entries.
+    pub fn generalized_forces(&self, data: &BipedData<T>, xd: &[T], xdd: &[T]) -> DVector<T> {
+        self.assert_len("xd", xd);
+        self.assert_len("xdd", xdd);
         let g = self.model.gravity;
         let mut f = DVector::zeros(self.n());
         for b in &self.bodies {
             b.com
-                .add_point_force(b.mass, g, t, xd, xdd, f.as_mut_slice());
+                .add_point_force(b.mass, g, &data.trig, xd, xdd, f.as_mut_slice());
             if let Some(k) = b.angle {
                 f[k] += b.inertia * xdd[k];
             }
@@ -740,40 +727,24 @@ impl<T: Real> Biped<T> {
         f
     }
 
-    /// `A(x) ẍ + h(x, ẋ)`, the generalised forces of the unconstrained tree along a motion
-    /// (see [`Biped::compute`] for `A` and `h`).
-    ///
-    /// Panics unless `x`, `xd`, `xdd` have [`Biped::n`] entries (check with [`Biped::check_state`]).
-    pub fn generalized_forces(&self, x: &[T], xd: &[T], xdd: &[T]) -> DVector<T> {
-        self.assert_len("x", x);
-        self.assert_len("xd", xd);
-        self.assert_len("xdd", xdd);
-        self.generalized_forces_trig(&Trig::new(x), xd, xdd)
-    }
-
     /// The loop and actuation parts of [`Biped::compute`] (`J_loop`, `J̇_loop ẋ`,
-    /// `D_Gamma`), from the [`Trig`] table of `x`: what the inverse dynamics need besides
+    /// `D_Gamma`) and the sin/cos table of `x`: what the inverse dynamics need besides
     /// [`Biped::generalized_forces`].
-    pub(crate) fn compute_constraints_trig(&self, t: &Trig<T>, xd: &[T], data: &mut BipedData<T>) {
-        self.loops_into_trig(t, xd, &mut data.loop_jacobian, &mut data.loop_bias);
+    pub fn compute_constraints(&self, x: &[T], xd: &[T], data: &mut BipedData<T>) -> Result<()> {
+        self.check_state("x", x)?;
+        self.check_state("xd", xd)?;
+        data.trig = Trig::new(x);
+        self.loops_into(&data.trig, xd, &mut data.loop_jacobian, &mut data.loop_bias);
         self.actuation_into(&mut data.actuation);
+        Ok(())
     }
 
-    /// Writes the loop Jacobian rows (from row 0) and `J̇_loop ẋ` into `jac`, `jdxd`.
-    pub fn loops_into(&self, x: &[T], xd: &[T], jac: &mut DMatrix<T>, jdxd: &mut DVector<T>) {
-        self.loops_into_trig(&Trig::new(x), xd, jac, jdxd);
-    }
-
-    pub(crate) fn loops_into_trig(
-        &self,
-        t: &Trig<T>,
-        xd: &[T],
-        jac: &mut DMatrix<T>,
-        jdxd: &mut DVector<T>,
-    ) {
+    /// Writes the loop Jacobian rows (from row 0) and `J̇_loop ẋ` into `jac`, `jdxd`, from
+    /// the sin/cos table of the positions.
+    pub fn loops_into(&self, t: &Trig<T>, xd: &[T], jac: &mut DMatrix<T>, jdxd: &mut DVector<T>) {
         for (i, l) in self.loops.iter().enumerate() {
-            l.jacobian_into_trig(t, jac, 2 * i);
-            let jd = l.jdot_xd_trig(t, xd);
+            l.jacobian_into(t, jac, 2 * i);
+            let jd = l.jdot_xd(t, xd);
             jdxd[2 * i] = jd.x;
             jdxd[2 * i + 1] = jd.y;
         }
@@ -817,8 +788,9 @@ impl<T: Real> Biped<T> {
         }
     }
 
-    /// [`Biped::contact_into`] from the [`Trig`] table of `x` (the same values).
-    pub(crate) fn contact_into_trig(
+    /// Writes a contact's Jacobian rows (from `row`) and `J̇ ẋ` entries, from the sin/cos
+    /// table of the positions.
+    pub fn contact_into(
         &self,
         c: Contact,
         t: &Trig<T>,
@@ -828,8 +800,8 @@ impl<T: Real> Biped<T> {
         row: usize,
     ) {
         let (chain, flat) = self.contact_chain(c);
-        chain.jacobian_into_trig(t, jac, row);
-        let jd = chain.jdot_xd_trig(t, xd);
+        chain.jacobian_into(t, jac, row);
+        let jd = chain.jdot_xd(t, xd);
         jdxd[row] = jd.x;
         jdxd[row + 1] = jd.y;
         if flat {
@@ -841,16 +813,12 @@ impl<T: Real> Biped<T> {
         }
     }
 
-    /// [`Biped::contact_jacobian`] from the [`Trig`] table of `x`.
-    pub(crate) fn contact_jacobian_trig(
-        &self,
-        c: Contact,
-        t: &Trig<T>,
-        xd: &[T],
-    ) -> (DMatrix<T>, DVector<T>) {
+    /// A contact's Jacobian and `J̇ ẋ` from the sin/cos table of the positions (the
+    /// kernel's; [`Biped::contact_jacobian`] is its `f64` form at a state).
+    pub fn contact_rows(&self, c: Contact, t: &Trig<T>, xd: &[T]) -> (DMatrix<T>, DVector<T>) {
         let mut j = DMatrix::zeros(c.rows(), self.n());
         let mut jd = DVector::zeros(c.rows());
-        self.contact_into_trig(c, t, xd, &mut j, &mut jd, 0);
+        self.contact_into(c, t, xd, &mut j, &mut jd, 0);
         (j, jd)
     }
 
@@ -866,9 +834,10 @@ impl<T: Real> Biped<T> {
         self.assert_len("x", x);
         self.assert_len("xd", xd);
         self.assert_len("xdd", xdd);
+        let t = Trig::new(x);
         let mut s = V2::zeros();
         for b in &self.bodies {
-            s += b.com.acceleration(x, xd, xdd) * b.mass;
+            s += b.com.acceleration(&t, xd, xdd) * b.mass;
         }
         s / self.total_mass
     }
@@ -879,9 +848,10 @@ impl<T: Real> Biped<T> {
     pub fn kinetic_energy(&self, x: &[T], xd: &[T]) -> T {
         self.assert_len("x", x);
         self.assert_len("xd", xd);
+        let tr = Trig::new(x);
         let mut t = T::zero();
         for b in &self.bodies {
-            let vc = b.com.velocity(x, xd);
+            let vc = b.com.velocity(&tr, xd);
             t += b.mass * T::cst(0.5) * vc.norm_squared();
             if let Some(k) = b.angle {
                 t += b.inertia * T::cst(0.5) * xd[k] * xd[k];

@@ -172,30 +172,9 @@ impl<T: Real> Chain<T> {
         p
     }
 
-    /// Velocity `J ẋ`.
-    pub fn velocity(&self, x: &[T], xd: &[T]) -> V2<T> {
-        let mut p = match self.hip {
-            Some((ix, iy)) => V2::new(xd[ix], xd[iy]),
-            None => V2::zeros(),
-        };
-        for &(k, r) in self.terms() {
-            p += rot_t(x[k], &perp(&r)) * xd[k];
-        }
-        p
-    }
-
-    /// `J̇ ẋ = -sum_k q̇_k² R(q_k) r_k`.
-    pub fn jdot_xd(&self, x: &[T], xd: &[T]) -> V2<T> {
-        self.jdot_xd_with(|k, r| rot_t(x[k], r), xd)
-    }
-
-    /// Acceleration `J ẍ + J̇ ẋ`.
-    pub fn acceleration(&self, x: &[T], xd: &[T], xdd: &[T]) -> V2<T> {
-        self.velocity(x, xdd) + self.jdot_xd(x, xd)
-    }
-
-    /// Velocity `J ẋ` from a [`Trig`] table of `x`.
-    pub fn velocity_trig(&self, t: &Trig<T>, xd: &[T]) -> V2<T> {
+    /// Velocity `J ẋ`, from the [`Trig`] table of the positions (the table belongs to the
+    /// state: [`crate::dynamics::BipedData::trig`], or `Trig::new(x)`).
+    pub fn velocity(&self, t: &Trig<T>, xd: &[T]) -> V2<T> {
         let mut p = match self.hip {
             Some((ix, iy)) => V2::new(xd[ix], xd[iy]),
             None => V2::zeros(),
@@ -206,9 +185,9 @@ impl<T: Real> Chain<T> {
         p
     }
 
-    /// Acceleration `J ẍ + J̇ ẋ` from a [`Trig`] table of `x` (one pass over the terms:
-    /// `R(q_k) r_k = -perp(R(q_k) perp(r_k))`).
-    pub fn acceleration_trig(&self, t: &Trig<T>, xd: &[T], xdd: &[T]) -> V2<T> {
+    /// Acceleration `J ẍ + J̇ ẋ`, from the [`Trig`] table of the positions (one pass over
+    /// the terms: `R(q_k) r_k = -perp(R(q_k) perp(r_k))`).
+    pub fn acceleration(&self, t: &Trig<T>, xd: &[T], xdd: &[T]) -> V2<T> {
         let mut p = match self.hip {
             Some((ix, iy)) => V2::new(xdd[ix], xdd[iy]),
             None => V2::zeros(),
@@ -220,19 +199,15 @@ impl<T: Real> Chain<T> {
         p
     }
 
-    /// [`Chain::jdot_xd`] from a [`Trig`] table of `x`.
-    pub fn jdot_xd_trig(&self, t: &Trig<T>, xd: &[T]) -> V2<T> {
+    /// `J̇ ẋ = -sum_k q̇_k² R(q_k) r_k`, from the [`Trig`] table of the positions.
+    pub fn jdot_xd(&self, t: &Trig<T>, xd: &[T]) -> V2<T> {
         self.jdot_xd_with(|k, r| t.rot(k, r), xd)
     }
 
-    /// [`Chain::jacobian_into`] from a [`Trig`] table of `x`.
-    pub fn jacobian_into_trig(&self, t: &Trig<T>, jac: &mut DMatrix<T>, row: usize) {
+    /// Writes the 2×n Jacobian into rows `row`, `row + 1` of `jac` (other columns zeroed),
+    /// from the [`Trig`] table of the positions.
+    pub fn jacobian_into(&self, t: &Trig<T>, jac: &mut DMatrix<T>, row: usize) {
         self.jacobian_with(|k, r| t.rot(k, r), jac, row);
-    }
-
-    /// Writes the 2×n Jacobian into rows `row`, `row + 1` of `jac` (other columns zeroed).
-    pub fn jacobian_into(&self, x: &[T], jac: &mut DMatrix<T>, row: usize) {
-        self.jacobian_with(|k, r| rot_t(x[k], r), jac, row);
     }
 
     fn jdot_xd_with(&self, rot: impl Fn(usize, &V2<T>) -> V2<T>, xd: &[T]) -> V2<T> {
@@ -329,7 +304,7 @@ impl<T: Real> Chain<T> {
     ) {
         // Columns of J: (index, 2-vector).
         let (cols, nc, _) = self.columns(t);
-        let jdxd = self.jdot_xd_trig(t, xd);
+        let jdxd = self.jdot_xd(t, xd);
         let g = V2::new(T::zero(), T::cst(gravity));
         for i in 0..nc {
             let (ki, ci) = cols[i];

@@ -83,11 +83,11 @@ impl<T: Real> Biped<T> {
         contacts: &[Contact],
     ) -> (DMatrix<T>, DVector<T>) {
         self.assert_len("x", x);
-        self.constraint_jacobian_trig(&Trig::new(x), xd, contacts)
+        self.constraint_jacobian_at(&Trig::new(x), xd, contacts)
     }
 
     /// [`Biped::constraint_jacobian`] from the [`Trig`] table of `x`.
-    fn constraint_jacobian_trig(
+    fn constraint_jacobian_at(
         &self,
         t: &Trig<T>,
         xd: &[T],
@@ -97,10 +97,10 @@ impl<T: Real> Biped<T> {
         let m = nl + contacts.iter().map(|c| c.rows()).sum::<usize>();
         let mut j = DMatrix::zeros(m, self.n());
         let mut jd = DVector::zeros(m);
-        self.loops_into_trig(t, xd, &mut j, &mut jd);
+        self.loops_into(t, xd, &mut j, &mut jd);
         let mut row = nl;
         for &c in contacts {
-            self.contact_into_trig(c, t, xd, &mut j, &mut jd, row);
+            self.contact_into(c, t, xd, &mut j, &mut jd, row);
             row += c.rows();
         }
         (j, jd)
@@ -151,7 +151,7 @@ impl<T: Real> Biped<T> {
         }
         // One trig table for both passes (J does not depend on ẋ; J̇ ẋ needs the full ẋ).
         let t = Trig::new(x);
-        let (j, _) = self.constraint_jacobian_trig(&t, xd, contacts);
+        let (j, _) = self.constraint_jacobian_at(&t, xd, contacts);
         if j.nrows() != dep.len() {
             return Err(Error::DimensionMismatch {
                 what: "dependent coordinates".into(),
@@ -167,7 +167,7 @@ impl<T: Real> Biped<T> {
                     .into(),
         };
         // Velocity: J ẋ = 0 with the dependent part zero so far.
-        let vel = self.constraint_rows(contacts, |c| c.velocity_trig(&t, xd), |f| xd[f]);
+        let vel = self.constraint_rows(contacts, |c| c.velocity(&t, xd), |f| xd[f]);
         let mut sol: Vec<T> = vel.iter().map(|v| -*v).collect();
         if !lu.solve(&mut sol) {
             return Err(singular());
@@ -176,7 +176,7 @@ impl<T: Real> Biped<T> {
             xd[i] = sol[k];
         }
         // Acceleration: J ẍ = -J̇ ẋ with the full ẋ (the dependent part of ẍ zero so far).
-        let acc = self.constraint_rows(contacts, |c| c.acceleration_trig(&t, xd, xdd), |f| xdd[f]);
+        let acc = self.constraint_rows(contacts, |c| c.acceleration(&t, xd, xdd), |f| xdd[f]);
         let mut sol: Vec<T> = acc.iter().map(|v| -*v).collect();
         if !lu.solve(&mut sol) {
             return Err(singular());

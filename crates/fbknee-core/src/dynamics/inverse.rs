@@ -157,7 +157,7 @@ impl Biped {
         // Hip = (0, H_p) - ankle1_rel(q): dHip/dq_k = -d ankle1/dq_k.
         let ankle = &self.leg_points(0).ankle;
         let mut ja = DMatrix::zeros(2, n);
-        ankle.jacobian_into(x, &mut ja, 0);
+        ankle.jacobian_into(&data.trig, &mut ja, 0);
         let mut phi = DMatrix::zeros(n, nr);
         for (c, &k) in coords.iter().enumerate() {
             phi[(k, c)] = 1.0;
@@ -166,7 +166,7 @@ impl Biped {
         }
         // Phi_dot qd: only the hip rows, -(J̇ ẋ) of the ankle chain with the foot's rate zero
         // (the stance foot does not move; its angle is not in the chain anyway).
-        let jd = ankle.jdot_xd(x, xd);
+        let jd = ankle.jdot_xd(&data.trig, xd);
         let mut phid_qd = DVector::zeros(n);
         phid_qd[lay.hip_x] = -jd.x;
         phid_qd[lay.hip_y] = -jd.y;
@@ -222,22 +222,12 @@ impl Biped {
 }
 
 impl<T: Real> Biped<T> {
-    /// Checks a motion's sizes and finiteness, fills the loop and actuation parts of `data`
-    /// and returns the [`Trig`] table of `x` (the inverse dynamics' common start; the mass
-    /// matrix is not formed: [`Biped::generalized_forces`] gives `A ẍ + h`).
-    fn constraints_with_trig(
-        &self,
-        x: &[T],
-        xd: &[T],
-        xdd: &[T],
-        data: &mut BipedData<T>,
-    ) -> Result<super::chain::Trig<T>> {
-        self.check_state("x", x)?;
-        self.check_state("xd", xd)?;
+    /// Checks a motion's sizes and finiteness and fills the loop and actuation parts of
+    /// `data` and its sin/cos table (the inverse dynamics' common start; the mass matrix is
+    /// not formed: [`Biped::generalized_forces`] gives `A ẍ + h`).
+    fn start_inverse(&self, x: &[T], xd: &[T], xdd: &[T], data: &mut BipedData<T>) -> Result<()> {
         self.check_state("xdd", xdd)?;
-        let t = super::chain::Trig::new(x);
-        self.compute_constraints_trig(&t, xd, data);
-        Ok(t)
+        self.compute_constraints(x, xd, data)
     }
 
     /// Full-model single-support inverse dynamics: solves
@@ -250,13 +240,13 @@ impl<T: Real> Biped<T> {
         xdd: &[T],
         data: &mut BipedData<T>,
     ) -> Result<SingleSupportForces<T>> {
-        let t = self.constraints_with_trig(x, xd, xdd, data)?;
+        self.start_inverse(x, xd, xdd, data)?;
         let n = self.n();
         let nl = self.n_loop();
-        let (jc, _) = self.contact_jacobian_trig(Contact::Flat(0), &t, xd);
         let d = &*data;
+        let (jc, _) = self.contact_rows(Contact::Flat(0), &d.trig, xd);
         let col = |r: usize, c: usize| system_entry(d, &[jc.rows(0, 3)], r, c);
-        let rhs = self.generalized_forces_trig(&t, xd, xdd);
+        let rhs = self.generalized_forces(d, xd, xdd);
         let z = solve_columns(n, col, rhs, "single-support inverse dynamics")?;
         let torques = [z[0], z[1], z[2], z[3], z[4], z[5]];
         let reaction = [z[6 + nl], z[7 + nl], z[8 + nl]];
@@ -279,7 +269,7 @@ impl<T: Real> Biped<T> {
         rear_toe_fx: T,
         data: &mut BipedData<T>,
     ) -> Result<DoubleSupportForces<T>> {
-        let t = self.constraints_with_trig(x, xd, xdd, data)?;
+        self.start_inverse(x, xd, xdd, data)?;
         if !rear_toe_fx.re().is_finite() {
             return Err(Error::NotFinite {
                 what: "rear_toe_fx".into(),
@@ -287,12 +277,12 @@ impl<T: Real> Biped<T> {
         }
         let n = self.n();
         let nl = self.n_loop();
-        let (jh, _) = self.contact_jacobian_trig(Contact::Heel(0), &t, xd);
-        let (jt, _) = self.contact_jacobian_trig(Contact::Toe(1), &t, xd);
         let d = &*data;
+        let (jh, _) = self.contact_rows(Contact::Heel(0), &d.trig, xd);
+        let (jt, _) = self.contact_rows(Contact::Toe(1), &d.trig, xd);
         // The rear toe's horizontal reaction is prescribed: only its vertical row is unknown.
         let col = |r: usize, c: usize| system_entry(d, &[jh.rows(0, 2), jt.rows(1, 1)], r, c);
-        let rhs = self.generalized_forces_trig(&t, xd, xdd) - jt.row(0).transpose() * rear_toe_fx;
+        let rhs = self.generalized_forces(d, xd, xdd) - jt.row(0).transpose() * rear_toe_fx;
         let z = solve_columns(n, col, rhs, "double-support inverse dynamics")?;
         Ok(DoubleSupportForces {
             torques: [z[0], z[1], z[2], z[3], z[4], z[5]],

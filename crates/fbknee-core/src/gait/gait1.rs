@@ -11,6 +11,7 @@
 
 use super::spline::{simpson_weights, CubicSpline};
 use super::{relabel, ss_coords, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecord};
+use crate::dynamics::chain::Trig;
 use crate::dynamics::{Biped, Contact, State};
 use crate::error::{Error, Result};
 use crate::kinematics::leg::FlexionBranch;
@@ -330,7 +331,7 @@ fn step<T: Real>(
         .push(-h1, "impact", dur, || "impact.heel1_leaves_up".into());
     ctx.sink
         .push(-t1, "impact", dur, || "impact.toe1_leaves_up".into());
-    let approach = b.leg_points(1).sole.velocity(&pre.x, &pre.xd).y;
+    let approach = b.leg_points(1).sole.velocity(&Trig::new(&pre.x), &pre.xd).y;
     ctx.sink
         .push(approach, "impact", dur, || "impact.foot2_approaches".into());
     Ok((integral / d, pre, imp))

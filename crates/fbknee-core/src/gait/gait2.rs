@@ -16,6 +16,7 @@ use super::{
     ds_coords, relabel, ss_coords, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecord,
     HeelStrikeCone,
 };
+use crate::dynamics::chain::Trig;
 use crate::dynamics::{Biped, BipedData, Contact, State};
 use crate::error::{Error, Result};
 use crate::kinematics::leg::FlexionBranch;
@@ -408,7 +409,11 @@ fn step<T: Real>(gait: &Gait, cfg: &Gait2Config<T>, ctx: &mut Ctx<T>) -> Result<
     ctx.sink.push(-toe2_vy, "toe_impact", t_ds, || {
         "toe_impact.toe2_leaves_up".into()
     });
-    let approach = b.leg_points(0).toe.velocity(&pre_toe.x, &pre_toe.xd).y;
+    let approach = b
+        .leg_points(0)
+        .toe
+        .velocity(&Trig::new(&pre_toe.x), &pre_toe.xd)
+        .y;
     ctx.sink.push(approach, "toe_impact", t_ds, || {
         "toe_impact.toe1_approaches".into()
     });
@@ -428,7 +433,11 @@ fn step<T: Real>(gait: &Gait, cfg: &Gait2Config<T>, ctx: &mut Ctx<T>) -> Result<
             ctx.sink.push(fm, "heel_impact", dur, || {
                 "heel_impact.heel2_friction-".into()
             });
-            let approach = b.leg_points(1).heel.velocity(&pre_heel.x, &pre_heel.xd).y;
+            let approach = b
+                .leg_points(1)
+                .heel
+                .velocity(&Trig::new(&pre_heel.x), &pre_heel.xd)
+                .y;
             ctx.sink.push(approach, "heel_impact", dur, || {
                 "heel_impact.heel2_approaches".into()
             });
@@ -436,7 +445,10 @@ fn step<T: Real>(gait: &Gait, cfg: &Gait2Config<T>, ctx: &mut Ctx<T>) -> Result<
         HeelStrike::AtRest => {
             // The landing heel at rest (docs/MODEL.md): the impulses then vanish and the
             // seven rows above hold with equality.
-            let v = b.leg_points(1).heel.velocity(&pre_heel.x, &pre_heel.xd);
+            let v = b
+                .leg_points(1)
+                .heel
+                .velocity(&Trig::new(&pre_heel.x), &pre_heel.xd);
             let sink = &mut ctx.sink;
             sink.push(v.x, "heel_impact", dur, || "heel_impact.heel2_vx+".into());
             sink.push(-v.x, "heel_impact", dur, || "heel_impact.heel2_vx-".into());
