@@ -10,10 +10,16 @@
 //! shares nothing with the others), so the rows are bitwise identical whatever `jobs` is;
 //! they are returned sorted by (gait, knee, speed).
 //!
+//! A sweep may run in a folder (the report layer's journal, one format for every front end):
+//! [`SweepPlan`] / [`SweepFolder`] / [`run_sweep_in_folder`] write `sweep.json`, append each
+//! finished row to `results.jsonl` at once and resume from it, so a sweep started by the
+//! CLI resumes from Python and the other way round.
+//!
 //! [`parse_speeds`] (from [`crate::speed`], re-exported here) reads the speeds of a sweep
 //! from a range (`1.0:4.0:0.2km/h`) or a list (`2.0,2.2,2.4km/h`).
 
 use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 use serde::{Deserialize, Deserializer, Serialize};
@@ -479,4 +485,498 @@ fn run_series(
         rows.push(row);
     }
     Ok(rows)
+}
+
+// ---------------------------------------------------------------------------------------
+// The sweep folder: journal and resume (one format for the CLI and Python).
+
+/// The spec of a sweep folder, written atomically at the start.
+pub const SPEC_FILE: &str = "sweep.json";
+/// The journal of a sweep folder: one JSON row per finished case, appended at once.
+pub const JOURNAL_FILE: &str = "results.jsonl";
+/// The summary of a sweep folder: every case as CSV, written atomically at the end.
+pub const SUMMARY_FILE: &str = "summary.csv";
+
+/// `sweep.json`: the spec, flattened, with the tool's version and the cases.
+#[derive(Debug, Serialize)]
+struct SweepFile<'a> {
+    fbknee_version: &'static str,
+    #[serde(flatten)]
+    spec: &'a SweepSpec,
+    cases: Vec<SweepCase>,
+}
+
+/// A sweep folder checked and read, nothing written yet ([`SweepPlan::prepare`]); its
+/// [`SweepPlan::start`] writes the spec, repairs the journal and opens it.
+///
+/// The folder holds [`SPEC_FILE`], [`JOURNAL_FILE`] (rows in the order they finished; a
+/// killed sweep loses no finished case) and, at the end, [`SUMMARY_FILE`]. Resuming keeps
+/// the journal's rows of the spec's cases (each case once, the first row wins) and runs
+/// only the others, so the journal ends with every case exactly once, whichever front end
+/// started the sweep and whichever resumes it.
+#[derive(Debug)]
+pub struct SweepPlan {
+    dir: PathBuf,
+    spec: SweepSpec,
+    done: Vec<SweepRow>,
+    /// The repair the journal needs, if any.
+    keep: Option<JournalRepair>,
+}
+
+/// How to repair a journal left by a killed run ([`read_journal`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct JournalRepair {
+    /// Bytes of the file to keep (its complete rows).
+    pub keep: u64,
+    /// The last row lacks its newline.
+    pub add_newline: bool,
+    /// The file's length.
+    pub len: u64,
+}
+
+/// A started sweep folder: the journal open for appending ([`SweepFolder::append`], from
+/// any thread), the summary written by [`SweepFolder::finish`].
+#[derive(Debug)]
+pub struct SweepFolder {
+    dir: PathBuf,
+    done: Vec<SweepRow>,
+    note: Option<String>,
+    journal: std::sync::Mutex<Journal>,
+}
+
+/// The journal file and the first error writing it.
+#[derive(Debug)]
+struct Journal {
+    file: std::fs::File,
+    error: Option<std::io::Error>,
+}
+
+impl SweepPlan {
+    /// Refuses to resume a folder that holds no sweep: an [`Error::BadFile`] on `dir`
+    /// unless it has a [`SPEC_FILE`]. Nothing is created.
+    pub fn check_resumable(dir: &Path) -> Result<()> {
+        if dir.join(SPEC_FILE).is_file() {
+            return Ok(());
+        }
+        Err(Error::bad_file(
+            dir,
+            "nothing to resume: no sweep.json; start the sweep without --resume \
+             (resume=False in Python) to start one",
+        ))
+    }
+
+    /// Checks and reads the folder `dir` for `spec` (validated here), writing nothing:
+    /// - `resume`: the folder must hold a sweep ([`SweepPlan::check_resumable`]) run with
+    ///   the same model (but for its knee kind), settings, `starts_gait2` and warm-start
+    ///   rule (the gaits, knees and speeds may differ: only the cases asked for now are run
+    ///   and returned); its journal is read (a missing one is an empty sweep; a last line
+    ///   cut short by a killed run is dropped when the plan starts);
+    /// - not `resume`: the folder must not hold a journal with rows already.
+    ///
+    /// Refusals are [`Error::BadFile`] (or the spec's own error); a file that cannot be
+    /// read is an [`Error::Io`]. The folder itself is created by [`SweepPlan::start`].
+    pub fn prepare(dir: &Path, spec: &SweepSpec, resume: bool) -> Result<SweepPlan> {
+        spec.validate()?;
+        let results = dir.join(JOURNAL_FILE);
+        let mut keep = None;
+        let done = if resume {
+            Self::check_resumable(dir)?;
+            check_same_sweep(&dir.join(SPEC_FILE), spec)?;
+            let (rows, k) = read_journal(&results)?;
+            keep = k;
+            rows
+        } else {
+            if std::fs::metadata(&results).is_ok_and(|m| m.len() > 0) {
+                return Err(Error::bad_file(
+                    &results,
+                    "already exists: add --resume (resume=True in Python) to continue \
+                     that sweep, or choose another folder",
+                ));
+            }
+            Vec::new()
+        };
+        // Rows of this sweep's cases, each once (the first wins).
+        let wanted: std::collections::HashSet<CaseKey> =
+            spec.cases().iter().map(SweepCase::key).collect();
+        let mut seen = std::collections::HashSet::new();
+        let done = done
+            .into_iter()
+            .filter(|r| wanted.contains(&r.key()) && seen.insert(r.key()))
+            .collect();
+        Ok(SweepPlan {
+            dir: dir.to_path_buf(),
+            spec: spec.clone(),
+            done,
+            keep,
+        })
+    }
+
+    /// The rows already done (of the spec's cases, each once).
+    pub fn done(&self) -> &[SweepRow] {
+        &self.done
+    }
+
+    /// Creates the folder if needed, writes [`SPEC_FILE`] atomically, repairs a journal
+    /// left by a killed run (a truncated last line dropped, a missing last newline added)
+    /// and opens the journal for appending. The repair is said in
+    /// [`SweepFolder::note`]. Failures are [`Error::Io`].
+    pub fn start(self) -> Result<SweepFolder> {
+        let io = |p: &Path, e: std::io::Error| Error::io(p, &e);
+        std::fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
+        let results = self.dir.join(JOURNAL_FILE);
+        let file = SweepFile {
+            fbknee_version: env!("CARGO_PKG_VERSION"),
+            spec: &self.spec,
+            cases: self.spec.cases(),
+        };
+        let spec_path = self.dir.join(SPEC_FILE);
+        let mut text = serde_json::to_vec_pretty(&file)
+            .map_err(|e| Error::io(&spec_path, &std::io::Error::other(e)))?;
+        text.push(b'\n');
+        crate::model::write_atomic(&spec_path, &text)?;
+        let mut note = None;
+        if let Some(JournalRepair {
+            keep,
+            add_newline,
+            len,
+        }) = self.keep
+        {
+            use std::io::{Seek, SeekFrom, Write};
+            let mut f = std::fs::OpenOptions::new()
+                .write(true)
+                .open(&results)
+                .map_err(|e| io(&results, e))?;
+            f.set_len(keep).map_err(|e| io(&results, e))?;
+            if add_newline {
+                f.seek(SeekFrom::End(0))
+                    .and_then(|_| f.write_all(b"\n"))
+                    .map_err(|e| io(&results, e))?;
+            }
+            f.sync_all().map_err(|e| io(&results, e))?;
+            note = Some(format!(
+                "{}: {}",
+                results.display(),
+                if add_newline {
+                    "ended without a newline; added it".to_string()
+                } else {
+                    format!(
+                        "dropped a truncated last line ({} bytes) left by an interrupted run",
+                        len - keep
+                    )
+                }
+            ));
+        }
+        let journal = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&results)
+            .map_err(|e| io(&results, e))?;
+        Ok(SweepFolder {
+            dir: self.dir,
+            done: self.done,
+            note,
+            journal: std::sync::Mutex::new(Journal {
+                file: journal,
+                error: None,
+            }),
+        })
+    }
+}
+
+impl SweepFolder {
+    /// The rows already done when the sweep started (pass them to [`run_sweep`] as `done`).
+    pub fn done(&self) -> &[SweepRow] {
+        &self.done
+    }
+
+    /// What the start repaired in the journal, if anything (for the user).
+    pub fn note(&self) -> Option<&str> {
+        self.note.as_deref()
+    }
+
+    /// The journal's path.
+    pub fn journal_path(&self) -> PathBuf {
+        self.dir.join(JOURNAL_FILE)
+    }
+
+    /// Appends `row` to the journal as one line, flushed and fsync'd (from any thread, one
+    /// line at a time). The first failure is kept for [`SweepFolder::finish`], and nothing
+    /// is written after it.
+    pub fn append(&self, row: &SweepRow) {
+        use std::io::Write;
+        let Ok(mut j) = self.journal.lock() else {
+            return;
+        };
+        if j.error.is_some() {
+            return;
+        }
+        let line = match serde_json::to_string(row) {
+            Ok(mut s) => {
+                s.push('\n');
+                s
+            }
+            Err(e) => {
+                j.error = Some(std::io::Error::other(e));
+                return;
+            }
+        };
+        let r = j
+            .file
+            .write_all(line.as_bytes())
+            .and_then(|()| j.file.flush())
+            .and_then(|()| j.file.sync_all());
+        if let Err(e) = r {
+            j.error = Some(e);
+        }
+    }
+
+    /// Writes [`SUMMARY_FILE`] of `rows` atomically and returns its path; then reports
+    /// the journal's first write failure, if any, as an [`Error::Io`] (the summary is
+    /// written either way).
+    pub fn finish(self, rows: &[SweepRow]) -> Result<PathBuf> {
+        let csv = self.dir.join(SUMMARY_FILE);
+        crate::model::write_atomic(&csv, summary_csv(rows).as_bytes())?;
+        let journal = self.journal_path();
+        let error = self
+            .journal
+            .into_inner()
+            .map_err(|_| Error::bad_file(&journal, "the journal's lock was poisoned"))?
+            .error;
+        match error {
+            Some(e) => Err(Error::io(&journal, &e)),
+            None => Ok(csv),
+        }
+    }
+}
+
+/// Runs `spec` in the folder `dir` (the whole journal cycle, as both front ends do):
+/// [`SweepPlan::prepare`], [`SweepPlan::start`], [`run_sweep_interruptible`] with the
+/// journal's rows as done and every new row appended at once (then passed to `on_row`),
+/// and [`SweepFolder::finish`]. Returns the rows of every case of `spec` and the start's
+/// note.
+pub fn run_sweep_in_folder(
+    spec: &SweepSpec,
+    jobs: usize,
+    dir: &Path,
+    resume: bool,
+    on_row: impl Fn(&SweepRow) + Sync,
+    interrupt: Option<&Interrupt>,
+) -> Result<(Vec<SweepRow>, Option<String>)> {
+    let folder = SweepPlan::prepare(dir, spec, resume)?.start()?;
+    let rows = run_sweep_interruptible(
+        spec,
+        jobs,
+        folder.done(),
+        |r| {
+            folder.append(r);
+            on_row(r);
+        },
+        interrupt,
+    )?;
+    let note = folder.note().map(str::to_string);
+    folder.finish(&rows)?;
+    Ok((rows, note))
+}
+
+/// Reads a journal: every complete line is a row; a last line cut short by a killed run
+/// is not (and the [`JournalRepair`] says how to repair the file, `None` when nothing is
+/// due). A missing file is an empty sweep; a complete
+/// line that is not a row is an [`Error::BadFile`] naming the line.
+pub fn read_journal(path: &Path) -> Result<(Vec<SweepRow>, Option<JournalRepair>)> {
+    if std::fs::symlink_metadata(path).is_err() {
+        return Ok((Vec::new(), None));
+    }
+    let bytes = crate::model::read_input(path)?.into_bytes();
+    let mut rows = Vec::new();
+    let mut keep = 0; // bytes of the file to keep
+    let mut add_newline = false;
+    let mut pos = 0;
+    let mut line_no = 0;
+    while pos < bytes.len() {
+        line_no += 1;
+        let (line, next, terminated) = match bytes[pos..].iter().position(|&b| b == b'\n') {
+            Some(i) => (&bytes[pos..pos + i], pos + i + 1, true),
+            None => (&bytes[pos..], bytes.len(), false),
+        };
+        if line.iter().all(u8::is_ascii_whitespace) {
+            if terminated {
+                keep = next;
+            }
+        } else {
+            match serde_json::from_slice::<SweepRow>(line) {
+                Ok(r) => {
+                    rows.push(r);
+                    keep = next;
+                    add_newline = !terminated;
+                }
+                Err(_) if !terminated => {}
+                Err(e) => {
+                    return Err(Error::BadFile {
+                        path: format!("{}:{line_no}", path.display()),
+                        message: format!("not a sweep result: {e}"),
+                    })
+                }
+            }
+        }
+        pos = next;
+    }
+    let repair = (keep < bytes.len() || add_newline).then_some(JournalRepair {
+        keep: keep as u64,
+        add_newline,
+        len: bytes.len() as u64,
+    });
+    Ok((rows, repair))
+}
+
+/// On resume, the folder's sweep must have been run with the same model (but for its
+/// knee kind, which each of the sweep's knees overrides), settings, `starts_gait2` and
+/// warm-start rule. A `sweep.json` that cannot be parsed, or is not a sweep's (as this
+/// version reads it, fields added since taking their defaults), is an [`Error::BadFile`].
+fn check_same_sweep(path: &Path, spec: &SweepSpec) -> Result<()> {
+    use serde_json::Value;
+    let text = crate::model::read_input(path)?;
+    let old: Value = serde_json::from_str(&text)
+        .map_err(|e| Error::bad_file(path, format!("not valid JSON: {e}")))?;
+    if let Err(e) = crate::model::parse_json_value::<SweepSpec>(&old) {
+        return Err(Error::bad_file(
+            path,
+            format!(
+                "not the sweep.json of a sweep ({e}): nothing to resume; choose another \
+                 folder"
+            ),
+        ));
+    }
+    let new = serde_json::to_value(spec).map_err(|e| Error::bad_file(path, e.to_string()))?;
+    for field in ["model", "settings", "starts_gait2", "warm_start"] {
+        let (mut a, mut b) = (with_defaults(field, &old[field]), new[field].clone());
+        if field == "model" {
+            for v in [&mut a, &mut b] {
+                if let Some(k) = v.get_mut("knee").and_then(Value::as_object_mut) {
+                    k.remove("kind");
+                }
+            }
+        }
+        if !same_json(&a, &b) {
+            return Err(Error::bad_file(
+                path,
+                format!(
+                    "the sweep in this folder was run with another `{field}`; resume it \
+                     with the same flags and model, or choose another folder"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A folder's `model` or `settings` read as this version reads them and written back: a
+/// field added since with a serde default (`run.heel_strike`, `at_rest_first`,
+/// `sqp.least_norm_multipliers`) takes the value that describes how the folder's sweep
+/// ran, instead of making every older folder differ. Other fields (and JSON these types
+/// do not read) are compared as they are.
+fn with_defaults(field: &str, v: &serde_json::Value) -> serde_json::Value {
+    fn round_trip<T: serde::de::DeserializeOwned + Serialize>(
+        v: &serde_json::Value,
+    ) -> Option<serde_json::Value> {
+        serde_json::to_value(serde_json::from_value::<T>(v.clone()).ok()?).ok()
+    }
+    match field {
+        "model" => round_trip::<Model>(v),
+        "settings" => round_trip::<OptimizeSettings>(v),
+        _ => None,
+    }
+    .unwrap_or_else(|| v.clone())
+}
+
+/// JSON equality, numbers equal to 1e-12 relative (a float read back may differ in its
+/// last bit).
+fn same_json(a: &serde_json::Value, b: &serde_json::Value) -> bool {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => match (x.as_f64(), y.as_f64()) {
+            (Some(x), Some(y)) => x == y || (x - y).abs() <= 1e-12 * x.abs().max(y.abs()),
+            _ => x == y,
+        },
+        (Value::Array(x), Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(a, b)| same_json(a, b))
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            x.len() == y.len()
+                && x.iter()
+                    .all(|(k, v)| y.get(k).is_some_and(|w| same_json(v, w)))
+        }
+        _ => a == b,
+    }
+}
+
+/// [`SUMMARY_FILE`]'s text: one line per case, full precision, empty fields for missing
+/// numbers.
+pub fn summary_csv(rows: &[SweepRow]) -> String {
+    let num = |x: f64| {
+        if x.is_finite() {
+            format!("{x}")
+        } else {
+            String::new()
+        }
+    };
+    let mut s = String::from(
+        "gait,knee,speed_kmh,status,success,feasible,criterion,criterion_ds,criterion_ss,\
+         step_length,duration,duration_ds,max_violation,iterations,warm,elapsed_s\n",
+    );
+    for r in rows {
+        let fields = [
+            r.gait.number().to_string(),
+            r.knee.to_string(),
+            num(r.speed_kmh),
+            r.status.to_string(),
+            r.success.to_string(),
+            r.feasible.to_string(),
+            num(r.criterion),
+            num(r.criterion_ds),
+            num(r.criterion_ss),
+            num(r.step_length),
+            num(r.duration),
+            num(r.duration_ds),
+            num(r.max_violation),
+            r.iterations.to_string(),
+            r.warm.to_string(),
+            num(r.elapsed_s),
+        ];
+        s.push_str(&fields.join(","));
+        s.push('\n');
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_comparison_forgives_the_last_bit_only() {
+        let a = serde_json::json!({"x": [1.0, 2.0], "y": "s"});
+        let b = serde_json::json!({"x": [1.0, 2.0000000000000004], "y": "s"});
+        let c = serde_json::json!({"x": [1.0, 2.001], "y": "s"});
+        assert!(same_json(&a, &b));
+        assert!(!same_json(&a, &c));
+    }
+
+    #[test]
+    fn a_journal_cut_short_is_read_up_to_its_last_complete_row() {
+        let dir = std::env::temp_dir().join(format!("fbknee-journal-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(JOURNAL_FILE);
+        std::fs::write(&path, "\n{\"gait\": 1, \"kn").unwrap();
+        let (rows, repair) = read_journal(&path).unwrap();
+        assert!(rows.is_empty());
+        let cut = JournalRepair {
+            keep: 1,
+            add_newline: false,
+            len: 16,
+        };
+        assert_eq!(repair, Some(cut));
+        std::fs::write(&path, "{}\n").unwrap();
+        assert!(matches!(read_journal(&path), Err(Error::BadFile { .. })));
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }

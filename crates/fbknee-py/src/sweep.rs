@@ -6,7 +6,7 @@
 use fbknee_core::gait::optimize::OptimizeSettings;
 use fbknee_core::gait::GaitKind;
 use fbknee_core::model::KneeKind;
-use fbknee_core::sweep::{run_sweep_interruptible, SweepRow, SweepSpec};
+use fbknee_core::sweep::{run_sweep_in_folder, run_sweep_interruptible, SweepRow, SweepSpec};
 use fbknee_core::Error;
 use numpy::PyArray1;
 use pyo3::prelude::*;
@@ -75,13 +75,20 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
 /// - `at_rest_first`: gait 2 with the impact heel-strike rows: optimise each case with the
 ///   heel landing at rest first (as `optimize`'s `at_rest_first`);
 /// - `derivatives`: `"exact"` (default) or `"fd"` (as `optimize`'s);
-/// - `jobs`: threads (default: every core). The rows do not depend on it.
+/// - `jobs`: threads (default: every core). The rows do not depend on it;
+/// - `journal`: a sweep folder (created if needed) for the core's journal, the CLI's
+///   `--out` format:
+///   `sweep.json`, `results.jsonl` (each row appended as it finishes), `summary.csv` at
+///   the end; `resume`: continue the sweep in `journal` (started by `fbknee sweep --out` or
+///   here), running only the cases its journal lacks; it must have run with the same
+///   model, settings, `starts_gait2` and `warm_start`. Without `resume` a folder whose
+///   journal has rows is refused (BadFileError).
 ///
 /// Returns one dict per case, sorted by (gait, knee in the order crossed/open/revolute,
 /// speed), with gait, knee, speed_kmh, status, success, feasible, criterion,
 /// criterion_ds, criterion_ss, step_length, duration, duration_ds, max_violation,
 /// iterations, warm, error (None, or why the case could not start) and params (a new
-/// float64 array). Raises UnknownOptionError / InvalidParameterError for bad input
+/// float64 array); with `journal`, the rows of the journal's earlier cases too. Raises UnknownOptionError / InvalidParameterError for bad input
 /// (unknown gait or knee, empty or repeated lists, speeds <= 0). Ctrl-C stops every
 /// series within one SQP iteration and raises KeyboardInterrupt with the rows finished
 /// before as its `rows` attribute (the cases under way are dropped).
@@ -98,11 +105,13 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
         warm_start = true,
         jobs = None,
         at_rest_first = true,
-        derivatives = "exact"
+        derivatives = "exact",
+        journal = None,
+        resume = false
     ),
     text_signature = "(gaits, knees, speeds_kmh, model=None, starts=1, starts_gait2=None, \
                       max_iterations=300, warm_start=True, jobs=None, at_rest_first=True, \
-                      derivatives='exact')"
+                      derivatives='exact', journal=None, resume=False)"
 )]
 #[allow(clippy::too_many_arguments)]
 fn run_sweep_cases<'py>(
@@ -118,6 +127,8 @@ fn run_sweep_cases<'py>(
     jobs: Option<IntArg>,
     at_rest_first: bool,
     derivatives: &str,
+    journal: Option<std::path::PathBuf>,
+    resume: bool,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let spec = (|| -> fbknee_core::Result<(SweepSpec, usize)> {
         let gaits = gaits
@@ -179,7 +190,11 @@ fn run_sweep_cases<'py>(
     let (spec, jobs) = spec.map_err(to_pyerr)?;
     let rows = run_interruptible(
         py,
-        move |stop| run_sweep_interruptible(&spec, jobs, &[], |_| {}, Some(stop)),
+        move |stop| match &journal {
+            None => run_sweep_interruptible(&spec, jobs, &[], |_| {}, Some(stop)),
+            Some(dir) => run_sweep_in_folder(&spec, jobs, dir, resume, |_| {}, Some(stop))
+                .map(|(rows, _note)| rows),
+        },
         // Ctrl-C: the rows finished before (the cases under way are dropped)
         ("rows", |rows: Vec<SweepRow>| {
             let dicts = rows

@@ -507,6 +507,8 @@ def run_sweep_cases(
     jobs: Optional[int] = None,
     at_rest_first: bool = True,
     derivatives: Literal["exact", "fd"] = "exact",
+    journal: Optional[Union[str, os.PathLike[str]]] = None,
+    resume: bool = False,
 ) -> list[_SweepRow]: ...
 
 @final

@@ -187,6 +187,8 @@ def sweep(
     warm_start=True,
     at_rest_first=True,
     derivatives="exact",
+    journal=None,
+    resume=False,
 ):
     """Optimises a gait at every (gait, knee, speed) (the data of Figs. 13 and 18).
 
@@ -204,11 +206,19 @@ def sweep(
     - ``jobs``: local threads (default every core; ignored with a client);
     - ``client``: a ``dask.distributed.Client``: one task per (gait, knee) series, each run
       on a worker by ``fbknee._fbknee.run_sweep_cases`` (the model is sent as JSON);
-    - ``as_array``: return a numpy structured array (no ``params``) instead of dicts.
+    - ``as_array``: return a numpy structured array (no ``params``) instead of dicts;
+    - ``journal``: a sweep folder (str or path, created if needed) kept by the core as the
+      CLI's ``fbknee sweep --out`` keeps it: ``sweep.json``, ``results.jsonl`` (every row
+      appended as it finishes, so an interrupted sweep loses no finished case) and
+      ``summary.csv``; ``resume``: continue the sweep in ``journal`` (started here or by
+      ``fbknee sweep``), running only the cases its journal lacks. Local sweeps only
+      (not with ``client``).
 
     Returns the rows sorted by (gait, knee in the order crossed/open/revolute, speed); the
     same rows, with bitwise identical ``params``, whatever ``jobs`` or ``client``.
-    Raises UnknownOptionError / InvalidParameterError for bad input.
+    Raises UnknownOptionError / InvalidParameterError for bad input, BadFileError for a
+    journal folder that cannot be started or resumed as asked (a journal with rows without
+    ``resume``, nothing to resume, another model or settings).
     """
     gaits = _gait_numbers(gaits)
     knees = _knee_names(knees)
@@ -221,10 +231,16 @@ def sweep(
         at_rest_first=bool(at_rest_first),
         derivatives=derivatives,
     )
+    if journal is None and resume:
+        raise _invalid("resume", 1.0, "resume needs the journal folder to resume")
     if client is None:
         rows = _fbknee.run_sweep_cases(
-            gaits, knees, speeds, model=model, jobs=jobs, **options
+            gaits, knees, speeds, model=model, jobs=jobs, journal=journal, resume=bool(resume),
+            **options
         )
+    elif journal is not None:
+        raise _invalid("journal", math.nan, "a journal is kept by a local sweep only, not "
+                       "with a client")
     else:
         _check(gaits, knees, speeds, options)
         if not (

@@ -1,3 +1,4 @@
+import os
 from typing import Any, Literal, Optional, Sequence, TypedDict
 
 import numpy as np
@@ -47,5 +48,7 @@ def sweep(
     warm_start: bool = True,
     at_rest_first: bool = True,
     derivatives: Literal["exact", "fd"] = "exact",
+    journal: Optional[str | os.PathLike[str]] = None,
+    resume: bool = False,
 ) -> Any:
     """Optimises a gait at every (gait, knee, speed); see ``fbknee.sweep.sweep``."""
