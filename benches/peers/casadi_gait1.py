@@ -255,9 +255,9 @@ class Gait1Casadi:
         pb = ca.vertcat(0.5 * a, 0.0)
         a_prime = pa - _u(theta) * (c * sc)
         delta = a_prime - pb
-        l = ca.norm_2(delta)
-        e = delta / l
-        xx = (l * l + b * b - d * d) / (2.0 * l)
+        dist = ca.norm_2(delta)
+        e = delta / dist
+        xx = (dist * dist + b * b - d * d) / (2.0 * dist)
         h2 = b * b - xx * xx
         free = pb + e * xx + _perp(e) * (k["branch"] * ca.sqrt(h2))
         phi_b = _angle_of_v(free - pb)

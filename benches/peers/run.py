@@ -207,8 +207,9 @@ def table(results: list[list[solvers.Run]]) -> list[str]:
             fail = f" ({r.failed_evals} failed)" if r.failed_evals else ""
             lines.append(
                 f"| {r.gait} | {r.knee} | {r.solver} | {r.derivatives} | {r.wall_s:.3f} "
-                f"| {len(r.runs) or 1} | {fmt_int(r.f_evals)}{fail} | {d} | {fmt_int(r.iterations)} "
-                f"| {r.criterion:.6f} | {r.max_violation:.2e} | {r.status} |")
+                f"| {len(r.runs) or 1} | {fmt_int(r.f_evals)}{fail} | {d} "
+                f"| {fmt_int(r.iterations)} | {r.criterion:.6f} | {r.max_violation:.2e} "
+                f"| {r.status} |")
     return lines
 
 
