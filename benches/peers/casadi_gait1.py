@@ -43,8 +43,9 @@ The equations (SPEC.md, docs/MODEL.md; the Rust modules named in brackets):
   q_ad)|`, the torque-speed template (4 rows per motor); then the impact's friction and CoP
   rows, the stance foot's heel and toe leaving upwards, the swing foot approaching.
 
-`Gait1Casadi(knee).check(y)` compares `(C_W, g)` with `GaitNlp.evaluate`; `solve()` runs
-IPOPT (`benches/peers/solvers.py: run_casadi`).
+`Gait1Casadi(knee).check(y)` compares `(C_W, g)` with `GaitNlp.evaluate`; `solver()`
+builds CasADi's IPOPT on it (`benches/peers/solvers.py: run_casadi` times and runs it);
+`report()` is the agreement table of RESULTS.md.
 """
 
 from __future__ import annotations
