@@ -13,6 +13,7 @@ pub mod initial;
 pub mod optimize;
 pub mod paper;
 pub mod problem;
+pub mod search;
 pub mod spline;
 
 use serde::{Deserialize, Serialize};

@@ -1,0 +1,191 @@
+//! The basin-aware multistart (`gait::search`): bit-for-bit the same on 1 and 2 threads,
+//! a basin table whose counts add up and whose best basin is the result, C_W no higher
+//! than one default start on gait 1 (crossed and open, 2.2 km/h), typed refusals of bad
+//! settings and pools. Small settings keep each test to a few seconds.
+
+use fbknee_core::gait::optimize::{optimize, OptimizeSettings};
+use fbknee_core::gait::search::{search, SearchResult, SearchSettings, StartOutcome};
+use fbknee_core::gait::{kmh_to_mps, Gait, GaitKind};
+use fbknee_core::{Error, KneeKind, Model};
+
+fn gait1(knee: KneeKind) -> Gait {
+    Gait::new(&Model::with_knee(knee), GaitKind::One, kmh_to_mps(2.2)).unwrap()
+}
+
+/// A small search: the branch starts, one longer step, 8 design points of which 1 is kept,
+/// a probe of 8 iterations.
+fn small() -> SearchSettings {
+    SearchSettings {
+        step_factors: vec![1.15],
+        design_points: 8,
+        design_keep: 1,
+        probe_iterations: 8,
+        ..SearchSettings::default()
+    }
+}
+
+fn on_threads(n: usize, f: impl FnOnce() -> SearchResult + Send) -> SearchResult {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
+/// The basin table adds up: every finished start is in exactly one basin, the counts sum
+/// to the finished starts, the best basin is the result, the certificate agrees.
+fn check_table(r: &SearchResult) {
+    let c = &r.certificate;
+    assert_eq!(c.starts_run, r.starts.len());
+    assert_eq!(c.starts_run, c.starts_finished + c.starts_cut + c.starts_failed);
+    assert_eq!(c.distinct_optima, r.basins.len());
+    let reached: usize = r.basins.iter().map(|b| b.reached).sum();
+    assert_eq!(reached, c.starts_finished, "basin counts vs finished starts");
+    for (bi, b) in r.basins.iter().enumerate() {
+        assert_eq!(b.members.len(), b.reached);
+        assert!(b.members.contains(&b.best_start));
+        for &m in &b.members {
+            assert_eq!(r.starts[m].basin, Some(bi));
+            assert_eq!(r.starts[m].outcome, StartOutcome::Finished);
+            // the basin's values are its best member's
+            assert!(!r.starts[m].feasible || r.starts[m].criterion >= b.criterion);
+        }
+        assert_eq!(b.branches.len(), r.flexion_names.len());
+    }
+    for s in &r.starts {
+        assert_eq!(s.basin.is_some(), s.outcome == StartOutcome::Finished);
+    }
+    let best = &r.basins[0];
+    assert_eq!(best.criterion.to_bits(), r.best.criterion.to_bits());
+    assert_eq!(best.best_start, r.best_start);
+    assert_eq!(best.chart, r.best.chart);
+    assert_eq!(c.best_reached, best.reached);
+    assert_eq!(c.best_reached_once, best.reached == 1);
+    // no finished feasible start is below the best
+    if r.best.feasible {
+        for s in r.starts.iter().filter(|s| s.outcome == StartOutcome::Finished) {
+            assert!(!s.feasible || s.criterion >= r.best.criterion, "{s:?}");
+        }
+    }
+    // the table prints a header and one line per basin
+    assert_eq!(r.basin_table().lines().count(), 1 + r.basins.len());
+}
+
+#[test]
+fn search_is_independent_of_the_thread_count() {
+    let g = gait1(KneeKind::Crossed);
+    let s = small();
+    let a = on_threads(1, || search(&g, &s, &[]).unwrap());
+    let b = on_threads(2, || search(&g, &s, &[]).unwrap());
+    assert_eq!(a.best.criterion.to_bits(), b.best.criterion.to_bits());
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a.best.chart), bits(&b.best.chart));
+    assert_eq!(a.best.log, b.best.log);
+    assert_eq!(a.best_start, b.best_start);
+    assert_eq!(a.certificate, b.certificate);
+    assert_eq!(a.evaluations, b.evaluations);
+    // every start and basin, numbers by their bits (JSON keeps every digit)
+    assert_eq!(
+        serde_json::to_string(&a.starts).unwrap(),
+        serde_json::to_string(&b.starts).unwrap()
+    );
+    assert_eq!(
+        serde_json::to_string(&a.basins).unwrap(),
+        serde_json::to_string(&b.basins).unwrap()
+    );
+    check_table(&a);
+}
+
+#[test]
+fn basin_table_adds_up_with_the_cut_on() {
+    // a zero margin cuts every feasible probe above the best one
+    let s = SearchSettings {
+        cut_margin: 0.0,
+        ..small()
+    };
+    let r = search(&gait1(KneeKind::Open), &s, &[]).unwrap();
+    check_table(&r);
+    for st in r.starts.iter().filter(|s| s.outcome == StartOutcome::Cut) {
+        assert!(st.feasible && st.basin.is_none(), "{st:?}");
+    }
+}
+
+/// The search reaches C_W no higher than one default start (to 1e-6 relative: the
+/// built-in start is one of its starts, run in two legs, probe and continuation, whose
+/// fresh Hessian model may stop a rounding away on the same optimum).
+fn no_worse_than_one_start(knee: KneeKind) {
+    let g = gait1(knee);
+    let one = optimize(&g, None, &OptimizeSettings::default()).unwrap();
+    let r = search(&g, &small(), &[]).unwrap();
+    check_table(&r);
+    println!(
+        "gait 1 {knee} 2.2 km/h: one start {:.4}, search {:.4} ({} basins)\n{}",
+        one.criterion,
+        r.best.criterion,
+        r.basins.len(),
+        r.basin_table()
+    );
+    assert!(r.best.feasible);
+    assert!(
+        r.best.criterion <= one.criterion * (1.0 + 1e-6),
+        "{knee}: search {} vs one start {}",
+        r.best.criterion,
+        one.criterion
+    );
+}
+
+#[test]
+fn search_no_worse_than_one_start_gait1_crossed() {
+    no_worse_than_one_start(KneeKind::Crossed);
+}
+
+#[test]
+fn search_no_worse_than_one_start_gait1_open() {
+    no_worse_than_one_start(KneeKind::Open);
+}
+
+#[test]
+fn bad_settings_and_pools_are_refused() {
+    let g = gait1(KneeKind::Revolute);
+    let bad = |s: SearchSettings, pool: &[Vec<f64>]| {
+        let e = search(&g, &s, pool).unwrap_err();
+        assert!(matches!(e, Error::InvalidParameter { .. }), "{e}");
+    };
+    bad(
+        SearchSettings {
+            probe_iterations: 0,
+            ..small()
+        },
+        &[],
+    );
+    bad(
+        SearchSettings {
+            design_keep: 9,
+            ..small()
+        },
+        &[],
+    );
+    bad(
+        SearchSettings {
+            step_factors: vec![f64::NAN],
+            ..small()
+        },
+        &[],
+    );
+    bad(
+        SearchSettings {
+            t_ds: vec![0.001],
+            ..small()
+        },
+        &[],
+    );
+    bad(
+        SearchSettings {
+            cut_margin: -1.0,
+            ..small()
+        },
+        &[],
+    );
+    bad(small(), &[vec![0.0; 3]]);
+    bad(small(), &[vec![f64::INFINITY; g.n_params()]]);
+}
