@@ -1,8 +1,8 @@
 """The CasADi peer (benches/peers/casadi_gait1.py) against fbknee's gait-1 NLP: the same
 C_W and constraint vector, row for row, to 1e-9 relative at the built-in start, at our
 optimum and at a perturbed point, for the crossed, revolute and open knees; its exact
-derivatives (CasADi's) against fbknee's (forward-mode AD). Skipped where CasADi (`pip
-install casadi`) is not installed, as on CI."""
+derivatives (CasADi's) against fbknee's (forward-mode AD). CI installs CasADi
+(crates/fbknee-py/requirements-test.txt); skipped where it is not installed."""
 
 import sys
 from pathlib import Path
