@@ -4,7 +4,9 @@
 //! settings and pools. Small settings keep each test to a few seconds.
 
 use fbknee_core::gait::optimize::{optimize, OptimizeSettings};
-use fbknee_core::gait::search::{search, SearchResult, SearchSettings, StartOutcome};
+use fbknee_core::gait::search::{
+    search, search_with_charts, SearchResult, SearchSettings, StartOrigin, StartOutcome,
+};
 use fbknee_core::gait::{kmh_to_mps, Gait, GaitKind};
 use fbknee_core::{Error, KneeKind, Model};
 
@@ -37,10 +39,16 @@ fn on_threads(n: usize, f: impl FnOnce() -> SearchResult + Send) -> SearchResult
 fn check_table(r: &SearchResult) {
     let c = &r.certificate;
     assert_eq!(c.starts_run, r.starts.len());
-    assert_eq!(c.starts_run, c.starts_finished + c.starts_cut + c.starts_failed);
+    assert_eq!(
+        c.starts_run,
+        c.starts_finished + c.starts_cut + c.starts_failed
+    );
     assert_eq!(c.distinct_optima, r.basins.len());
     let reached: usize = r.basins.iter().map(|b| b.reached).sum();
-    assert_eq!(reached, c.starts_finished, "basin counts vs finished starts");
+    assert_eq!(
+        reached, c.starts_finished,
+        "basin counts vs finished starts"
+    );
     for (bi, b) in r.basins.iter().enumerate() {
         assert_eq!(b.members.len(), b.reached);
         assert!(b.members.contains(&b.best_start));
@@ -55,6 +63,8 @@ fn check_table(r: &SearchResult) {
     for s in &r.starts {
         assert_eq!(s.basin.is_some(), s.outcome == StartOutcome::Finished);
     }
+    // the built-in start is never cut
+    assert_ne!(r.starts[0].outcome, StartOutcome::Cut);
     let best = &r.basins[0];
     assert_eq!(best.criterion.to_bits(), r.best.criterion.to_bits());
     assert_eq!(best.best_start, r.best_start);
@@ -63,7 +73,11 @@ fn check_table(r: &SearchResult) {
     assert_eq!(c.best_reached_once, best.reached == 1);
     // no finished feasible start is below the best
     if r.best.feasible {
-        for s in r.starts.iter().filter(|s| s.outcome == StartOutcome::Finished) {
+        for s in r
+            .starts
+            .iter()
+            .filter(|s| s.outcome == StartOutcome::Finished)
+        {
             assert!(!s.feasible || s.criterion >= r.best.criterion, "{s:?}");
         }
     }
@@ -110,9 +124,8 @@ fn basin_table_adds_up_with_the_cut_on() {
     }
 }
 
-/// The search reaches C_W no higher than one default start (to 1e-6 relative: the
-/// built-in start is one of its starts, run in two legs, probe and continuation, whose
-/// fresh Hessian model may stop a rounding away on the same optimum).
+/// The search reaches C_W no higher than one default start (its start 0 is that start,
+/// run whole as `optimize` runs it).
 fn no_worse_than_one_start(knee: KneeKind) {
     let g = gait1(knee);
     let one = optimize(&g, None, &OptimizeSettings::default()).unwrap();
@@ -126,8 +139,10 @@ fn no_worse_than_one_start(knee: KneeKind) {
         r.basin_table()
     );
     assert!(r.best.feasible);
+    // start 0 is the one default start, bit for bit
+    assert_eq!(r.starts[0].criterion.to_bits(), one.criterion.to_bits());
     assert!(
-        r.best.criterion <= one.criterion * (1.0 + 1e-6),
+        r.best.criterion <= one.criterion,
         "{knee}: search {} vs one start {}",
         r.best.criterion,
         one.criterion
@@ -142,6 +157,33 @@ fn search_no_worse_than_one_start_gait1_crossed() {
 #[test]
 fn search_no_worse_than_one_start_gait1_open() {
     no_worse_than_one_start(KneeKind::Open);
+}
+
+/// Gait 1, open knee, 2.2 km/h: the revolute knee's optimum as a chart start reaches a
+/// basin well below the one every start of the open knee's own reaches (docs/SEARCH.md:
+/// 67.37 against 77.28), and the certificate warns that one start found it.
+#[test]
+fn a_chart_pool_reaches_the_lower_open_knee_basin() {
+    let open = gait1(KneeKind::Open);
+    let one = optimize(&open, None, &OptimizeSettings::default()).unwrap();
+    let rev = optimize(
+        &gait1(KneeKind::Revolute),
+        None,
+        &OptimizeSettings::default(),
+    )
+    .unwrap();
+    let r = search_with_charts(&open, &small(), &[], &[rev.chart]).unwrap();
+    check_table(&r);
+    println!("{}", r.basin_table());
+    assert!(r.best.feasible);
+    assert!(
+        r.best.criterion < 0.95 * one.criterion,
+        "search {} vs one start {}",
+        r.best.criterion,
+        one.criterion
+    );
+    assert_eq!(r.starts[r.best_start].origin, StartOrigin::PoolChart(0));
+    assert!(r.basins.len() >= 2);
 }
 
 #[test]
@@ -188,4 +230,6 @@ fn bad_settings_and_pools_are_refused() {
     );
     bad(small(), &[vec![0.0; 3]]);
     bad(small(), &[vec![f64::INFINITY; g.n_params()]]);
+    let e = search_with_charts(&g, &small(), &[], &[vec![0.0; 2]]).unwrap_err();
+    assert!(matches!(e, Error::InvalidParameter { .. }), "{e}");
 }

@@ -3,7 +3,9 @@
 //! built-in start's step length), a small Latin-hypercube design around the built-in
 //! start screened by one evaluation each, and a pool of warm starts (other variants'
 //! optima), each run by [`optimize_chart`] for a few SQP iterations first; starts clearly
-//! heading to a worse basin are cut there, the others run to their end. The optima are
+//! heading to a worse basin are cut there, the others run to their end. The built-in
+//! start (start 0) runs whole, exactly as [`super::optimize::optimize`] with one start
+//! runs it, so the search never ends above that. The optima are
 //! clustered into basins and reported with a certificate of the search (how many starts
 //! reached the best). Deterministic and independent of the thread count: starts run in
 //! parallel (rayon) and every decision compares their results in start order.
@@ -52,19 +54,26 @@ pub struct SearchSettings {
     pub design_keep: usize,
     /// Seed of the design. Default 1.
     pub seed: u64,
-    /// SQP iterations of every start before the cut. Default 15. With at least
-    /// `optimize.sqp.max_iterations` no start is cut.
+    /// SQP iterations of every start but the built-in one before the cut (gait 1). Default
+    /// 15 (a gait-1 start converges in 20-30). With at least `optimize.sqp.max_iterations`
+    /// no start is cut.
     pub probe_iterations: usize,
-    /// The cut: after the probe, a start whose returned point is feasible and whose `C_W`
-    /// exceeds the best feasible probe's by more than this relative margin stops there.
-    /// Default 0.25; `inf`: no cut.
+    /// The cut (gait 1): after the probe, a start whose returned point is feasible and
+    /// whose `C_W` exceeds the best feasible probe's by more than this relative margin
+    /// stops there. Default 0.25; `inf`: no cut.
     pub cut_margin: f64,
+    /// `probe_iterations` for gait 2. Default 30 (its starts take 60-300 iterations).
+    pub probe_iterations_gait2: usize,
+    /// `cut_margin` for gait 2. Default 1.0: after 15-30 iterations a gait-2 start is
+    /// still 1.5-5 times above its optimum, so only starts at more than twice the best
+    /// probe are cut.
+    pub cut_margin_gait2: f64,
     /// Two optima are one basin if their `C_W` agree to this relative tolerance, their
-    /// knee branches agree and their scaled charts are within `basin_distance`. Default
-    /// 1e-3.
+    /// knee branches agree and their postures are within `basin_distance`. Default 1e-3.
     pub basin_tolerance: f64,
-    /// Largest distance (max norm, scaled chart units) between two optima of one basin.
-    /// Default 1.0.
+    /// Largest distance between two optima of one basin: max norm over the chart's
+    /// angles and flexions (not velocities, `T_DS` or the rear-toe force, along which
+    /// gait 2's optima lie in flat valleys), in scaled units (0.1 rad). Default 1.0.
     pub basin_distance: f64,
 }
 
@@ -81,6 +90,8 @@ impl Default for SearchSettings {
             seed: 1,
             probe_iterations: 15,
             cut_margin: 0.25,
+            probe_iterations_gait2: 30,
+            cut_margin_gait2: 1.0,
             basin_tolerance: 1e-3,
             basin_distance: 1.0,
         }
@@ -90,7 +101,7 @@ impl Default for SearchSettings {
 impl SearchSettings {
     /// Refuses settings no search can run with (typed errors naming the field).
     pub fn validate(&self) -> Result<()> {
-        if self.probe_iterations == 0 {
+        if self.probe_iterations == 0 || self.probe_iterations_gait2 == 0 {
             return Err(Error::invalid("probe_iterations", 0.0, "at least 1"));
         }
         if self.optimize.sqp.max_iterations == 0 {
@@ -124,12 +135,13 @@ impl SearchSettings {
                 "must be finite and >= 0",
             ));
         }
-        if self.cut_margin.is_nan() || self.cut_margin < 0.0 {
-            return Err(Error::invalid(
-                "cut_margin",
-                self.cut_margin,
-                "must be >= 0 (inf: no cut)",
-            ));
+        for (name, v) in [
+            ("cut_margin", self.cut_margin),
+            ("cut_margin_gait2", self.cut_margin_gait2),
+        ] {
+            if v.is_nan() || v < 0.0 {
+                return Err(Error::invalid(name, v, "must be >= 0 (inf: no cut)"));
+            }
         }
         for (name, v) in [
             ("basin_tolerance", self.basin_tolerance),
@@ -675,12 +687,20 @@ pub fn search_with_charts(
         starts: 1,
         ..settings.optimize.clone()
     };
+    let (probe_iterations, cut_margin) = match gait.kind() {
+        GaitKind::One => (settings.probe_iterations, settings.cut_margin),
+        GaitKind::Two => (settings.probe_iterations_gait2, settings.cut_margin_gait2),
+    };
     let max_it = full.sqp.max_iterations;
-    let probing = settings.probe_iterations < max_it;
+    let probing = probe_iterations < max_it;
     let mut probe_settings = full.clone();
-    probe_settings.sqp.max_iterations = settings.probe_iterations.min(max_it);
-    let mut runs: Vec<Run> = map_starts(&starts, sequential, |(_, z)| {
-        match optimize_chart(gait, z, &probe_settings) {
+    probe_settings.sqp.max_iterations = probe_iterations.min(max_it);
+    let indexed: Vec<(usize, &Vec<f64>)> = starts.iter().map(|s| &s.1).enumerate().collect();
+    // The built-in start runs whole, as `optimize` with one start runs it (so the search
+    // is never worse than that), and is neither probed nor cut.
+    let mut runs: Vec<Run> = map_starts(&indexed, sequential, |&(k, z)| {
+        let s = if k == 0 { &full } else { &probe_settings };
+        match optimize_chart(gait, z, s) {
             Ok(r) => Run {
                 probe: Some(r),
                 last: None,
@@ -695,24 +715,28 @@ pub fn search_with_charts(
             },
         }
     });
+    // the reference: the best feasible probe (the built-in start's whole run would set
+    // it lower than any probe can be)
     let best_probe = runs
         .iter()
+        .skip(1)
         .filter_map(|r| r.probe.as_ref())
         .filter(|p| p.feasible)
         .map(|p| p.criterion)
         .fold(f64::INFINITY, f64::min);
-    for r in &mut runs {
+    for r in runs.iter_mut().skip(1) {
         if let Some(p) = &r.probe {
             let done = !probing || p.status == Status::Converged;
-            r.cut = !done && p.feasible && p.criterion > best_probe * (1.0 + settings.cut_margin);
+            r.cut = !done && p.feasible && p.criterion > best_probe * (1.0 + cut_margin);
         }
     }
     let mut rest = full.clone();
-    rest.sqp.max_iterations = max_it.saturating_sub(settings.probe_iterations).max(1);
+    rest.sqp.max_iterations = max_it.saturating_sub(probe_iterations).max(1);
+    let indexed_runs: Vec<(usize, &Run)> = runs.iter().enumerate().collect();
     let continued: Vec<Option<std::result::Result<OptimizeResult, String>>> =
-        map_starts(&runs, sequential, |r| {
+        map_starts(&indexed_runs, sequential, |&(k, r)| {
             let p = r.probe.as_ref()?;
-            if r.cut || !probing || p.status == Status::Converged {
+            if k == 0 || r.cut || !probing || p.status == Status::Converged {
                 return None;
             }
             Some(optimize_chart(gait, &p.chart, &rest).map_err(|e| e.to_string()))
@@ -727,6 +751,13 @@ pub fn search_with_charts(
 
     // Summaries, the best start, basins.
     let flex = flexion_indices(&prob);
+    let posture: Vec<usize> = prob
+        .chart_names()
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.starts_with("q_") || n.starts_with("theta"))
+        .map(|(i, _)| i)
+        .collect();
     let mut summary: Vec<SearchStart> = Vec::new();
     let mut finished: Vec<(usize, OptimizeResult)> = Vec::new();
     for (k, (run, (origin, _))) in runs.into_iter().zip(starts).enumerate() {
@@ -800,10 +831,9 @@ pub fn search_with_charts(
         let found = groups.iter_mut().find(|g| {
             let q = &finished[g[0]].1;
             let yq = prob.to_scaled(&q.chart);
-            let dist = y
+            let dist = posture
                 .iter()
-                .zip(&yq)
-                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                .fold(0.0f64, |m, &j| m.max((y[j] - yq[j]).abs()));
             q.feasible == r.feasible
                 && sides(q) == sides(r)
                 && (q.criterion - r.criterion).abs()
