@@ -6,6 +6,8 @@ rule").
   support gets a quarter rounded up to even in both), compared record for record;
 - the paper's vectors (``--paper`` and ``Gait.paper_params``), both gaits;
 - a short optimisation (gait 1, a few SQP iterations);
+- the four-bar knee's analysis tables (``fbknee fourbar --format json`` and
+  ``fbknee.fourbar_report``), both four-bar knees;
 - a sweep started by the CLI and resumed from Python, and one started from Python and
   resumed by the CLI: the same journal format, the same rows.
 
@@ -120,6 +122,13 @@ def test_a_short_optimisation_ends_at_the_same_point(cli, tmp_path):
     from_py = json.loads(r.to_json())
     for key in ("status", "criterion", "params", "chart", "iterations", "record"):
         _same(_without_times(from_cli["result"][key]), _without_times(from_py[key]), key)
+
+
+@pytest.mark.parametrize("knee", ["crossed", "open"])
+def test_the_four_bar_tables_are_the_same(cli, knee):
+    p = cli("fourbar", "--knee", knee, "--format", "json", "--range", "full",
+            "--step-deg", "7.5")
+    _same(json.loads(p.stdout), fbknee.fourbar_report(knee=knee, range="full", step_deg=7.5))
 
 
 SWEEP = dict(gaits=[1], knees=["crossed"], speeds_kmh="2.0,2.2km/h", starts=1,

@@ -335,7 +335,47 @@ fn _fourbar_from_json(text: &str) -> PyResult<PyFourBar> {
 /// Adds the classes of this file to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyFourBar>()?;
+    m.add_function(wrap_pyfunction!(fourbar_report, m)?)?;
     m.add_function(wrap_pyfunction!(_fourbar_from_json, m)?)
+}
+
+/// The four-bar knee's analysis tables, as `fbknee fourbar --format json` prints them (the
+/// core's `report::fourbar`): a dict with `summary` (knee, motor, lengths_m, grashof,
+/// singularities with the motor angle there, usable_range, dalpha_dtheta_at_extension,
+/// mu_min, mu_at_least_mu_min, joint_range, joint_range_is_usable, curve_range, step_deg;
+/// intervals in deg and rad) and `curve` (a list of dicts, one per flexion, keyed
+/// theta_deg, theta_rad, alpha_deg, alpha_rad, dalpha_dtheta, dtheta_dalpha, mu,
+/// beta_deg, beta_rad, icr_x_m, icr_y_m, k_t_x_m, k_t_y_m; None where a value does not
+/// exist).
+///
+/// - `model`: a `Model` (default built-in); `knee`: `"crossed"` or `"open"`, replacing
+///   its knee kind; `motor`: the motor place, replacing the model's;
+/// - `range`: `"usable"` (between the singular angles nearest full extension) or
+///   `"full"` (-180..180 degrees, where the knee assembles); `step_deg`: the curve's
+///   flexion step in degrees, in [0.001, 90].
+///
+/// Raises UnknownOptionError, InvalidParameterError (a revolute knee, a bad step).
+#[pyfunction]
+#[pyo3(signature = (model = None, knee = None, motor = None, range = "usable", step_deg = FloatArg(1.0)))]
+fn fourbar_report<'py>(
+    py: Python<'py>,
+    model: Option<PyRef<'_, PyModel>>,
+    knee: Option<&str>,
+    motor: Option<&str>,
+    range: &str,
+    step_deg: FloatArg,
+) -> PyResult<Bound<'py, PyAny>> {
+    use fbknee_core::report::fourbar::{fourbar_report as report, CurveRange};
+    let mut m = crate::gait::resolve_model(model.as_deref(), knee).map_err(to_pyerr)?;
+    let range: CurveRange = range.parse().map_err(to_pyerr)?;
+    if let Some(place) = motor {
+        m.knee.motor = place.parse::<MotorPlace>().map_err(to_pyerr)?;
+    }
+    let step = step_deg.0;
+    let value = detach(py, move || report(&m, range, step))?;
+    let text = serde_json::to_string(&value)
+        .map_err(|e| to_pyerr(crate::gait::json_error("four-bar report", e)))?;
+    py.import("json")?.call_method1("loads", (text,))
 }
 
 #[cfg(test)]

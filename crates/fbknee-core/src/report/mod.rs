@@ -3,6 +3,8 @@
 //! (kinematics, dynamics, impacts, gait evaluation; generic over the scalar) computes; this
 //! layer decides how a request is read and what a result says:
 //!
+//! - [`fourbar`]: the four-bar knee's analysis tables (`fbknee fourbar`,
+//!   `fbknee.fourbar_report`);
 //! - [`samples`]: the double-support sample count that goes with a single-support one
 //!   (`Gait::with_ss_samples`);
 //! - [`record`]: reading a [`GaitRecord`](crate::gait::GaitRecord) back from JSON, and the
@@ -12,6 +14,7 @@
 //! Elsewhere in the same layer: the sweep journal and resume ([`crate::sweep`]), speeds
 //! as text ([`crate::speed`]), the paper's vectors ([`crate::gait::paper`]).
 
+pub mod fourbar;
 pub mod record;
 pub mod samples;
 pub mod zmp;

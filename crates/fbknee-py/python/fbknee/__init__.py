@@ -5,7 +5,8 @@ vertical, counter-clockwise positive; four-bar quantities are in the shin frame,
 the shin's top point K_s. Arrays come back as new 1-D C-contiguous float64 numpy arrays.
 
 - ``Model``: the robot model as data (TOML, JSON, dict, file), always validated.
-- ``FourBar``: the four-bar knee, one pose (``pose``) or vectorised (``curve``).
+- ``FourBar``: the four-bar knee, one pose (``pose``) or vectorised (``curve``);
+  ``fourbar_report``: its analysis tables, as ``fbknee fourbar --format json`` prints them.
 - ``Biped``: the closed-loop biped (SPEC §4–§8): mass matrix, Jacobians, points, energies,
   state completion, inverse and forward dynamics, impacts. Contacts are named ``"flat1"``,
   ``"heel2"``, ``"toe1"``, ...
@@ -45,6 +46,7 @@ from fbknee._fbknee import (
     SingularError,
     UnknownOptionError,
     __version__,
+    fourbar_report,
     optimize,
     parse_speed,
     parse_speeds,
@@ -63,6 +65,7 @@ __all__ = [
     "run_sweep_cases",
     "sweep",
     "sweep_to_array",
+    "fourbar_report",
     "parse_speed",
     "parse_speeds",
     "FbkneeError",

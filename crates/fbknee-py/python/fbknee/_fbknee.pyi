@@ -232,6 +232,20 @@ class BadFileError(FbkneeError):
     path: str
     message: str
 
+def fourbar_report(
+    model: Optional[Model] = None,
+    knee: Optional[Literal["crossed", "open"]] = None,
+    motor: Optional[str] = None,
+    range: Literal["usable", "full"] = "usable",
+    step_deg: float = 1.0,
+) -> dict[str, Any]:
+    """The four-bar knee's analysis tables, as ``fbknee fourbar --format json`` prints
+    them: ``summary`` (lengths, Grashof class, singular angles with the motor angle there,
+    usable range, where ``mu >= mu_min``, joint range) and ``curve`` (one dict per
+    flexion: theta, alpha, d alpha / d theta, mu, beta, ICR, K_t; None where a value does
+    not exist). ``range``: ``"usable"`` or ``"full"``; ``step_deg`` in [0.001, 90].
+    Raises UnknownOptionError, InvalidParameterError (a revolute knee, a bad step)."""
+
 def parse_speed(text: str) -> float:
     """One walking speed with its unit (``"2.2km/h"``, ``"0.61 m/s"``), read as the
     CLI's ``--speed`` reads it, in km/h. Raises InvalidParameterError (field ``speed``)
