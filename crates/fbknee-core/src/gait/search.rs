@@ -4,8 +4,9 @@
 //! start screened by one evaluation each, and a pool of warm starts (other variants'
 //! optima), each run by [`optimize_chart`] for a few SQP iterations first; starts clearly
 //! heading to a worse basin are cut there, the others run to their end. The built-in
-//! start (start 0) runs whole, exactly as [`super::optimize::optimize`] with one start
-//! runs it, so the search never ends above that. The optima are
+//! start (start 0) runs whole, exactly as [`super::optimize::optimize`] runs it with
+//! [`SearchSettings::builtin_starts`] perturbation starts (gait 2: four, the CLI's
+//! default), so the search never ends above that run. The optima are
 //! clustered into basins and reported with a certificate of the search (how many starts
 //! reached the best). Deterministic and independent of the thread count: starts run in
 //! parallel (rayon) and every decision compares their results in start order.
@@ -28,8 +29,17 @@ use crate::optim::Status;
 #[serde(default)]
 pub struct SearchSettings {
     /// The settings of every SQP run (its `starts` is ignored: each start of the search is
-    /// one run). Default: [`OptimizeSettings::default`].
+    /// one run, but for start 0, see `builtin_starts`). Default:
+    /// [`OptimizeSettings::default`].
     pub optimize: OptimizeSettings,
+    /// Start 0, the built-in start, runs whole as [`super::optimize::optimize`] with this
+    /// many perturbation starts (gait 1), so the search never ends above that run.
+    /// Default 1.
+    pub builtin_starts: usize,
+    /// `builtin_starts` for gait 2. Default 4, the CLI's default multistart: gait 2's
+    /// basins are many and close (docs/SEARCH.md), so the search keeps today's default as
+    /// its floor.
+    pub builtin_starts_gait2: usize,
     /// Try every combination of three levels of the step-end knee flexions (`theta1(T)`,
     /// `theta2(T)`): the built-in start's, the flexion of the same leg length on the other
     /// side of `theta*`, and the straight knee (the flexion's lower bound, `knee_min_deg`);
@@ -81,6 +91,8 @@ impl Default for SearchSettings {
     fn default() -> Self {
         SearchSettings {
             optimize: OptimizeSettings::default(),
+            builtin_starts: 1,
+            builtin_starts_gait2: 4,
             branches: true,
             step_factors: vec![0.85, 1.15],
             t_ds: vec![0.02, 0.1, 0.2],
@@ -103,6 +115,9 @@ impl SearchSettings {
     pub fn validate(&self) -> Result<()> {
         if self.probe_iterations == 0 || self.probe_iterations_gait2 == 0 {
             return Err(Error::invalid("probe_iterations", 0.0, "at least 1"));
+        }
+        if self.builtin_starts == 0 || self.builtin_starts_gait2 == 0 {
+            return Err(Error::invalid("builtin_starts", 0.0, "at least 1"));
         }
         if self.optimize.sqp.max_iterations == 0 {
             return Err(Error::invalid("sqp.max_iterations", 0.0, "at least 1"));
@@ -687,19 +702,31 @@ pub fn search_with_charts(
         starts: 1,
         ..settings.optimize.clone()
     };
-    let (probe_iterations, cut_margin) = match gait.kind() {
-        GaitKind::One => (settings.probe_iterations, settings.cut_margin),
-        GaitKind::Two => (settings.probe_iterations_gait2, settings.cut_margin_gait2),
+    let (probe_iterations, cut_margin, builtin_starts) = match gait.kind() {
+        GaitKind::One => (
+            settings.probe_iterations,
+            settings.cut_margin,
+            settings.builtin_starts,
+        ),
+        GaitKind::Two => (
+            settings.probe_iterations_gait2,
+            settings.cut_margin_gait2,
+            settings.builtin_starts_gait2,
+        ),
+    };
+    let builtin = OptimizeSettings {
+        starts: builtin_starts,
+        ..full.clone()
     };
     let max_it = full.sqp.max_iterations;
     let probing = probe_iterations < max_it;
     let mut probe_settings = full.clone();
     probe_settings.sqp.max_iterations = probe_iterations.min(max_it);
     let indexed: Vec<(usize, &Vec<f64>)> = starts.iter().map(|s| &s.1).enumerate().collect();
-    // The built-in start runs whole, as `optimize` with one start runs it (so the search
-    // is never worse than that), and is neither probed nor cut.
+    // The built-in start runs whole, as `optimize` with `builtin_starts` runs it (so the
+    // search is never worse than that), and is neither probed nor cut.
     let mut runs: Vec<Run> = map_starts(&indexed, sequential, |&(k, z)| {
-        let s = if k == 0 { &full } else { &probe_settings };
+        let s = if k == 0 { &builtin } else { &probe_settings };
         match optimize_chart(gait, z, s) {
             Ok(r) => Run {
                 probe: Some(r),
