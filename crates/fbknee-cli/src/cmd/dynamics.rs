@@ -13,6 +13,7 @@ use fbknee_core::dynamics::{
     Biped, Contact, State, DOUBLE_SUPPORT_COORDS, SINGLE_SUPPORT_COORDS, TORQUE_NAMES,
 };
 use fbknee_core::kinematics::leg::FlexionBranch;
+use fbknee_core::report::residuals::{max_abs, state_residuals, StateResiduals};
 use fbknee_core::KneeKind;
 use serde::ser::SerializeMap;
 use serde::{Deserialize, Serialize, Serializer};
@@ -203,25 +204,6 @@ struct ComReport {
     ay: f64,
 }
 
-/// Largest absolute constraint residuals of the state (and of the global balance).
-#[derive(Debug, Serialize)]
-struct Residuals {
-    /// Loop closure, positions (m).
-    loop_position: f64,
-    /// Loop closure, velocities.
-    loop_velocity: f64,
-    /// Loop closure, accelerations.
-    loop_acceleration: f64,
-    /// Contacts, positions (m, rad) against their ground targets.
-    contact_position: f64,
-    /// Contacts, velocities.
-    contact_velocity: f64,
-    /// Contacts, accelerations.
-    contact_acceleration: f64,
-    /// `|m a_CoM - sum r - m g|` (N), paper Eq. (24).
-    momentum_balance: f64,
-}
-
 /// The single-support reduced model's results and their largest difference from the full
 /// model's.
 #[derive(Debug, Serialize)]
@@ -266,52 +248,12 @@ struct Report<'a> {
     com: ComReport,
     kinetic_energy: f64,
     potential_energy: f64,
-    residuals: Residuals,
+    residuals: StateResiduals,
 }
 
 const LOOP_FORCE_NAMES: [&str; 4] = ["loop1_x", "loop1_y", "loop2_x", "loop2_y"];
 const FLAT_REACTION: [&str; 3] = ["fx", "fy", "couple"];
 const PIVOT_REACTION: [&str; 2] = ["fx", "fy"];
-
-fn max_abs(v: impl IntoIterator<Item = f64>) -> f64 {
-    v.into_iter().fold(0.0, |m: f64, x| m.max(x.abs()))
-}
-
-/// The residuals of the state `s` under the loops and `contacts`, whose constrained values
-/// should equal `targets` (stacked in the contacts' order); `reaction` is the sum of the
-/// contacts' forces.
-fn residuals(
-    biped: &Biped,
-    s: &State,
-    contacts: &[Contact],
-    targets: &[f64],
-    reaction: [f64; 2],
-) -> Residuals {
-    let nl = biped.n_loop();
-    let (j, jd) = biped.constraint_jacobian(&s.x, &s.xd, contacts);
-    let times = |v: &[f64], r: usize| -> f64 { (0..j.ncols()).map(|c| j[(r, c)] * v[c]).sum() };
-    let vel: Vec<f64> = (0..j.nrows()).map(|r| times(&s.xd, r)).collect();
-    let acc: Vec<f64> = (0..j.nrows()).map(|r| times(&s.xdd, r) + jd[r]).collect();
-    let pos: Vec<f64> = contacts
-        .iter()
-        .flat_map(|&c| biped.contact_position(c, &s.x))
-        .zip(targets)
-        .map(|(p, t)| p - t)
-        .collect();
-    let m = biped.total_mass();
-    let a = biped.com_acceleration(&s.x, &s.xd, &s.xdd);
-    let g = biped.model().gravity;
-    let balance = [m * a.x - reaction[0], m * a.y - reaction[1] + m * g];
-    Residuals {
-        loop_position: max_abs(biped.loop_residual(&s.x)),
-        loop_velocity: max_abs(vel[..nl].iter().copied()),
-        loop_acceleration: max_abs(acc[..nl].iter().copied()),
-        contact_position: max_abs(pos),
-        contact_velocity: max_abs(vel[nl..].iter().copied()),
-        contact_acceleration: max_abs(acc[nl..].iter().copied()),
-        momentum_balance: max_abs(balance),
-    }
-}
 
 impl DynamicsArgs {
     /// Runs the subcommand.
@@ -376,7 +318,7 @@ impl DynamicsArgs {
                         .chain(full.reaction.iter().zip(&red.reaction))
                         .map(|(a, b)| a - b),
                 );
-                let res = residuals(
+                let res = state_residuals(
                     &biped,
                     &state,
                     &[Contact::Flat(0)],
@@ -409,7 +351,7 @@ impl DynamicsArgs {
                     ds.front_heel[0] + ds.rear_toe[0],
                     ds.front_heel[1] + ds.rear_toe[1],
                 ];
-                let res = residuals(
+                let res = state_residuals(
                     &biped,
                     &state,
                     &[Contact::Heel(0), Contact::Toe(1)],

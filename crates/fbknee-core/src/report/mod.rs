@@ -9,6 +9,7 @@
 //!   (`Gait::with_ss_samples`);
 //! - [`record`]: reading a [`GaitRecord`](crate::gait::GaitRecord) back from JSON, and the
 //!   result files of `evaluate --out` / `optimize --out`;
+//! - [`residuals`]: the residual check of a state (loops, contacts, momentum balance);
 //! - [`zmp`]: the zero-moment point on the ground in both phases.
 //!
 //! Elsewhere in the same layer: the sweep journal and resume ([`crate::sweep`]), speeds
@@ -16,5 +17,6 @@
 
 pub mod fourbar;
 pub mod record;
+pub mod residuals;
 pub mod samples;
 pub mod zmp;
