@@ -17,7 +17,7 @@ use fbknee_core::gait::optimize::{optimize_interruptible, OptimizeResult, Optimi
 use fbknee_core::gait::problem::{DerivativeMethod, GaitProblem};
 use fbknee_core::optim::fd::DEFAULT_FD_STEP;
 use fbknee_core::optim::{Derivatives, EvalError, IterationRecord, Nlp, Values};
-use fbknee_core::Error;
+use fbknee_core::{Error, ModelParam};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -662,6 +662,57 @@ impl PyGaitNlp {
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
         let (grad, jac) = self.gradients(py, x)?;
         Ok((PyArray1::from_vec(py, grad), self.jacobian_array(py, jac)?))
+    }
+
+    /// Exact derivatives with respect to the model's parameters at the point `x` (scaled
+    /// chart variables), the chart held fixed: the same joint-space step on a changed robot.
+    /// `params`: names as in a model file (`"knee.a"`, `"knee.b"`, `"knee.c"`, `"knee.d"`,
+    /// `"knee.mass_b"`, `"knee.mass_d"`, `"foot.mass"`, `"shin.mass"`, `"thigh.mass"`,
+    /// `"trunk.mass"`; default: all that the knee has). Returns a dict: `params` (list),
+    /// `criterion` (C_W), `criterion_gradient` (p,), `constraints` (n_ineq,),
+    /// `constraint_jacobian` (n_ineq, p), `residuals` (r,), `residual_jacobian` (r, p), all
+    /// unscaled (C_W itself, not the objective `C_W / criterion_scale`).
+    #[pyo3(signature = (x, params = None))]
+    fn model_sensitivity<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        params: Option<Vec<String>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let x = self.point(x)?;
+        let p = &self.inner;
+        let four_bar = p.gait().biped().knee().four_bar().is_some();
+        let names: Vec<ModelParam> = match params {
+            Some(v) => v
+                .iter()
+                .map(|s| s.parse::<ModelParam>())
+                .collect::<fbknee_core::Result<_>>()
+                .map_err(to_pyerr)?,
+            None => ModelParam::ALL
+                .into_iter()
+                .filter(|m| four_bar || !m.is_four_bar())
+                .collect(),
+        };
+        let s = detach(py, || p.model_sensitivity(&p.from_scaled(&x), &names))?;
+        let d = PyDict::new(py);
+        let matrix = |m: &nalgebra::DMatrix<f64>| -> PyResult<Bound<'py, PyArray2<f64>>> {
+            let a = Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]);
+            Ok(a.into_pyarray(py))
+        };
+        d.set_item(
+            "params",
+            s.params.iter().map(|m| m.name()).collect::<Vec<_>>(),
+        )?;
+        d.set_item("criterion", s.criterion)?;
+        d.set_item(
+            "criterion_gradient",
+            PyArray1::from_vec(py, s.criterion_gradient.clone()),
+        )?;
+        d.set_item("constraints", PyArray1::from_vec(py, s.constraints.clone()))?;
+        d.set_item("constraint_jacobian", matrix(&s.constraint_jacobian)?)?;
+        d.set_item("residuals", PyArray1::from_vec(py, s.residuals.clone()))?;
+        d.set_item("residual_jacobian", matrix(&s.residual_jacobian)?)?;
+        Ok(d)
     }
 
     /// The public parameters (as `Gait.evaluate` takes them) of the point `x`.
