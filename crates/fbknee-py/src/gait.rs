@@ -25,8 +25,7 @@ use crate::errors::to_pyerr;
 use crate::model::PyModel;
 use crate::util::{array1_f64, detach, int_arg, FloatArg, IntArg};
 
-/// Largest constraint value of a feasible gait (the optimiser's default tolerance).
-pub const FEASIBILITY_TOLERANCE: f64 = 1e-6;
+use fbknee_core::gait::FEASIBILITY_TOLERANCE;
 
 /// A new C-contiguous `(rows, cols)` float64 array with rows `row(sample)`.
 fn rows<'py, const C: usize>(

@@ -26,8 +26,7 @@ use super::{
 use crate::output::{self, cell};
 use crate::speed::{speed_parser, Speed};
 
-/// A gait is feasible when its largest constraint value is at most this.
-pub const FEASIBILITY_TOLERANCE: f64 = 1e-6;
+use fbknee_core::gait::FEASIBILITY_TOLERANCE;
 
 /// Flags of `fbknee evaluate`.
 #[derive(Debug, clap::Args)]

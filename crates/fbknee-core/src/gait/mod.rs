@@ -290,6 +290,11 @@ pub fn kmh_to_mps(v: f64) -> f64 {
 /// Least walking speed (m/s) a [`Gait`] accepts.
 pub const MIN_SPEED: f64 = 1e-3;
 
+/// A gait is feasible when its largest constraint value is at most this (the default of
+/// [`optimize::OptimizeSettings::feasibility_tolerance`], and what every report, the CLI's
+/// and Python's, calls feasible).
+pub const FEASIBILITY_TOLERANCE: f64 = 1e-6;
+
 /// Most sample intervals per phase a [`Gait`] or a model accepts (the default is 32; a
 /// gait's arrays and its constraint count grow with it).
 pub const MAX_SAMPLES: usize = 4096;

@@ -116,7 +116,7 @@ impl Default for OptimizeSettings {
         OptimizeSettings {
             starts: 1,
             perturbation: 0.1,
-            feasibility_tolerance: 1e-6,
+            feasibility_tolerance: super::FEASIBILITY_TOLERANCE,
             sqp: SqpSettings {
                 max_iterations: 300,
                 screening: Some(0.5),
