@@ -189,3 +189,18 @@ def test_a_sweep_resumes_across_the_front_ends(cli, tmp_path):
     # Python refuses to overwrite a journal, as the CLI does.
     with pytest.raises(fbknee.BadFileError, match="resume"):
         _py_sweep(b)
+
+
+def test_default_starts_are_one_rule(cli, tmp_path):
+    # Neither front end given starts: gait 2 runs the core's DEFAULT_STARTS_GAIT2 (4) in
+    # both, so a folder the CLI started with its defaults resumes from Python's defaults.
+    a, b = tmp_path / "cli", tmp_path / "py"
+    cli("sweep", "--gait", "2", "--knee", "crossed", "--speeds", "2.2km/h", "--max-iterations",
+        "3", "--jobs", "1", "--quiet", "--out", a, ok=(0, 1))
+    rows = fbknee.sweep(gaits=[2], knees=["crossed"], speeds_kmh=[2.2], max_iterations=3,
+                        jobs=1, journal=b)
+    assert len(rows) == 1
+    _same(_journal(a), _journal(b))
+    again = fbknee.sweep(gaits=[2], knees=["crossed"], speeds_kmh=[2.2], max_iterations=3,
+                         jobs=1, journal=a, resume=True)
+    assert len(again) == 1

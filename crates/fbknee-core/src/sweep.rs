@@ -33,6 +33,21 @@ use crate::model::{KneeKind, Model};
 use crate::optim::Status;
 pub use crate::speed::{parse_speeds, SpeedsError, MAX_SPEEDS};
 
+/// Starts per gait-2 case of a sweep whose caller chose no starts (gait 2 needs a
+/// multistart, SPEC §9; gait 1 then runs one).
+pub const DEFAULT_STARTS_GAIT2: usize = 4;
+
+/// `(settings.starts, starts_gait2)` of a sweep from its caller's choices, the one rule of
+/// the CLI (`--starts`) and Python (`starts=`, `starts_gait2=`): starts not chosen run one
+/// start per gait-1 case and `starts_gait2` (default [`DEFAULT_STARTS_GAIT2`]) per gait-2
+/// case; chosen starts run that many for every case unless `starts_gait2` is also given.
+pub fn sweep_starts(starts: Option<usize>, starts_gait2: Option<usize>) -> (usize, Option<usize>) {
+    match starts {
+        None => (1, Some(starts_gait2.unwrap_or(DEFAULT_STARTS_GAIT2))),
+        Some(s) => (s, starts_gait2),
+    }
+}
+
 /// What to sweep and how.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepSpec {

@@ -70,7 +70,8 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
 ///   `"revolute"`), each overriding the model's; `speeds_kmh`: positive speeds, in the
 ///   order each (gait, knee) series runs through them;
 /// - `model`: a `Model` (default built-in); `starts`: starts per case (`starts_gait2`
-///   for gait-2 cases when given); `max_iterations`: SQP iterations per start;
+///   for gait-2 cases when given; neither given: 1 for gait 1, 4 for gait 2, the core's
+///   `sweep_starts`, as `fbknee sweep`); `max_iterations`: SQP iterations per start;
 /// - `warm_start`: start each speed from the previous speed's optimum when feasible;
 /// - `at_rest_first`: gait 2 with the impact heel-strike rows: optimise each case with the
 ///   heel landing at rest first (as `optimize`'s `at_rest_first`);
@@ -99,7 +100,7 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
         knees,
         speeds_kmh,
         model = None,
-        starts = IntArg::Small(1),
+        starts = None,
         starts_gait2 = None,
         max_iterations = IntArg::Small(300),
         warm_start = true,
@@ -109,7 +110,7 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
         journal = None,
         resume = false
     ),
-    text_signature = "(gaits, knees, speeds_kmh, model=None, starts=1, starts_gait2=None, \
+    text_signature = "(gaits, knees, speeds_kmh, model=None, starts=None, starts_gait2=None, \
                       max_iterations=300, warm_start=True, jobs=None, at_rest_first=True, \
                       derivatives='exact', journal=None, resume=False)"
 )]
@@ -120,7 +121,7 @@ fn run_sweep_cases<'py>(
     knees: Vec<String>,
     speeds_kmh: Vec<FloatArg>,
     model: Option<PyRef<'_, PyModel>>,
-    starts: IntArg,
+    starts: Option<IntArg>,
     starts_gait2: Option<IntArg>,
     max_iterations: IntArg,
     warm_start: bool,
@@ -138,7 +139,7 @@ fn run_sweep_cases<'py>(
             .collect::<fbknee_core::Result<Vec<_>>>()?;
         // Non-finite speeds (an int beyond the float range) are refused by the spec's check.
         let speeds_kmh: Vec<f64> = speeds_kmh.iter().map(|v| v.0).collect();
-        let starts = starts.get("starts")?;
+        let starts = starts.map(|n| n.get("starts")).transpose()?;
         let starts_gait2 = starts_gait2.map(|n| n.get("starts_gait2")).transpose()?;
         let max_iterations = max_iterations.get("max_iterations")?;
         let jobs = jobs.map(|n| n.get("jobs")).transpose()?;
@@ -151,16 +152,19 @@ fn run_sweep_cases<'py>(
             .iter()
             .map(|k| k.parse::<KneeKind>())
             .collect::<fbknee_core::Result<Vec<_>>>()?;
+        let starts = starts.map(|n| starts_count("starts", n)).transpose()?;
+        let starts_gait2 = starts_gait2
+            .map(|n| starts_count("starts_gait2", n))
+            .transpose()?;
+        // The CLI's rule: starts not chosen run 1 (gait 1) and 4 (gait 2).
+        let (starts, starts_gait2) = fbknee_core::sweep::sweep_starts(starts, starts_gait2);
         let mut settings = OptimizeSettings {
-            starts: starts_count("starts", starts)?,
+            starts,
             ..OptimizeSettings::default()
         };
         settings.sqp.max_iterations = count("max_iterations", max_iterations)?;
         settings.at_rest_first = at_rest_first;
         settings.derivatives = derivatives.parse()?;
-        let starts_gait2 = starts_gait2
-            .map(|n| starts_count("starts_gait2", n))
-            .transpose()?;
         let jobs = match jobs {
             Some(n) => {
                 let j = count("jobs", n)?;

@@ -155,7 +155,7 @@ impl SweepArgs {
         }
         let model = self.model.load()?;
         let mut settings = OptimizeSettings {
-            starts: self.starts.unwrap_or(1),
+            starts: fbknee_core::sweep::sweep_starts(self.starts, None).0,
             ..OptimizeSettings::default()
         };
         settings.sqp.max_iterations = self.max_iterations;
@@ -167,7 +167,7 @@ impl SweepArgs {
             speeds_kmh: self.speeds.0.clone(),
             model,
             settings,
-            starts_gait2: if self.starts.is_none() { Some(4) } else { None },
+            starts_gait2: fbknee_core::sweep::sweep_starts(self.starts, None).1,
             warm_start: !self.no_warm_start,
         };
         spec.validate()

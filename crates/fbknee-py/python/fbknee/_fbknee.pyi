@@ -514,7 +514,7 @@ def run_sweep_cases(
     knees: Sequence[str],
     speeds_kmh: Sequence[float],
     model: Optional[Model] = None,
-    starts: int = 1,
+    starts: Optional[int] = None,
     starts_gait2: Optional[int] = None,
     max_iterations: int = 300,
     warm_start: bool = True,

@@ -149,7 +149,7 @@ def _check(gaits, knees, speeds, options):
         raise _invalid("speeds_kmh", 0.0, "a speed is listed twice")
     for name in ("starts", "starts_gait2", "max_iterations"):
         v = options[name]
-        if v is None and name == "starts_gait2":
+        if v is None and name in ("starts", "starts_gait2"):
             continue
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise _invalid(name, float(v) if isinstance(v, (int, float)) else math.nan,
@@ -177,7 +177,7 @@ def sweep(
     knees=("crossed", "revolute"),
     speeds_kmh=FIG13_SPEEDS_KMH,
     model=None,
-    starts=1,
+    starts=None,
     jobs=None,
     client=None,
     as_array=False,
@@ -197,7 +197,8 @@ def sweep(
       the order each series runs through them (default: 1.0 to 4.0 every 0.2); each of
       the three may also be a single value;
     - ``model``: a ``Model`` (default built-in), its knee kind replaced by each of
-      ``knees``; ``starts``: starts per case (``starts_gait2`` for gait 2 when given);
+      ``knees``; ``starts``: starts per case (``starts_gait2`` for gait 2 when given;
+      neither given: 1 for gait 1, 4 for gait 2, the CLI's default);
       ``max_iterations``: SQP iterations per start; ``warm_start``: start each speed from
       the previous speed's optimum when feasible; ``at_rest_first``: gait 2 with the
       impact heel-strike rows, optimise with the heel landing at rest first (as

@@ -38,7 +38,7 @@ def sweep(
     knees: str | Sequence[str] = ("crossed", "revolute"),
     speeds_kmh: float | Sequence[float] | NDArray[np.float64] = ...,
     model: Optional[Model] = None,
-    starts: int = 1,
+    starts: Optional[int] = None,
     jobs: Optional[int] = None,
     client: Any = None,
     as_array: bool = False,
