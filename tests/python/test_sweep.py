@@ -56,12 +56,13 @@ def test_native_call_gives_the_same_rows(local):
 
 def test_at_rest_first_reaches_the_gait2_cases():
     # cut short (one iteration), gait 2 with and without the at-rest first stage differs,
-    # and each row is the matching `optimize` call's
+    # and each row is the matching `optimize` call's (one start: a sweep's default for
+    # gait 2 is four, `optimize`'s one)
     rows = {}
     for flag in (True, False):
         (row,) = fbknee.sweep(
             gaits=(2,), knees=("crossed",), speeds_kmh=(2.2,), max_iterations=1,
-            at_rest_first=flag,
+            at_rest_first=flag, starts=1,
         )
         r = fbknee.optimize(
             gait=2, knee="crossed", speed_kmh=2.2, max_iterations=1, at_rest_first=flag
