@@ -17,6 +17,9 @@ fn bench(c: &mut Criterion) {
         settings: OptimizeSettings::default(),
         starts_gait2: None,
         warm_start: true,
+        share_basins: false,
+        share_rounds: fbknee_core::sweep::DEFAULT_SHARE_ROUNDS,
+        search: false,
     };
     for jobs in [1, 2] {
         c.bench_function(&format!("sweep/gait1_2knees_2speeds/jobs{jobs}"), |b| {

@@ -7,7 +7,9 @@ use std::sync::Mutex;
 
 use fbknee_core::gait::optimize::OptimizeSettings;
 use fbknee_core::gait::GaitKind;
-use fbknee_core::sweep::{parse_speeds, run_sweep, useful_threads, SweepRow, SweepSpec};
+use fbknee_core::sweep::{
+    parse_speeds, run_sweep, useful_threads, SweepRow, SweepSpec, DEFAULT_SHARE_ROUNDS,
+};
 use fbknee_core::{KneeKind, Model};
 
 fn spec() -> SweepSpec {
@@ -20,14 +22,27 @@ fn spec() -> SweepSpec {
         settings: OptimizeSettings::default(),
         starts_gait2: None,
         warm_start: true,
+        // The series alone here; the sharing pass has tests of its own below.
+        share_basins: false,
+        share_rounds: DEFAULT_SHARE_ROUNDS,
+        search: false,
     }
 }
 
 /// Everything of a row but its wall time, as bits.
 fn bits(r: &SweepRow) -> (String, Vec<u64>, Vec<u64>) {
     let head = format!(
-        "{:?} {:?} {:?} {} {} {} {} {:?}",
-        r.gait, r.knee, r.status, r.success, r.feasible, r.iterations, r.warm, r.error
+        "{:?} {:?} {:?} {} {} {} {} {:?} {} {}",
+        r.gait,
+        r.knee,
+        r.status,
+        r.success,
+        r.feasible,
+        r.iterations,
+        r.warm,
+        r.error,
+        r.origin,
+        r.round
     );
     let nums = [
         r.speed_kmh,
@@ -377,4 +392,214 @@ fn an_interrupted_sweep_keeps_only_finished_rows() {
     for r in &part {
         assert!(all.iter().any(|a| bits(a) == bits(r)));
     }
+}
+
+// ------------------------------------------------------------------ the sharing pass
+
+/// Gait 1, open and revolute knees at 1.5 and 2.2 km/h: the open knee's lower basins are
+/// reached from the revolute knee's optima (docs/SEARCH.md).
+fn shared_spec() -> SweepSpec {
+    SweepSpec {
+        knees: vec![KneeKind::Open, KneeKind::Revolute],
+        speeds_kmh: vec![1.5, 2.2],
+        share_basins: true,
+        ..spec()
+    }
+}
+
+fn show(rows: &[SweepRow]) {
+    for r in rows {
+        println!(
+            "gait {} {:>8} {:.1} km/h {:>10} C_W {:>9.4} feasible {} round {} origin {:?} {:.2} s",
+            r.gait.number(),
+            r.knee,
+            r.speed_kmh,
+            r.status,
+            r.criterion,
+            r.feasible,
+            r.round,
+            r.origin,
+            r.elapsed_s
+        );
+    }
+}
+
+/// The pass's sweep run once with 1 thread and once with 2 (rows, rows in callback order).
+fn shared_runs() -> &'static [(Vec<SweepRow>, Vec<SweepRow>); 2] {
+    static RUNS: std::sync::OnceLock<[(Vec<SweepRow>, Vec<SweepRow>); 2]> =
+        std::sync::OnceLock::new();
+    RUNS.get_or_init(|| {
+        let s = shared_spec();
+        [run(&s, 1, &[]), run(&s, 2, &[])]
+    })
+}
+
+fn row(rows: &[SweepRow], knee: KneeKind, speed_kmh: f64) -> &SweepRow {
+    rows.iter()
+        .find(|r| r.knee == knee && r.speed_kmh == speed_kmh)
+        .unwrap()
+}
+
+#[test]
+fn the_pass_reaches_the_open_knees_lower_basins_whatever_the_threads() {
+    let [(one, seen1), (two, seen2)] = shared_runs();
+    show(one);
+    assert_eq!(
+        one.iter().map(bits).collect::<Vec<_>>(),
+        two.iter().map(bits).collect::<Vec<_>>()
+    );
+    // The series' own runs (docs/SEARCH.md: 25.34 and 77.28) are reported first, then
+    // the improvements: from the revolute knee's optima, 23.69 and 67.37.
+    for seen in [seen1, seen2] {
+        assert_eq!(seen.iter().filter(|r| r.round == 0).count(), 4);
+        assert!(seen.iter().skip(4).all(|r| r.round > 0));
+    }
+    let own = |k, v| {
+        seen1
+            .iter()
+            .find(|r| r.knee == k && r.speed_kmh == v && r.round == 0)
+            .unwrap()
+    };
+    for (v, own_cw, shared_cw) in [(1.5, 25.3, 23.7), (2.2, 77.3, 67.4)] {
+        let r = row(one, KneeKind::Open, v);
+        assert!(r.feasible && r.round >= 1, "{r:?}");
+        assert_eq!(r.origin, format!("from revolute {v} km/h"));
+        assert!(
+            (r.criterion - shared_cw).abs() < 0.05,
+            "{v}: {}",
+            r.criterion
+        );
+        let o = own(KneeKind::Open, v);
+        assert_eq!(o.origin, "own");
+        assert!((o.criterion - own_cw).abs() < 0.05, "{v}: {}", o.criterion);
+        // The revolute rows are their own runs: nothing lowered them.
+        assert_eq!(row(one, KneeKind::Revolute, v), own(KneeKind::Revolute, v));
+    }
+    // Every improvement reported is a row of the result or was improved again later.
+    for r in seen1.iter().filter(|r| r.round > 0) {
+        let last = row(one, r.knee, r.speed_kmh);
+        assert!(last.round >= r.round && last.criterion <= r.criterion);
+    }
+}
+
+#[test]
+fn a_resumed_pass_ends_with_the_same_rows() {
+    let [(one, seen), _] = shared_runs();
+    let want: Vec<_> = one.iter().map(bits).collect();
+    // Killed after the series (the pass not begun, the rows written before the pass
+    // existed: no `origin`, no `round`), then after the pass's first improvement.
+    let old: Vec<SweepRow> = seen[..4]
+        .iter()
+        .map(|r| {
+            let mut v = serde_json::to_value(r).unwrap();
+            let o = v.as_object_mut().unwrap();
+            assert!(o.remove("origin").is_some() && o.remove("round").is_some());
+            serde_json::from_value(v).unwrap()
+        })
+        .collect();
+    assert_eq!(old, seen[..4].to_vec());
+    for done in [&old[..], &seen[..5]] {
+        let (rows, again) = run(&shared_spec(), 2, done);
+        assert_eq!(rows.iter().map(bits).collect::<Vec<_>>(), want);
+        // Nothing journaled is reported again; the rest of the pass is.
+        assert_eq!(again.len(), seen.len() - done.len(), "{}", done.len());
+        assert!(again.iter().all(|r| r.round > 0));
+    }
+    // A complete journal: nothing runs.
+    let (rows, again) = run(&shared_spec(), 2, seen);
+    assert!(again.is_empty());
+    assert_eq!(rows.iter().map(bits).collect::<Vec<_>>(), want);
+}
+
+#[test]
+fn the_backward_pass_lifts_a_row_planted_in_a_poor_basin() {
+    // The open knee alone: its own 1.5 km/h optimum (the upper basin, 25.34) and, planted
+    // as the 2.2 km/h case's own run, the lower basin's optimum there (from the revolute
+    // knee). Going back from 2.2 km/h, the pass finds 1.5 km/h's lower basin.
+    let [(one, seen), _] = shared_runs();
+    let poor = seen
+        .iter()
+        .find(|r| r.knee == KneeKind::Open && r.speed_kmh == 1.5 && r.round == 0)
+        .unwrap()
+        .clone();
+    let good = SweepRow {
+        round: 0,
+        origin: "own".into(),
+        ..row(one, KneeKind::Open, 2.2).clone()
+    };
+    let s = SweepSpec {
+        knees: vec![KneeKind::Open],
+        ..shared_spec()
+    };
+    let (rows, new) = run(&s, 2, &[poor.clone(), good.clone()]);
+    show(&rows);
+    assert_eq!(rows[1], good);
+    let lifted = &rows[0];
+    assert_eq!(lifted.origin, "from 2.2 km/h");
+    assert_eq!(lifted.round, 1);
+    assert!(
+        lifted.feasible && lifted.criterion < poor.criterion - 1.0,
+        "{lifted:?}"
+    );
+    assert_eq!(new, vec![lifted.clone()]);
+    // Without the pass the planted row stays.
+    let off = SweepSpec {
+        share_basins: false,
+        ..s
+    };
+    let (rows, _) = run(&off, 2, &[poor.clone(), good]);
+    assert_eq!(rows[0], poor);
+}
+
+/// `docs/SEARCH.md`'s sweep table: a gait-1 crossed+open+revolute sweep at 1.5, 2.2,
+/// 2.9, 3.5 km/h without and with the sharing pass (and `SWEEP_SEARCH=1`: with the
+/// search), rows and times. `cargo test --release --test sweep -- --ignored --nocapture
+/// measure`.
+#[test]
+#[ignore]
+fn measure_the_sharing_pass() {
+    let gait = match std::env::var("SWEEP_GAIT").as_deref() {
+        Ok("2") => GaitKind::Two,
+        _ => GaitKind::One,
+    };
+    let base = SweepSpec {
+        gaits: vec![gait],
+        knees: KneeKind::ALL.to_vec(),
+        speeds_kmh: vec![1.5, 2.2, 2.9, 3.5],
+        starts_gait2: Some(4),
+        search: std::env::var_os("SWEEP_SEARCH").is_some(),
+        ..spec()
+    };
+    let t = std::time::Instant::now();
+    let (off, _) = run(&base, 2, &[]);
+    let t_off = t.elapsed().as_secs_f64();
+    let on_spec = SweepSpec {
+        share_basins: true,
+        ..base
+    };
+    let t = std::time::Instant::now();
+    let (on, _) = run(&on_spec, 2, &off);
+    let t_pass = t.elapsed().as_secs_f64();
+    println!("| knee | km/h | own C_W | shared C_W | change | origin (round) |");
+    println!("|---|---|---|---|---|---|");
+    for (a, b) in off.iter().zip(&on) {
+        println!(
+            "| {} | {} | {:.2}{} | {:.2}{} | {:+.1} % | {} ({}) |",
+            a.knee,
+            a.speed_kmh,
+            a.criterion,
+            if a.feasible { "" } else { "*" },
+            b.criterion,
+            if b.feasible { "" } else { "*" },
+            100.0 * (b.criterion / a.criterion - 1.0),
+            b.origin,
+            b.round
+        );
+    }
+    let improved = off.iter().zip(&on).filter(|(a, b)| a != b).count();
+    println!(
+        "series {t_off:.1} s, pass {t_pass:.1} s, {improved} of {} rows improved, {} rounds",
+        on.len(),
+        on.iter().map(|r| r.round).max().unwrap_or(0)
+    );
 }

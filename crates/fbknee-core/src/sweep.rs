@@ -10,6 +10,14 @@
 //! shares nothing with the others), so the rows are bitwise identical whatever `jobs` is;
 //! they are returned sorted by (gait, knee, speed).
 //!
+//! Then the *sharing pass* ([`SweepSpec::share_basins`], default on; [`run_sweep`] says
+//! how): every row is re-optimised from its neighbours' optima (the series' next lower
+//! and higher speeds, the other knees at the same gait and speed), in rounds, until no
+//! row improves; each row says which start won (`origin`) and in which round. It exists
+//! because some basins are reached only from another case's optimum (gait 1's open knee
+//! from the revolute knee's, docs/SEARCH.md). Each case's own run is `optimize`, or the
+//! search with [`SweepSpec::search`].
+//!
 //! A sweep may run in a folder (the report layer's journal, one format for every front end):
 //! [`SweepPlan`] / [`SweepFolder`] / [`run_sweep_in_folder`] write `sweep.json`, append each
 //! finished row to `results.jsonl` at once and resume from it, so a sweep started by the
@@ -25,8 +33,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::error::{Error, Result};
-use crate::gait::optimize::{optimize_interruptible, OptimizeResult, OptimizeSettings};
-use crate::gait::problem::{CHART1, CHART2};
+use crate::gait::optimize::{
+    optimize_chart_interruptible, optimize_interruptible, OptimizeResult, OptimizeSettings,
+};
+use crate::gait::problem::{GaitProblem, CHART1, CHART2};
+use crate::gait::search::{search_with_charts, SearchSettings, StartOrigin};
 use crate::gait::{kmh_to_mps, Gait, GaitKind};
 use crate::interrupt::Interrupt;
 use crate::model::{KneeKind, Model};
@@ -67,6 +78,44 @@ pub struct SweepSpec {
     pub starts_gait2: Option<usize>,
     /// Start each speed from the previous speed's optimum when that was feasible.
     pub warm_start: bool,
+    /// After the rows are computed, the sharing pass ([`run_sweep`]): re-optimise every
+    /// row from its neighbours' feasible optima (the same series at the neighbouring
+    /// speeds, the other knees of the sweep at the same gait and speed), keeping a
+    /// result that is feasible and lower, until no row improves (at most `share_rounds`
+    /// rounds). Default true (also for a `sweep.json` without the field: the pass only
+    /// adds rows on top of the series' own, so an older folder resumed gains it).
+    #[serde(default = "default_share_basins")]
+    pub share_basins: bool,
+    /// Most rounds of the sharing pass (at least 1 with `share_basins`). Default
+    /// [`DEFAULT_SHARE_ROUNDS`].
+    #[serde(default = "default_share_rounds")]
+    pub share_rounds: usize,
+    /// Each case's own run is the basin-aware multistart
+    /// ([`crate::gait::search::search_with_charts`]; its start 0 is the case's settings
+    /// run, the previous speed's optimum in its pool when `warm_start`) instead of
+    /// [`crate::gait::optimize::optimize`]. Default false: gait 2's search costs 20-100 s
+    /// a case (docs/SEARCH.md, "Sweeps"); folders without the field ran without it.
+    #[serde(default)]
+    pub search: bool,
+}
+
+/// Rounds of the sharing pass a spec runs at most unless it says otherwise
+/// ([`SweepSpec::share_rounds`]): each round after the first re-optimises only from rows
+/// the round before improved, so the pass usually ends after two or three.
+pub const DEFAULT_SHARE_ROUNDS: usize = 8;
+
+/// A row found by the sharing pass replaces the row it improves only if it is feasible
+/// and its `C_W` lower by more than this fraction (or the row it replaces is infeasible):
+/// one optimum reached from two starts agrees to about 1e-6 (docs/SEARCH.md), and below
+/// that the pass would trade round-off between neighbours round after round.
+pub const SHARE_MIN_GAIN: f64 = 1e-6;
+
+fn default_share_basins() -> bool {
+    true
+}
+
+fn default_share_rounds() -> usize {
+    DEFAULT_SHARE_ROUNDS
 }
 
 /// One case of a sweep.
@@ -160,6 +209,24 @@ pub struct SweepRow {
     /// Why the case could not be optimised at all.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+    /// Where the kept point's run started: `own` (the case's own run, from the built-in
+    /// start or the previous speed's optimum, see `warm`; `own, search: ...` with the
+    /// search's winning start), or a start of the sharing pass, `from 2.4 km/h` (this
+    /// series' optimum at that speed) or `from revolute 2.2 km/h` (another knee's
+    /// optimum at this speed). Rows written before the pass read as `own`.
+    #[serde(default = "own_origin")]
+    pub origin: String,
+    /// The round of the sharing pass that found the row (0: the case's own run; rows
+    /// written before the pass read as 0).
+    #[serde(default)]
+    pub round: usize,
+}
+
+/// The origin of a case's own run.
+pub const OWN_ORIGIN: &str = "own";
+
+fn own_origin() -> String {
+    OWN_ORIGIN.to_string()
 }
 
 impl SweepRow {
@@ -194,6 +261,8 @@ impl SweepRow {
             // evaluated: say so rather than leave the row without a reason.
             error: (r.status == Status::EvaluationFailed)
                 .then(|| "the SQP could not evaluate (or differentiate) its start point".into()),
+            origin: own_origin(),
+            round: 0,
         }
     }
 
@@ -219,6 +288,8 @@ impl SweepRow {
             params: Vec::new(),
             chart: None,
             error: Some(error.to_string()),
+            origin: own_origin(),
+            round: 0,
         }
     }
 }
@@ -312,6 +383,13 @@ impl SweepSpec {
                 .validate()
                 .map_err(|e| Error::invalid("sqp", f64::NAN, e.to_string()))?;
         }
+        if self.share_basins && self.share_rounds == 0 {
+            return Err(Error::invalid(
+                "share_rounds",
+                0.0,
+                "at least one round (share_basins = false: no sharing pass)",
+            ));
+        }
         Ok(())
     }
 
@@ -387,12 +465,34 @@ pub fn useful_threads(spec: &SweepSpec) -> usize {
 /// Runs a sweep on a pool of `jobs` threads (at most [`useful_threads`]; the rows do not
 /// depend on the number).
 ///
-/// Cases whose key is among `done` (rows of an earlier, interrupted run) are not run
-/// again: their row is taken as it is, and serves as the next speed's warm start. Every
-/// newly finished row is passed to `on_row` at once (from the thread that computed it, in
-/// no fixed order). Returns the rows of every case of `spec`, sorted by (gait, knee,
-/// speed). A case whose optimisation cannot start (its warm start and the built-in start
-/// both refused) is a row with an `error`, not an `Err`; an `Err` means a bad spec.
+/// First every series runs through its speeds (the case's own run: `optimize`, or the
+/// search with [`SweepSpec::search`]). Then, with [`SweepSpec::share_basins`], the
+/// sharing pass: in rounds, every row is re-optimised (one start,
+/// [`optimize_chart_interruptible`]) from the chart of each neighbour's feasible optimum,
+/// cut to this case's bounds (same gait, so the same chart layout), its neighbours being
+/// the same series at the next lower and next higher speed and the other knees of the
+/// sweep at the same gait and speed; a row takes the best of its results (feasible,
+/// then lowest `C_W`, ties to the lowest neighbour index) if that is feasible and lower
+/// than the row by more than [`SHARE_MIN_GAIN`] relative (or the row is infeasible). A
+/// round starts only from the rows the round before improved (the first from every row),
+/// and the pass ends after a round that improves nothing, or after
+/// [`SweepSpec::share_rounds`]. Every decision reads the rows as the round before left
+/// them, so a round's re-optimisations run in parallel and nothing depends on the
+/// scheduling. Why every neighbour and not only those with a lower `C_W`: `C_W` grows
+/// about 15-fold from 1.5 to 3.5 km/h and differs between knees, so across cases it
+/// does not say which start is better (docs/SEARCH.md, "Sweeps").
+///
+/// Cases whose key is among `done` (rows of an earlier, interrupted run, in the order of
+/// its journal) are not run again: its own-run rows (`round` 0, the first of a case)
+/// are taken as they are and serve as the next speed's warm start; its sharing rows
+/// (`round` > 0, the first of a case and round) are the decisions of their rounds, so
+/// a resumed sweep repeats no finished round and ends with the same rows. Every newly
+/// finished row (own run or improvement) is passed to `on_row` at once (from the thread
+/// that computed it, in no fixed order; an improvement after its round's
+/// re-optimisations of that row). Returns the rows of every case of `spec` as the pass
+/// left them, sorted by (gait, knee, speed). A case whose optimisation cannot start (its
+/// warm start and the built-in start both refused) is a row with an `error`, not an
+/// `Err`; an `Err` means a bad spec.
 pub fn run_sweep(
     spec: &SweepSpec,
     jobs: usize,
@@ -405,6 +505,8 @@ pub fn run_sweep(
 /// [`run_sweep`] that stops once `interrupt` is requested: each series ends within one
 /// SQP iteration, the cases it was running are dropped (not passed to `on_row`, not
 /// returned: a resumed sweep runs them again), and the rows finished before are returned.
+/// In the sharing pass, the rows whose re-optimisations were cut short keep their value
+/// (a resumed sweep runs that round's again); the improvements already reported stay.
 pub fn run_sweep_interruptible(
     spec: &SweepSpec,
     jobs: usize,
@@ -417,8 +519,13 @@ pub fn run_sweep_interruptible(
         return Err(Error::invalid("jobs", 0.0, "at least one thread"));
     }
     let mut known: HashMap<CaseKey, &SweepRow> = HashMap::new();
+    let mut shared: HashMap<(CaseKey, usize), &SweepRow> = HashMap::new();
     for r in done {
-        known.entry(r.key()).or_insert(r);
+        if r.round == 0 {
+            known.entry(r.key()).or_insert(r);
+        } else {
+            shared.entry((r.key(), r.round)).or_insert(r);
+        }
     }
     let threads = jobs.min(useful_threads(spec));
     let pool = rayon::ThreadPoolBuilder::new()
@@ -440,10 +547,15 @@ pub fn run_sweep_interruptible(
         rows.extend(s?);
     }
     rows.sort_by_key(SweepRow::key);
+    let stopped = interrupt.is_some_and(Interrupt::is_requested);
+    // The pass needs every case's row (an interrupted first part has not all of them).
+    if spec.share_basins && !stopped && rows.len() == spec.cases().len() {
+        pool.install(|| share_basins(spec, &mut rows, &shared, on_row, interrupt))?;
+    }
     Ok(rows)
 }
 
-/// One series, its speeds in the spec's order.
+/// One (gait, knee) series, its speeds in the spec's order.
 fn run_series(
     spec: &SweepSpec,
     gait_kind: GaitKind,
@@ -469,18 +581,35 @@ fn run_series(
         if stopped() {
             break;
         }
-        let warm_start = rows
+        let previous = rows
             .last()
-            .filter(|p| spec.warm_start && p.feasible && !p.params.is_empty())
-            .map(|p| p.params.clone());
+            .filter(|p| spec.warm_start && p.feasible && !p.params.is_empty());
         let t0 = std::time::Instant::now();
         let row = match Gait::new(&model, gait_kind, kmh_to_mps(speed_kmh)) {
             Err(e) => SweepRow::failed(&case, &e, t0.elapsed().as_secs_f64()),
+            Ok(gait) if spec.search => {
+                // The search cannot be interrupted within a case (it takes no flag).
+                let pool: Vec<Vec<f64>> =
+                    previous.and_then(|p| p.chart.clone()).into_iter().collect();
+                match search_case(&gait, &settings, &pool) {
+                    Ok((r, origin, warm)) => SweepRow {
+                        origin: format!(
+                            "{OWN_ORIGIN}, search: {}",
+                            match (warm, previous) {
+                                (true, Some(p)) => format!("from {} km/h", p.speed_kmh),
+                                _ => origin,
+                            }
+                        ),
+                        ..SweepRow::from_result(&case, &r, warm)
+                    },
+                    Err(e) => SweepRow::failed(&case, &e, t0.elapsed().as_secs_f64()),
+                }
+            }
             Ok(gait) => {
                 let run = |start: Option<&[f64]>| {
                     optimize_interruptible(&gait, start, &settings, interrupt)
                 };
-                let warm = warm_start.as_deref().and_then(|p| run(Some(p)).ok());
+                let warm = previous.and_then(|p| run(Some(&p.params)).ok());
                 match warm {
                     Some(r) => SweepRow::from_result(&case, &r, true),
                     None if stopped() => break,
@@ -500,6 +629,211 @@ fn run_series(
         rows.push(row);
     }
     Ok(rows)
+}
+
+/// A case's own run by the search: its best result, the winning start (as the search
+/// names it) and whether that was the chart of `pool` (the previous speed's optimum).
+/// The search runs `settings` as its start 0 (its `starts` perturbation starts).
+fn search_case(
+    gait: &Gait,
+    settings: &OptimizeSettings,
+    pool: &[Vec<f64>],
+) -> Result<(OptimizeResult, String, bool)> {
+    let ss = SearchSettings {
+        optimize: settings.clone(),
+        builtin_starts: settings.starts,
+        builtin_starts_gait2: settings.starts,
+        ..SearchSettings::default()
+    };
+    let r = search_with_charts(gait, &ss, &[], pool)?;
+    let origin = r
+        .starts
+        .get(r.best_start)
+        .map(|s| s.origin.clone())
+        .unwrap_or(StartOrigin::Builtin);
+    let warm = matches!(origin, StartOrigin::PoolChart(_));
+    Ok((r.best, origin.to_string(), warm))
+}
+
+/// Whether `new` replaces `old` in the sharing pass: `new` feasible and `old` not, or
+/// both feasible and `new`'s `C_W` lower by more than [`SHARE_MIN_GAIN`] relative.
+fn improves(new: &SweepRow, old: &SweepRow) -> bool {
+    new.feasible
+        && new.criterion.is_finite()
+        && (!old.feasible
+            || !old.criterion.is_finite()
+            || new.criterion < old.criterion - SHARE_MIN_GAIN * old.criterion.abs())
+}
+
+/// The neighbours of row `i` of `rows` (sorted by key, every case once): the same series
+/// at the next lower and next higher speed, then the other knees of the sweep at the
+/// same gait and speed, as indices into `rows`, ascending.
+fn neighbours(rows: &[SweepRow], i: usize) -> Vec<usize> {
+    let r = &rows[i];
+    let same_speed = |o: &SweepRow| o.key().speed_nkmh == r.key().speed_nkmh;
+    let mut out: Vec<usize> = rows
+        .iter()
+        .enumerate()
+        .filter(|&(j, o)| {
+            j != i
+                && o.gait == r.gait
+                && ((o.knee != r.knee && same_speed(o))
+                    || (o.knee == r.knee && (j + 1 == i || i + 1 == j)))
+        })
+        .map(|(j, _)| j)
+        .collect();
+    out.sort_unstable();
+    out
+}
+
+/// The sharing pass on `rows` (sorted by key, every case of `spec` once), in place; see
+/// [`run_sweep`]. `done` holds a resumed sweep's sharing rows by (case, round).
+fn share_basins(
+    spec: &SweepSpec,
+    rows: &mut [SweepRow],
+    done: &HashMap<(CaseKey, usize), &SweepRow>,
+    on_row: &(impl Fn(&SweepRow) + Sync),
+    interrupt: Option<&Interrupt>,
+) -> Result<()> {
+    let stopped = || interrupt.is_some_and(Interrupt::is_requested);
+    let last_done = done.keys().map(|&(_, r)| r).max().unwrap_or(0);
+    let n = rows.len();
+    let near: Vec<Vec<usize>> = (0..n).map(|i| neighbours(rows, i)).collect();
+    // One gait per (gait, knee, speed), built once (a case that cannot be built has a
+    // failed row and is neither improved nor a source).
+    let mut models = HashMap::new();
+    for &k in &spec.knees {
+        models.insert(k, spec.model_for(k)?);
+    }
+    let gaits: Vec<Option<Gait>> = rows
+        .iter()
+        .map(|r| Gait::new(&models[&r.knee], r.gait, kmh_to_mps(r.speed_kmh)).ok())
+        .collect();
+    let mut sources: Vec<bool> = vec![true; n];
+    for round in 1..=spec.share_rounds {
+        if !sources.iter().any(|&s| s) || stopped() {
+            break;
+        }
+        let before: Vec<SweepRow> = rows.to_vec();
+        // Rows decided by the journal of a resumed sweep; a round before its last is
+        // complete there (the next round started only after it ended).
+        let decided: Vec<Option<SweepRow>> = before
+            .iter()
+            .map(|r| done.get(&(r.key(), round)).map(|d| (*d).clone()))
+            .collect();
+        let replay = round < last_done;
+        let work: Vec<(usize, Vec<usize>)> = (0..n)
+            .filter(|&i| !replay && decided[i].is_none() && gaits[i].is_some())
+            .map(|i| {
+                let from: Vec<usize> = near[i]
+                    .iter()
+                    .copied()
+                    .filter(|&j| sources[j] && before[j].feasible && before[j].chart.is_some())
+                    .collect();
+                (i, from)
+            })
+            .filter(|(_, from)| !from.is_empty())
+            .collect();
+        let found: Vec<Option<SweepRow>> = work
+            .par_iter()
+            .map(|(i, from)| {
+                let row = reoptimise(
+                    spec,
+                    &before,
+                    *i,
+                    from,
+                    gaits[*i].as_ref()?,
+                    round,
+                    interrupt,
+                )?;
+                on_row(&row);
+                Some(row)
+            })
+            .collect();
+        let mut next = vec![false; n];
+        for (i, d) in decided.into_iter().enumerate() {
+            if let Some(d) = d {
+                rows[i] = d;
+                next[i] = true;
+            }
+        }
+        for ((i, _), f) in work.iter().zip(found) {
+            if let Some(f) = f {
+                rows[*i] = f;
+                next[*i] = true;
+            }
+        }
+        sources = next;
+    }
+    Ok(())
+}
+
+/// Row `i` re-optimised from the chart of each row of `from` (indices into `before`),
+/// the best result if it improves the row ([`improves`]), as a row of round `round`;
+/// `None` if nothing improves it, or if a run was interrupted (the row's decision is
+/// then not complete).
+fn reoptimise(
+    spec: &SweepSpec,
+    before: &[SweepRow],
+    i: usize,
+    from: &[usize],
+    gait: &Gait,
+    round: usize,
+    interrupt: Option<&Interrupt>,
+) -> Option<SweepRow> {
+    let row = &before[i];
+    let case = SweepCase {
+        gait: row.gait,
+        knee: row.knee,
+        speed_kmh: row.speed_kmh,
+    };
+    let settings = OptimizeSettings {
+        starts: 1,
+        ..spec.settings_for(row.gait)
+    };
+    let prob = GaitProblem::new(gait.clone()).ok()?;
+    let (lo, hi) = prob.chart_bounds();
+    let results: Vec<Option<SweepRow>> = from
+        .par_iter()
+        .map(|&j| {
+            let src = &before[j];
+            let z: Vec<f64> = src
+                .chart
+                .as_ref()?
+                .iter()
+                .zip(lo.iter().zip(hi))
+                .map(|(v, (l, h))| v.clamp(*l, *h))
+                .collect();
+            let r = optimize_chart_interruptible(gait, &z, &settings, interrupt).ok()?;
+            let origin = if src.knee == row.knee {
+                format!("from {} km/h", src.speed_kmh)
+            } else {
+                format!("from {} {} km/h", src.knee, src.speed_kmh)
+            };
+            Some(SweepRow {
+                origin,
+                round,
+                ..SweepRow::from_result(&case, &r, false)
+            })
+        })
+        .collect();
+    if results
+        .iter()
+        .flatten()
+        .any(|r| r.status == Status::Interrupted)
+        || interrupt.is_some_and(Interrupt::is_requested)
+    {
+        return None;
+    }
+    // optimize's rule among the results: feasible ones only, the lowest C_W, the first
+    // (lowest neighbour index) on a tie.
+    let mut best: Option<SweepRow> = None;
+    for r in results.into_iter().flatten() {
+        if r.feasible && best.as_ref().is_none_or(|b| r.criterion < b.criterion) {
+            best = Some(r);
+        }
+    }
+    best.filter(|b| improves(b, row))
 }
 
 // ---------------------------------------------------------------------------------------
@@ -526,9 +860,10 @@ struct SweepFile<'a> {
 ///
 /// The folder holds [`SPEC_FILE`], [`JOURNAL_FILE`] (rows in the order they finished; a
 /// killed sweep loses no finished case) and, at the end, [`SUMMARY_FILE`]. Resuming keeps
-/// the journal's rows of the spec's cases (each case once, the first row wins) and runs
-/// only the others, so the journal ends with every case exactly once, whichever front end
-/// started the sweep and whichever resumes it.
+/// the journal's rows of the spec's cases (each case's own run once and each sharing
+/// round's improvement of a case once, the first row wins) and runs only the others, so
+/// the journal ends with every case's own run exactly once (and the improvements after
+/// it, `round` > 0), whichever front end started the sweep and whichever resumes it.
 #[derive(Debug)]
 pub struct SweepPlan {
     dir: PathBuf,
@@ -610,13 +945,13 @@ impl SweepPlan {
             }
             Vec::new()
         };
-        // Rows of this sweep's cases, each once (the first wins).
+        // Rows of this sweep's cases, each (case, sharing round) once (the first wins).
         let wanted: std::collections::HashSet<CaseKey> =
             spec.cases().iter().map(SweepCase::key).collect();
         let mut seen = std::collections::HashSet::new();
         let done = done
             .into_iter()
-            .filter(|r| wanted.contains(&r.key()) && seen.insert(r.key()))
+            .filter(|r| wanted.contains(&r.key()) && seen.insert((r.key(), r.round)))
             .collect();
         Ok(SweepPlan {
             dir: dir.to_path_buf(),
@@ -626,7 +961,8 @@ impl SweepPlan {
         })
     }
 
-    /// The rows already done (of the spec's cases, each once).
+    /// The rows already done (of the spec's cases, each case's own run once, and each
+    /// sharing round's improvement of a case once), in the journal's order.
     pub fn done(&self) -> &[SweepRow] {
         &self.done
     }
@@ -699,9 +1035,15 @@ impl SweepPlan {
 }
 
 impl SweepFolder {
-    /// The rows already done when the sweep started (pass them to [`run_sweep`] as `done`).
+    /// The rows already done when the sweep started (pass them to [`run_sweep`] as `done`):
+    /// the cases' own runs and the sharing pass's improvements.
     pub fn done(&self) -> &[SweepRow] {
         &self.done
+    }
+
+    /// How many cases have their own run done already (the rows of `done` of round 0).
+    pub fn done_cases(&self) -> usize {
+        self.done.iter().filter(|r| r.round == 0).count()
     }
 
     /// What the start repaired in the journal, if anything (for the user).
@@ -862,7 +1204,9 @@ fn check_same_sweep(path: &Path, spec: &SweepSpec) -> Result<()> {
         ));
     }
     let new = serde_json::to_value(spec).map_err(|e| Error::bad_file(path, e.to_string()))?;
-    for field in ["model", "settings", "starts_gait2", "warm_start"] {
+    // `search` changes the rows of the series; the sharing pass only adds rows on top of
+    // them, so `share_basins` and `share_rounds` may change on resume.
+    for field in ["model", "settings", "starts_gait2", "warm_start", "search"] {
         let (mut a, mut b) = (with_defaults(field, &old[field]), new[field].clone());
         if field == "model" {
             for v in [&mut a, &mut b] {
@@ -898,6 +1242,8 @@ fn with_defaults(field: &str, v: &serde_json::Value) -> serde_json::Value {
     match field {
         "model" => round_trip::<Model>(v),
         "settings" => round_trip::<OptimizeSettings>(v),
+        // folders written before the field ran without the search
+        "search" if v.is_null() => Some(serde_json::Value::Bool(false)),
         _ => None,
     }
     .unwrap_or_else(|| v.clone())
@@ -924,6 +1270,15 @@ fn same_json(a: &serde_json::Value, b: &serde_json::Value) -> bool {
     }
 }
 
+/// A CSV field: quoted when it holds a comma, a quote or a line break.
+fn csv_text(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
 /// [`SUMMARY_FILE`]'s text: one line per case, full precision, empty fields for missing
 /// numbers.
 pub fn summary_csv(rows: &[SweepRow]) -> String {
@@ -936,7 +1291,7 @@ pub fn summary_csv(rows: &[SweepRow]) -> String {
     };
     let mut s = String::from(
         "gait,knee,speed_kmh,status,success,feasible,criterion,criterion_ds,criterion_ss,\
-         step_length,duration,duration_ds,max_violation,iterations,warm,elapsed_s\n",
+         step_length,duration,duration_ds,max_violation,iterations,warm,elapsed_s,origin,round\n",
     );
     for r in rows {
         let fields = [
@@ -956,6 +1311,8 @@ pub fn summary_csv(rows: &[SweepRow]) -> String {
             r.iterations.to_string(),
             r.warm.to_string(),
             num(r.elapsed_s),
+            csv_text(&r.origin),
+            r.round.to_string(),
         ];
         s.push_str(&fields.join(","));
         s.push('\n');

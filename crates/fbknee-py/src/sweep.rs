@@ -187,6 +187,9 @@ fn run_sweep_cases<'py>(
             settings,
             starts_gait2,
             warm_start,
+            share_basins: true,
+            share_rounds: fbknee_core::sweep::DEFAULT_SHARE_ROUNDS,
+            search: false,
         };
         spec.validate()?;
         Ok((spec, jobs))

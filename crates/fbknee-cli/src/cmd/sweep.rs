@@ -169,6 +169,9 @@ impl SweepArgs {
             settings,
             starts_gait2: fbknee_core::sweep::sweep_starts(self.starts, None).1,
             warm_start: !self.no_warm_start,
+            share_basins: true,
+            share_rounds: fbknee_core::sweep::DEFAULT_SHARE_ROUNDS,
+            search: false,
         };
         spec.validate()
             .map_err(|e| InputError::new(format!("the sweep: {e}")))?;
