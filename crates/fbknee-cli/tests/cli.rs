@@ -1353,6 +1353,9 @@ fn write_sweep_json(dir: &Path, speeds_kmh: &[f64]) {
         settings,
         starts_gait2: Some(4),
         warm_start: true,
+        share_basins: true,
+        share_rounds: fbknee_core::sweep::DEFAULT_SHARE_ROUNDS,
+        search: false,
     };
     std::fs::write(
         dir.join("sweep.json"),
