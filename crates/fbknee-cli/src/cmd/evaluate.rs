@@ -11,11 +11,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::anyhow;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
-use fbknee_core::error::Cut;
 use fbknee_core::gait::paper::{paper_label, paper_params, PAPER_SPEED_KMH};
 use fbknee_core::gait::problem::GaitProblem;
 use fbknee_core::gait::{initial::initial_guess, Gait, GaitKind, GaitRecord};
 use fbknee_core::model::write_atomic;
+use fbknee_core::report::params_file::{
+    read_params as core_read_params, source_warnings, ParamsSource, ParamsWarning,
+};
 use fbknee_core::{HeelStrike, KneeKind, Model};
 use serde::Serialize;
 
@@ -152,30 +154,11 @@ pub(crate) fn criterion_text(r: &GaitRecord, criterion: f64, digits: usize) -> S
     )
 }
 
-/// Where the parameters came from, and what their file says about them.
-pub(crate) struct ParamsSource {
-    /// For the report: the file's name, or the built-in start.
-    pub(crate) label: String,
-    /// The knee the file records, if any.
-    pub(crate) knee: Option<String>,
-    /// The speed (km/h) the file records, if any.
-    pub(crate) speed_kmh: Option<f64>,
-    /// The joint-space chart of an `optimize` result file (`result.chart`), which
-    /// describes the gait exactly where the public parameters cannot (SPEC §9).
-    pub(crate) chart: Option<Vec<f64>>,
-    /// Where the file keeps its chart (`chart` or `result.chart`), if it has one.
-    pub(crate) chart_key: &'static str,
-}
-
-/// Relative tolerance within which a file's `params` count as the ones its chart gives.
-const PARAMS_CHART_TOLERANCE: f64 = 1e-9;
-
-/// Warnings (stderr) about a parameter file that does not fit the run: recorded for
-/// another knee or at another speed, or holding `params` that its chart does not give
-/// (the chart is used; compared only when the knee and speed match, since the public
-/// parameters of a chart depend on them). `verb` says what the run does with the
-/// parameters (`evaluated`), `purpose` what deleting the chart would be for (`to
-/// evaluate`).
+/// Prints (stderr) the core's warnings about a parameter file that does not fit the run
+/// ([`source_warnings`]: recorded for another knee or at another speed, or holding
+/// `params` that its chart does not give; the chart is used). `verb` says what the run
+/// does with the parameters (`evaluated`), `purpose` what deleting the chart would be for
+/// (`to evaluate`).
 pub(crate) fn warn_about_source(
     source: &ParamsSource,
     params: &[f64],
@@ -184,49 +167,27 @@ pub(crate) fn warn_about_source(
     verb: &str,
     purpose: &str,
 ) {
-    let knee = gait.biped().model().knee.kind.name();
-    let other_knee = source.knee.as_deref().filter(|k| *k != knee);
-    if let Some(k) = other_knee {
-        eprintln!(
-            "warning: the parameters were recorded for the {k} knee, {verb} with the {knee} knee"
-        );
-    }
-    let other_speed = source
-        .speed_kmh
-        .filter(|v| (v - speed.kmh()).abs() > 1e-9 * v.abs().max(1.0));
-    if let Some(v) = other_speed {
-        eprintln!(
-            "warning: the parameters were recorded at {v} km/h, {verb} at {:.6} km/h (pass --speed {v}km/h to match)",
-            speed.kmh()
-        );
-    }
-    let Some(chart) = source.chart.as_deref() else {
-        return;
-    };
-    if other_knee.is_some() || other_speed.is_some() {
-        return;
-    }
-    let Ok(from_chart) = GaitProblem::new(gait.clone()).and_then(|p| p.params_from_chart(chart))
-    else {
-        return;
-    };
-    let names = gait.parameter_names();
-    let differ: Vec<&str> = names
-        .iter()
-        .zip(params.iter().zip(&from_chart))
-        .filter(|(_, (a, b))| {
-            (*a - *b).abs() > PARAMS_CHART_TOLERANCE * a.abs().max(b.abs()).max(1.0)
-        })
-        .map(|(n, _)| *n)
-        .collect();
-    if !differ.is_empty() {
-        eprintln!(
-            "warning: params in {} differ from its chart ({}); using the chart; delete `{}` \
-             {purpose} the edited params",
-            source.label,
-            differ.join(", "),
-            source.chart_key
-        );
+    for w in source_warnings(source, params, gait, speed.kmh()) {
+        match w {
+            ParamsWarning::OtherKnee { recorded, used } => eprintln!(
+                "warning: the parameters were recorded for the {recorded} knee, {verb} with the {used} knee"
+            ),
+            ParamsWarning::OtherSpeed {
+                recorded_kmh,
+                used_kmh,
+            } => eprintln!(
+                "warning: the parameters were recorded at {recorded_kmh} km/h, {verb} at {used_kmh:.6} km/h (pass --speed {recorded_kmh}km/h to match)"
+            ),
+            ParamsWarning::ParamsDifferFromChart {
+                file,
+                names,
+                chart_key,
+            } => eprintln!(
+                "warning: params in {file} differ from its chart ({}); using the chart; delete `{chart_key}` \
+                 {purpose} the edited params",
+                names.join(", ")
+            ),
+        }
     }
 }
 
@@ -241,109 +202,12 @@ pub(crate) fn with_samples_flag(gait: Gait, ss: usize) -> anyhow::Result<Gait> {
     })
 }
 
-/// Reads a parameter file for `gait`: a JSON array of numbers, or an object with a
-/// `params` array (and, from `optimize` or `evaluate` output, the joint-space chart as
-/// `result.chart` or `chart`, returned in the source: it describes the gait exactly).
-/// Every failure is an [`InputError`] starting with the file's name; a wrong length
-/// lists the expected names.
+/// Reads a parameter file for `gait` by the core's reader ([`core_read_params`]: a JSON
+/// array of numbers, or an object with a `params` array and, from `optimize` or
+/// `evaluate` output, the joint-space chart). Every failure is an [`InputError`] (exit
+/// code 2) starting with the file's name; a wrong length lists the expected names.
 pub(crate) fn read_params(path: &Path, gait: &Gait) -> anyhow::Result<(Vec<f64>, ParamsSource)> {
-    let name = path.display().to_string();
-    let bad = |msg: String| InputError::new(format!("{name}: {msg}"));
-    let text = super::read_input_file(path)?;
-    let value: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| bad(format!("not valid JSON: {e}")))?;
-    let mut source = ParamsSource {
-        label: name.clone(),
-        knee: None,
-        speed_kmh: None,
-        chart: None,
-        chart_key: "chart",
-    };
-    let array = match &value {
-        serde_json::Value::Array(a) => a,
-        serde_json::Value::Object(o) => {
-            let Some(p) = o.get("params") else {
-                return Err(bad("an object of parameters needs a `params` array".into()).into());
-            };
-            let Some(a) = p.as_array() else {
-                return Err(bad("`params` must be an array of numbers".into()).into());
-            };
-            if let Some(g) = o.get("gait") {
-                let n = g
-                    .as_u64()
-                    .or_else(|| g.as_str().and_then(|s| s.trim().parse().ok()));
-                if n != Some(u64::from(gait.kind().number())) {
-                    return Err(bad(format!(
-                        "the file is for gait {}, not gait {}",
-                        Cut(&g.to_string()),
-                        gait.kind().number()
-                    ))
-                    .into());
-                }
-            }
-            source.knee = o.get("knee").and_then(|k| k.as_str()).map(str::to_string);
-            source.speed_kmh = o.get("speed_kmh").and_then(|v| v.as_f64());
-            let chart = o.get("chart").map(|c| (c, "chart")).or_else(|| {
-                o.get("result")
-                    .and_then(|r| r.get("chart"))
-                    .map(|c| (c, "result.chart"))
-            });
-            if let Some((c, key)) = chart {
-                let n = gait.n_params();
-                let Some(entries) = c.as_array().filter(|c| c.len() == n) else {
-                    return Err(
-                        bad(format!("`{key}` must be an array of {n} finite numbers")).into(),
-                    );
-                };
-                let mut values = Vec::with_capacity(n);
-                for (i, v) in entries.iter().enumerate() {
-                    match v.as_f64().filter(|x| x.is_finite()) {
-                        Some(x) => values.push(x),
-                        None => {
-                            return Err(bad(format!(
-                                "`{key}[{i}]` is not a finite number: {}",
-                                Cut(&v.to_string())
-                            ))
-                            .into())
-                        }
-                    }
-                }
-                source.chart = Some(values);
-                source.chart_key = key;
-            }
-            a
-        }
-        _ => {
-            return Err(bad(
-                "expected an array of numbers or an object with a `params` array".into(),
-            )
-            .into())
-        }
-    };
-    let params: Vec<f64> = array
-        .iter()
-        .enumerate()
-        .map(|(i, v)| {
-            v.as_f64().ok_or_else(|| {
-                bad(format!(
-                    "`params[{i}]` is not a number: {}",
-                    Cut(&v.to_string())
-                ))
-            })
-        })
-        .collect::<Result<_, _>>()?;
-    let names = gait.parameter_names();
-    if params.len() != names.len() {
-        return Err(bad(format!(
-            "{} parameters, but gait {} takes {}: {}",
-            params.len(),
-            gait.kind().number(),
-            names.len(),
-            names.join(", ")
-        ))
-        .into());
-    }
-    Ok((params, source))
+    core_read_params(path, gait).map_err(|e| InputError::new(e.to_string()).into())
 }
 
 /// The core's error `e` under `what`: it stays in the chain, so the exit code follows its
@@ -383,13 +247,7 @@ impl EvaluateArgs {
                         e,
                     )
                 })?,
-                ParamsSource {
-                    label: paper_label(self.gait).into(),
-                    knee: None,
-                    speed_kmh: Some(PAPER_SPEED_KMH),
-                    chart: None,
-                    chart_key: "chart",
-                },
+                ParamsSource::other(paper_label(self.gait), Some(PAPER_SPEED_KMH)),
             ),
             (None, false) => (
                 // The core's error stays the source: a speed the heuristic cannot serve is
@@ -398,13 +256,7 @@ impl EvaluateArgs {
                     anyhow::Error::new(e)
                         .context(format!("the built-in starting point of gait {n} fails"))
                 })?,
-                ParamsSource {
-                    label: "built-in starting point".into(),
-                    knee: None,
-                    speed_kmh: None,
-                    chart: None,
-                    chart_key: "chart",
-                },
+                ParamsSource::other("built-in starting point", None),
             ),
         };
         let knee = model.knee.kind.name();

@@ -9,6 +9,10 @@
 //!   (`Gait::with_ss_samples`);
 //! - [`record`]: reading a [`GaitRecord`](crate::gait::GaitRecord) back from JSON, and the
 //!   result files of `evaluate --out` / `optimize --out`;
+//! - [`params_file`]: parameter files read for a gait (`--params`, `--start`,
+//!   `fbknee.read_params`), with what in them does not fit the run;
+//! - [`pool`]: warm-start pools for the search from result files, folders of them and
+//!   sweep folders (`optimize --pool`, `fbknee.optimize(pool=)`);
 //! - [`residuals`]: the residual check of a state (loops, contacts, momentum balance);
 //! - [`zmp`]: the zero-moment point on the ground in both phases.
 //!
@@ -16,6 +20,8 @@
 //! as text ([`crate::speed`]), the paper's vectors ([`crate::gait::paper`]).
 
 pub mod fourbar;
+pub mod params_file;
+pub mod pool;
 pub mod record;
 pub mod residuals;
 pub mod samples;
