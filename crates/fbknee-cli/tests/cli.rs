@@ -1028,7 +1028,14 @@ fn help_of_the_new_commands_succeeds() {
 fn optimize_gait1_converges_and_writes_a_result_that_evaluate_reads_back() {
     let dir = scratch("optimize_ok");
     let out = dir.join("g1.json");
-    let o = fbknee(&["optimize", "--gait", "1", "--out", path_str(&out)]);
+    let o = fbknee(&[
+        "optimize",
+        "--local",
+        "--gait",
+        "1",
+        "--out",
+        path_str(&out),
+    ]);
     assert!(o.status.success(), "{}\n{}", stdout(&o), stderr(&o));
     let s = stdout(&o);
     assert!(s.contains("converged, feasible"), "{s}");
@@ -1079,6 +1086,7 @@ fn optimize_that_fails_still_saves_its_best_point() {
     let out = dir.join("g1.json");
     let o = fbknee(&[
         "optimize",
+        "--local",
         "--gait",
         "1",
         "--max-iterations",
@@ -1113,6 +1121,7 @@ fn optimize_gait2_reports_how_at_rest_first_ended() {
         let out = dir.join("g2.json");
         let mut args = vec![
             "optimize",
+            "--local",
             "--gait",
             "2",
             "--starts",
@@ -1619,6 +1628,7 @@ fn quick_result(dir: &Path, name: &str) -> PathBuf {
     let out = dir.join(name);
     let o = fbknee(&[
         "optimize",
+        "--local",
         "--gait",
         "1",
         "--max-iterations",
@@ -2027,6 +2037,7 @@ fn gait2_only_flags_warn_with_gait1() {
     assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
     let o = fbknee(&[
         "optimize",
+        "--local",
         "--gait",
         "1",
         "--heel-strike",
@@ -2098,6 +2109,7 @@ fn edited_params_beside_a_chart_are_flagged_and_the_chart_wins() {
     assert_eq!(printed_cw(&stdout(&o)), cw, "the chart wins");
     let o = fbknee(&[
         "optimize",
+        "--local",
         "--gait",
         "1",
         "--start",
@@ -2156,6 +2168,7 @@ fn optimize_start_recorded_for_another_knee_or_speed_warns() {
         let args = [
             &[
                 "optimize",
+                "--local",
                 "--gait",
                 "1",
                 "--max-iterations",
@@ -2208,8 +2221,9 @@ fn a_four_bar_with_parallel_bars_names_its_lengths() {
     assert_clean_error(&o, 2, &["parallel", "knee.a", "knee.b", "knee.c", "knee.d"]);
 }
 
-/// Ctrl-C (SIGINT) during an optimisation: the SQP stops within one iteration, the best
-/// point so far is written to --out with status `interrupted`, and the exit code is 130.
+/// Ctrl-C (SIGINT) during an optimisation (the default search): the SQP stops within one
+/// iteration, the best point so far is written to --out with status `interrupted`, and
+/// the exit code is 130.
 #[cfg(unix)]
 #[test]
 fn ctrl_c_stops_an_optimisation_and_writes_its_best_point() {
@@ -2228,7 +2242,7 @@ fn ctrl_c_stops_an_optimisation_and_writes_its_best_point() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("the fbknee binary runs");
-    // four gait-2 starts take seconds: interrupt them under way
+    // gait-2 starts take seconds: interrupt them under way
     std::thread::sleep(std::time::Duration::from_millis(1500));
     let killed = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
@@ -2250,6 +2264,8 @@ fn ctrl_c_stops_an_optimisation_and_writes_its_best_point() {
     let file: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).expect("result written")).unwrap();
     assert_eq!(file["result"]["status"], "interrupted");
+    // the default search stopped: every start where it was, none cut or continued after
+    assert_eq!(file["search"]["interrupted"], true);
     let params = file["params"].as_array().expect("params");
     assert_eq!(params.len(), 30);
     assert!(params
@@ -2280,6 +2296,7 @@ fn an_iteration_limit_near_the_integer_range_is_no_limit() {
     let max = i64::MAX.to_string();
     let o = fbknee(&[
         "optimize",
+        "--local",
         "--gait",
         "1",
         "--max-iterations",
@@ -2288,7 +2305,14 @@ fn an_iteration_limit_near_the_integer_range_is_no_limit() {
         path_str(&big),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = fbknee(&["optimize", "--gait", "1", "--out", path_str(&default)]);
+    let o = fbknee(&[
+        "optimize",
+        "--local",
+        "--gait",
+        "1",
+        "--out",
+        path_str(&default),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let (s_big, cw_big) = status_and_criterion(&big);
     let (s_def, cw_def) = status_and_criterion(&default);
@@ -2548,7 +2572,7 @@ fn messages_name_the_field_print_numbers_short_and_cut_long_values() {
     assert_clean_error(&o, 2, &["q[5]"]);
     // a chart or params entry that is not a number is named, its value cut
     let e = dir.join("e.json");
-    let o = fbknee(&["optimize", "--gait", "1", "--out", path_str(&e)]);
+    let o = fbknee(&["optimize", "--local", "--gait", "1", "--out", path_str(&e)]);
     assert!(o.status.success(), "{}", stderr(&o));
     for key in ["result.chart", "params"] {
         let mut v = read_json(&e);
@@ -2596,4 +2620,166 @@ fn parameters_out_of_reach_are_bad_input_for_evaluate_as_for_optimize() {
         path_str(&out),
     ]);
     assert_clean_error(&o, 2, &["missing.json"]);
+}
+
+// ---- the search as the default of `optimize` (issue 19) --------------------------------
+
+/// The f64 at `v` (a JSON number).
+fn num(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("a number: {v}"))
+}
+
+#[test]
+fn optimize_searches_by_default_and_reports_its_basins() {
+    let dir = scratch("optimize_search");
+    let out = dir.join("s.json");
+    let o = fbknee(&["optimize", "--gait", "1", "--out", path_str(&out)]);
+    assert!(o.status.success(), "{}\n{}", stdout(&o), stderr(&o));
+    let text = stdout(&o);
+    for want in [
+        "(search start ",
+        "search:",
+        "distinct optima; the best reached by",
+        "basins (best ",
+        "knee sides of theta1(T)/theta2(T)",
+        "T_DS [s]",
+        "reached",
+        "tightest constraints",
+    ] {
+        assert!(text.contains(want), "{want} in {text}");
+    }
+    let v = read_json(&out);
+    let s = &v["search"];
+    let c = &s["certificate"];
+    let starts = s["starts"].as_array().expect("starts");
+    let basins = s["basins"].as_array().expect("basins");
+    assert_eq!(c["starts_run"].as_u64().unwrap() as usize, starts.len());
+    assert_eq!(
+        c["distinct_optima"].as_u64().unwrap() as usize,
+        basins.len()
+    );
+    assert!(!basins.is_empty());
+    // the best basin is the result, and the file's parameters are its
+    let best = &basins[0];
+    assert_eq!(num(&best["criterion"]), num(&v["result"]["criterion"]));
+    assert_eq!(best["params"], v["params"]);
+    assert_eq!(best["chart"], v["result"]["chart"]);
+    assert_eq!(best["best_start"], s["best_start"]);
+    for b in basins {
+        for key in [
+            "feasible",
+            "max_violation",
+            "status",
+            "step_length",
+            "reached",
+        ] {
+            assert!(!b[key].is_null(), "{key} in {b}");
+        }
+        assert_eq!(b["branches"].as_array().unwrap().len(), 2);
+        assert!(b["t_ds"].is_null(), "gait 1 has no T_DS");
+    }
+    assert_eq!(
+        text.contains("WARNING: the best optimum was reached by one start only"),
+        c["best_reached_once"] == true
+    );
+    assert_eq!(starts[0]["origin"], "builtin");
+    assert_eq!(starts[0]["origin_text"], "built-in");
+    assert!(starts.iter().all(|st| st["outcome"].is_string()));
+    assert_eq!(s["interrupted"], false);
+    // the search never ends above its start 0 ...
+    let start0 = num(&starts[0]["criterion"]);
+    assert!(num(&v["result"]["criterion"]) <= start0);
+    // ... which is `--local`'s run, bit for bit
+    let local = dir.join("l.json");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--local",
+        "--out",
+        path_str(&local),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stdout(&o).contains("basins"), "{}", stdout(&o));
+    let l = read_json(&local);
+    assert!(l.get("search").is_none());
+    assert_eq!(num(&l["result"]["criterion"]).to_bits(), start0.to_bits());
+    assert_eq!(
+        num(&l["result"]["record"]["max_violation"]).to_bits(),
+        num(&starts[0]["max_violation"]).to_bits()
+    );
+    assert_eq!(l["result"]["iterations"], starts[0]["iterations"]);
+    // the written result as a pool (after --start, the first entry): its chart is a start
+    let quick = quick_result(&dir, "q.json");
+    let pooled = dir.join("p.json");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--max-iterations",
+        "3",
+        "--start",
+        path_str(&quick),
+        "--pool",
+        path_str(&out),
+        "--out",
+        path_str(&pooled),
+    ]);
+    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+    let p = read_json(&pooled);
+    let entries = p["search"]["pool"]["entries"].as_array().unwrap();
+    assert_eq!(entries.len(), 2);
+    assert_eq!(entries[0]["source"], path_str(&quick));
+    assert_eq!(entries[1]["source"], path_str(&out));
+    assert!(entries.iter().all(|e| e["kind"] == "chart"));
+    let from_pool: Vec<&serde_json::Value> = p["search"]["starts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|st| st["pool_source"] == path_str(&out))
+        .collect();
+    assert_eq!(from_pool.len(), 1, "{}", p["search"]["starts"]);
+    assert_eq!(from_pool[0]["origin"]["pool_chart"], 1);
+    // nothing finished ends above the best
+    if from_pool[0]["outcome"] == "finished" && from_pool[0]["feasible"] == true {
+        assert!(num(&p["result"]["criterion"]) <= num(&from_pool[0]["criterion"]));
+    }
+}
+
+#[test]
+fn optimize_pool_refusals_are_bad_input_and_misfits_warn() {
+    let dir = scratch("optimize_pool_bad");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--pool",
+        path_str(&dir.join("missing.json")),
+    ]);
+    assert_clean_error(&o, 2, &["--pool", "missing.json"]);
+    let o = fbknee(&["optimize", "--gait", "1", "--local", "--pool", "x.json"]);
+    assert_usage_error(&o, &["--pool", "--local"]);
+    // a file of the other gait is left out with a warning, and the search runs
+    let g2 = dir.join("g2.json");
+    std::fs::write(&g2, r#"{"gait": 2, "params": [1, 2]}"#).unwrap();
+    let out = dir.join("o.json");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--max-iterations",
+        "1",
+        "--pool",
+        path_str(&dir),
+        "--out",
+        path_str(&out),
+    ]);
+    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("warning: --pool: left out") && stderr(&o).contains("for gait 2"),
+        "{}",
+        stderr(&o)
+    );
+    let v = read_json(&out);
+    assert_eq!(v["search"]["pool"]["skipped"].as_array().unwrap().len(), 1);
 }

@@ -16,10 +16,11 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::optimize::{optimize_chart, OptimizeResult, OptimizeSettings};
+use super::optimize::{optimize_chart_interruptible, OptimizeResult, OptimizeSettings};
 use super::problem::GaitProblem;
 use super::{initial::initial_guess, Gait, GaitKind};
 use crate::error::{Error, Result};
+use crate::interrupt::Interrupt;
 use crate::kinematics::leg::FlexionBranch;
 use crate::optim::Status;
 
@@ -87,12 +88,24 @@ pub struct SearchSettings {
     pub basin_distance: f64,
 }
 
+/// Starts of a run from one start (the built-in or a given one, and its perturbations)
+/// when the caller chose none: 1 for gait 1, [`crate::sweep::DEFAULT_STARTS_GAIT2`] (4)
+/// for gait 2, which needs a multistart. The one rule of `fbknee optimize --starts`,
+/// `fbknee.optimize(starts=None)` (with or without the search) and the search's start 0
+/// ([`SearchSettings::builtin_starts`]).
+pub fn default_starts(kind: GaitKind) -> usize {
+    match kind {
+        GaitKind::One => 1,
+        GaitKind::Two => crate::sweep::DEFAULT_STARTS_GAIT2,
+    }
+}
+
 impl Default for SearchSettings {
     fn default() -> Self {
         SearchSettings {
             optimize: OptimizeSettings::default(),
-            builtin_starts: 1,
-            builtin_starts_gait2: 4,
+            builtin_starts: default_starts(GaitKind::One),
+            builtin_starts_gait2: default_starts(GaitKind::Two),
             branches: true,
             step_factors: vec![0.85, 1.15],
             t_ds: vec![0.02, 0.1, 0.2],
@@ -191,6 +204,14 @@ impl KneeSide {
         }
     }
 
+    /// `extended` or `flexed` (as in result files).
+    pub fn name(self) -> &'static str {
+        match self {
+            KneeSide::Extended => "extended",
+            KneeSide::Flexed => "flexed",
+        }
+    }
+
     /// `ext` or `flex`.
     pub fn short(self) -> &'static str {
         match self {
@@ -257,6 +278,17 @@ pub enum StartOutcome {
     Cut,
     /// Its SQP refused the start or failed with an error (see [`SearchStart::error`]).
     Failed,
+}
+
+impl StartOutcome {
+    /// `finished`, `cut` or `failed` (as in result files).
+    pub fn name(self) -> &'static str {
+        match self {
+            StartOutcome::Finished => "finished",
+            StartOutcome::Cut => "cut",
+            StartOutcome::Failed => "failed",
+        }
+    }
 }
 
 /// One start of the search.
@@ -371,6 +403,11 @@ pub struct SearchResult {
     pub evaluations: usize,
     /// Wall time (s; reported, never used for a decision).
     pub elapsed_s: f64,
+    /// The search was interrupted ([`search_interruptible`]): the starts under way stopped
+    /// within one SQP iteration (status [`Status::Interrupted`]), none was cut or
+    /// continued after the request, starts not begun by then did not run (failed, with
+    /// the error [`NOT_STARTED`]), and the basins are those of the points reached.
+    pub interrupted: bool,
 }
 
 impl SearchResult {
@@ -502,6 +539,9 @@ fn scaled_step(gait: &Gait, p0: &[f64], factor: f64) -> Option<Vec<f64>> {
     Some(p)
 }
 
+/// [`SearchStart::error`] of a start that an interruption kept from beginning.
+pub const NOT_STARTED: &str = "not started: the search was interrupted";
+
 /// One start's runs: probe, then (unless cut) continuation.
 struct Run {
     probe: Option<OptimizeResult>,
@@ -562,6 +602,25 @@ pub fn search_with_charts(
     pool: &[Vec<f64>],
     chart_pool: &[Vec<f64>],
 ) -> Result<SearchResult> {
+    search_interruptible(gait, settings, pool, chart_pool, None)
+}
+
+/// [`search_with_charts`] that stops within one SQP iteration of every start once
+/// `interrupt` is requested: no start is cut, continued or begun after the request (but
+/// start 0), the basins are those of the points the starts returned (status
+/// [`Status::Interrupted`] where they stopped) and [`SearchResult::interrupted`] is set. Its best is the best point
+/// met, as [`super::optimize::optimize_interruptible`]'s.
+pub fn search_interruptible(
+    gait: &Gait,
+    settings: &SearchSettings,
+    pool: &[Vec<f64>],
+    chart_pool: &[Vec<f64>],
+    interrupt: Option<&Interrupt>,
+) -> Result<SearchResult> {
+    let optimize_chart = |g: &Gait, z: &[f64], s: &OptimizeSettings| {
+        optimize_chart_interruptible(g, z, s, interrupt)
+    };
+    let stopped = || interrupt.is_some_and(Interrupt::is_requested);
     settings.validate()?;
     let t0 = std::time::Instant::now();
     let n = gait.n_params();
@@ -726,6 +785,16 @@ pub fn search_with_charts(
     // The built-in start runs whole, as `optimize` with `builtin_starts` runs it (so the
     // search is never worse than that), and is neither probed nor cut.
     let mut runs: Vec<Run> = map_starts(&indexed, sequential, |&(k, z)| {
+        if k != 0 && stopped() {
+            // after an interruption no other start begins (start 0 always runs: the
+            // search then has a point to return)
+            return Run {
+                probe: None,
+                last: None,
+                error: Some(NOT_STARTED.into()),
+                cut: false,
+            };
+        }
         let s = if k == 0 { &builtin } else { &probe_settings };
         match optimize_chart(gait, z, s) {
             Ok(r) => Run {
@@ -751,6 +820,8 @@ pub fn search_with_charts(
         .filter(|p| p.feasible)
         .map(|p| p.criterion)
         .fold(f64::INFINITY, f64::min);
+    // after an interruption every start ends where its probe stopped
+    let probing = probing && !stopped();
     for r in runs.iter_mut().skip(1) {
         if let Some(p) = &r.probe {
             let done = !probing || p.status == Status::Converged;
@@ -763,7 +834,7 @@ pub fn search_with_charts(
     let continued: Vec<Option<std::result::Result<OptimizeResult, String>>> =
         map_starts(&indexed_runs, sequential, |&(k, r)| {
             let p = r.probe.as_ref()?;
-            if k == 0 || r.cut || !probing || p.status == Status::Converged {
+            if k == 0 || r.cut || !probing || p.status == Status::Converged || stopped() {
                 return None;
             }
             Some(optimize_chart(gait, &p.chart, &rest).map_err(|e| e.to_string()))
@@ -951,5 +1022,6 @@ pub fn search_with_charts(
         theta_star,
         evaluations,
         elapsed_s: t0.elapsed().as_secs_f64(),
+        interrupted: stopped(),
     })
 }
