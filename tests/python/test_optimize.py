@@ -1,6 +1,8 @@
-"""fbknee.optimize, OptimizeResult and GaitNlp, on gait 1 only (a few seconds in release):
-convergence below the start's criterion, a run cut short, the NLP's values, derivatives
-and shapes against Gait.evaluate and numpy differences, and scipy's SLSQP on it."""
+"""fbknee.optimize, OptimizeResult and GaitNlp, on gait 1 but for two cut-short or one-start
+gait-2 runs (a few seconds in release): convergence below the start's criterion, a run cut
+short, the default search (its certificate and basins, `pool=` from results and files,
+`samples=`), `read_params`, the NLP's values, derivatives and shapes against Gait.evaluate
+and numpy differences, and scipy's SLSQP on it. Tests of one start pass `search=False`."""
 
 import ast
 import inspect
@@ -20,6 +22,11 @@ def gait():
 
 @pytest.fixture(scope="module")
 def result():
+    return fbknee.optimize(gait=1, knee="crossed", search=False)
+
+
+@pytest.fixture(scope="module")
+def searched():
     return fbknee.optimize(gait=1, knee="crossed")
 
 
@@ -107,7 +114,7 @@ def test_to_json_parses(result):
 
 
 def test_a_run_cut_short_still_returns_its_point(gait):
-    r = fbknee.optimize(gait=1, knee="crossed", max_iterations=3)
+    r = fbknee.optimize(gait=1, knee="crossed", max_iterations=3, search=False)
     assert r.status == "max_iterations" and not r.success
     assert r.iterations == 3 and len(r.log) == 4
     assert np.isfinite(r.params).all() and np.isfinite(r.criterion)
@@ -119,7 +126,7 @@ def test_a_run_cut_short_still_returns_its_point(gait):
 
 def test_optimize_takes_a_start_and_checks_its_input(gait):
     p = gait.initial_guess()
-    r = fbknee.optimize(gait=1, start=p, max_iterations=1)
+    r = fbknee.optimize(gait=1, start=p, max_iterations=1, search=False)
     assert r.status == "max_iterations" and r.log[0]["objective"] == pytest.approx(1.0)
     with pytest.raises(fbknee.DimensionError):
         fbknee.optimize(gait=1, start=p[:3], max_iterations=1)
@@ -145,19 +152,23 @@ def test_optimize_uses_the_models_knee_speed_and_heel_strike():
     d = fbknee.Model.default("revolute").to_dict()
     d["run"]["speed_kmh"] = 3.0
     m = fbknee.Model.from_dict(d)
-    r = fbknee.optimize(gait=1, model=m, max_iterations=1)
+    r = fbknee.optimize(gait=1, model=m, max_iterations=1, search=False)
     g = fbknee.Gait(gait=1, model=m)
     assert g.knee == "revolute" and g.speed_kmh == pytest.approx(3.0)
     assert r.evaluation["knee"] == "revolute"
     assert r.evaluation["speed_kmh"] == pytest.approx(3.0)
     assert r.evaluation["criterion"] == pytest.approx(g.evaluate(r.params)["criterion"])
     # an explicit knee or speed still wins over the model's
-    r2 = fbknee.optimize(gait=1, model=m, knee="crossed", speed_kmh=2.2, max_iterations=1)
+    r2 = fbknee.optimize(
+        gait=1, model=m, knee="crossed", speed_kmh=2.2, max_iterations=1, search=False
+    )
     assert r2.evaluation["knee"] == "crossed"
     assert r2.evaluation["speed_kmh"] == pytest.approx(2.2)
     # the model's run.heel_strike reaches gait 2's rows
     d["run"]["heel_strike"] = "at_rest"
-    r3 = fbknee.optimize(gait=2, model=fbknee.Model.from_dict(d), max_iterations=1)
+    r3 = fbknee.optimize(
+        gait=2, model=fbknee.Model.from_dict(d), max_iterations=1, search=False
+    )
     rest = fbknee.Gait(gait=2, model=fbknee.Model.from_dict(d))
     assert len(r3.evaluation["constraints"]) == rest.n_constraints
     assert rest.n_constraints == fbknee.Gait(gait=2, knee="revolute").n_constraints - 3
@@ -166,7 +177,8 @@ def test_optimize_uses_the_models_knee_speed_and_heel_strike():
 def test_at_rest_first_is_judged_on_the_impact_rows():
     # gait 2 crossed at 2.2 km/h: the at-rest optimum is kept, its evaluation is the
     # impact rows' (their count, all satisfied, a landing at rest the only admissible one)
-    r = fbknee.optimize(gait=2, knee="crossed")  # at_rest_first=True by default
+    # at_rest_first=True by default; one start, without the search
+    r = fbknee.optimize(gait=2, knee="crossed", starts=1, search=False)
     g = fbknee.Gait(gait=2, knee="crossed")
     assert r.at_rest_first == "certified" and r.success and r.feasible
     ev = r.evaluation
@@ -177,18 +189,20 @@ def test_at_rest_first_is_judged_on_the_impact_rows():
     names = [n for n, _, _ in g.constraint_names(r.params)]
     assert "heel_impact.flat1_friction+" in names
     # cut short, the at-rest point violates the impact rows: continued on them
-    short = fbknee.optimize(gait=2, knee="crossed", max_iterations=1)
+    short = fbknee.optimize(gait=2, knee="crossed", max_iterations=1, search=False)
     assert short.at_rest_first == "continued"
     # switched off, or gait 1: None
-    off = fbknee.optimize(gait=2, knee="crossed", max_iterations=1, at_rest_first=False)
+    off = fbknee.optimize(
+        gait=2, knee="crossed", max_iterations=1, at_rest_first=False, search=False
+    )
     assert off.at_rest_first is None
-    assert fbknee.optimize(gait=1, max_iterations=1).at_rest_first is None
+    assert fbknee.optimize(gait=1, max_iterations=1, search=False).at_rest_first is None
 
 
 def test_screening_does_not_change_the_gait1_optimum():
     # Screening only saves work on gait 1: every row in every QP reaches the same optimum.
-    a = fbknee.optimize(gait=1, knee="revolute")
-    b = fbknee.optimize(gait=1, knee="revolute", screening=float("inf"))
+    a = fbknee.optimize(gait=1, knee="revolute", search=False)
+    b = fbknee.optimize(gait=1, knee="revolute", screening=float("inf"), search=False)
     assert a.success and b.success
     assert a.criterion == pytest.approx(b.criterion, rel=1e-6)
 
@@ -200,6 +214,80 @@ def test_optimize_signature_matches_the_stub():
     real = [p.default for p in inspect.signature(fbknee.optimize).parameters.values()]
     assert defaults == real
     assert len(inspect.getdoc(fbknee.optimize)) > 40
+
+
+# --- the search (the default) --------------------------------------------------------------
+
+
+def test_the_default_search_reports_its_basins(searched, result):
+    c = searched.certificate
+    assert result.certificate is None and result.basins is None and result.search_starts is None
+    assert c["starts_run"] == len(searched.search_starts) >= 2
+    assert c["distinct_optima"] == len(searched.basins) >= 1
+    assert c["best_reached_once"] == (c["best_reached"] == 1)
+    assert c["flexion_names"] == ["theta1(T)", "theta2(T)"] and not c["interrupted"]
+    best = searched.basins[0]
+    assert best["criterion"] == searched.criterion and best["best_start"] == c["best_start"]
+    np.testing.assert_array_equal(best["chart"], searched.chart)
+    assert best["chart"].dtype == np.float64 and best["params"].shape == (16,)
+    assert best["t_ds"] is None and set(best["branches"]) <= {"extended", "flexed"}
+    assert sum(b["reached"] for b in searched.basins) == c["starts_finished"]
+    starts = searched.search_starts
+    assert starts[0]["origin"] == "built-in" and starts[0]["pool_source"] is None
+    # start 0 is the one-start run, bit for bit, and the search never ends above it
+    assert starts[0]["criterion"] == result.criterion
+    assert searched.criterion <= result.criterion
+    assert {s["outcome"] for s in starts} <= {"finished", "cut", "failed"}
+
+
+def test_a_pool_of_results_and_files(tmp_path, searched):
+    # an earlier result, a result file of a run cut short, and a file of the other gait
+    short = fbknee.optimize(gait=1, knee="crossed", max_iterations=2, search=False)
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps({"gait": 1, "params": list(short.params),
+                                "result": {"chart": list(short.chart)}}))
+    (tmp_path / "other.json").write_text(json.dumps({"gait": 2, "params": [1.0]}))
+    r = fbknee.optimize(gait=1, knee="crossed", max_iterations=2, pool=[searched, tmp_path])
+    sources = [s["pool_source"] for s in r.search_starts if s["pool_source"]]
+    assert sources == ["pool[0] (OptimizeResult)", str(path)]
+    (skipped,) = r.pool_skipped
+    assert skipped[0] == str(tmp_path / "other.json") and "for gait 2" in skipped[1]
+    with pytest.raises(fbknee.IoError):
+        fbknee.optimize(gait=1, pool=[tmp_path / "missing.json"], max_iterations=1)
+    with pytest.raises(fbknee.InvalidParameterError) as info:
+        fbknee.optimize(gait=1, pool=[path], search=False)
+    assert info.value.field == "pool"
+    with pytest.raises(fbknee.InvalidParameterError):
+        fbknee.optimize(gait=1, pool=str(path))
+
+
+def test_samples_follow_the_cores_rule():
+    r = fbknee.optimize(gait=2, samples=12, max_iterations=1, search=False, starts=1)
+    g = fbknee.Gait(2, samples=12)
+    assert (g.samples, g.samples_ds) == (12, 4)
+    assert len(r.evaluation["constraints"]) == g.n_constraints
+    assert r.evaluation["t"].shape == g.evaluate(r.params)["t"].shape
+    with pytest.raises(fbknee.InvalidParameterError) as info:
+        fbknee.optimize(gait=1, samples=10, max_iterations=1)
+    assert info.value.field == "samples"
+
+
+def test_read_params_reads_result_files(tmp_path, gait, result):
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps({"gait": 1, "params": list(result.params),
+                                "result": {"chart": list(result.chart)}}))
+    params, chart = fbknee.read_params(path, gait)
+    np.testing.assert_array_equal(params, result.params)
+    np.testing.assert_array_equal(chart, result.chart)
+    plain = tmp_path / "p.json"
+    plain.write_text(json.dumps(list(result.params)))
+    params, chart = fbknee.read_params(str(plain), gait)
+    assert chart is None and params.shape == (16,)
+    plain.write_text("[1, 2]")
+    with pytest.raises(fbknee.BadFileError, match="2 parameters, but gait 1 takes 16"):
+        fbknee.read_params(plain, gait)
+    with pytest.raises(fbknee.IoError):
+        fbknee.read_params(tmp_path / "missing.json", gait)
 
 
 # --- GaitNlp -----------------------------------------------------------------------------
@@ -312,8 +400,8 @@ def test_exact_derivatives_agree_with_finite_differences(gait):
 
 
 def test_optimize_with_either_derivatives_reaches_the_same_gait1_optimum():
-    a = fbknee.optimize(gait=1, knee="crossed", derivatives="exact")
-    b = fbknee.optimize(gait=1, knee="crossed", derivatives="fd")
+    a = fbknee.optimize(gait=1, knee="crossed", derivatives="exact", search=False)
+    b = fbknee.optimize(gait=1, knee="crossed", derivatives="fd", search=False)
     assert a.success and b.success
     assert abs(a.criterion - b.criterion) <= 1e-6 * b.criterion
 

@@ -5,7 +5,9 @@ rule").
 - evaluation at the built-in start, both gaits, ``--samples`` 12, 32 and 44 (double
   support gets a quarter rounded up to even in both), compared record for record;
 - the paper's vectors (``--paper`` and ``Gait.paper_params``), both gaits;
-- a short optimisation (gait 1, a few SQP iterations);
+- a short optimisation (gait 1, a few SQP iterations, ``--local`` / ``search=False``);
+- the default search, cut short (gait 1, ``--samples 12``, 20 SQP iterations a start): the
+  same best point, certificate, basins and starts;
 - the four-bar knee's analysis tables (``fbknee fourbar --format json`` and
   ``fbknee.fourbar_report``), both four-bar knees;
 - a sweep started by the CLI and resumed from Python, and one started from Python and
@@ -116,12 +118,40 @@ def test_the_paper_vectors_are_read_the_same(cli, tmp_path, gait):
 
 def test_a_short_optimisation_ends_at_the_same_point(cli, tmp_path):
     out = tmp_path / "o.json"
-    cli("optimize", "--gait", "1", "--max-iterations", "4", "--out", out, ok=(0, 1))
+    cli("optimize", "--gait", "1", "--local", "--max-iterations", "4", "--out", out, ok=(0, 1))
     from_cli = json.loads(out.read_text())
-    r = fbknee.optimize(gait=1, max_iterations=4)
+    r = fbknee.optimize(gait=1, max_iterations=4, search=False)
     from_py = json.loads(r.to_json())
     for key in ("status", "criterion", "params", "chart", "iterations", "record"):
         _same(_without_times(from_cli["result"][key]), _without_times(from_py[key]), key)
+
+
+def test_the_default_search_ends_at_the_same_point(cli, tmp_path):
+    # both defaults (the search), cut short to stay cheap: 20 iterations a start (the
+    # probe is 15, so starts are probed, cut or continued) on 12 samples
+    out = tmp_path / "s.json"
+    cli("optimize", "--gait", "1", "--samples", "12", "--max-iterations", "20", "--out", out,
+        ok=(0, 1))
+    from_cli = json.loads(out.read_text())
+    r = fbknee.optimize(gait=1, samples=12, max_iterations=20)
+    from_py = json.loads(r.to_json())
+    for key in ("status", "criterion", "params", "chart", "iterations", "record"):
+        _same(_without_times(from_cli["result"][key]), _without_times(from_py[key]), key)
+    search = from_cli["search"]
+    c = r.certificate
+    for key, value in search["certificate"].items():
+        _same(value, c[key], f"certificate/{key}")
+    for key in ("best_start", "theta_star", "flexion_names", "evaluations", "interrupted"):
+        _same(search[key], c[key], key)
+    assert len(search["basins"]) == len(r.basins)
+    for i, (a, b) in enumerate(zip(search["basins"], r.basins)):
+        b = {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in b.items()}
+        _same(a, b, f"basins[{i}]")
+    assert len(search["starts"]) == len(r.search_starts)
+    for a, b in zip(search["starts"], r.search_starts):
+        assert a["origin_text"] == b["origin"] and a["outcome"] == b["outcome"]
+        for key in ("criterion", "max_violation", "feasible", "iterations", "basin", "error"):
+            _same(a[key], b[key], f"starts[{a['index']}]/{key}")
 
 
 @pytest.mark.parametrize("knee", ["crossed", "open"])

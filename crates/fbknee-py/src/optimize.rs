@@ -1,6 +1,10 @@
-//! Gait optimisation, mirroring `fbknee_core::gait::optimize` and
-//! `fbknee_core::gait::problem`:
-//! - `fbknee.optimize(...)`: the core's SQP with multistart, returning an `OptimizeResult`;
+//! Gait optimisation, mirroring `fbknee_core::gait::optimize`, `fbknee_core::gait::search`,
+//! `fbknee_core::report::{params_file, pool}` and `fbknee_core::gait::problem`:
+//! - `fbknee.optimize(...)`: the core's basin-aware search by default (`search=False`: the
+//!   SQP with multistart from one start), returning an `OptimizeResult` (with the search's
+//!   certificate and basins);
+//! - `fbknee.read_params(path, gait)`: a parameter or result file read by the core's
+//!   reader (the CLI's `--params` / `--start`);
 //! - `fbknee.GaitNlp`: the very NLP the SQP solves (scaled chart variables, bounds,
 //!   objective `C_W / criterion_scale`, constraints `g <= 0`, finite-difference
 //!   derivatives), so that other solvers (scipy, IPOPT) run on exactly the same problem.
@@ -8,6 +12,7 @@
 //! Every evaluation runs with the GIL released ([`detach`]); derivatives use the core's
 //! `Nlp::derivatives` (central differences, columns in parallel on rayon's pool).
 
+use std::path::PathBuf;
 use std::sync::Mutex;
 
 use fbknee_core::error::Num;
@@ -15,8 +20,13 @@ use fbknee_core::error::{check_finite, check_len};
 use fbknee_core::gait::initial::initial_guess;
 use fbknee_core::gait::optimize::{optimize_interruptible, OptimizeResult, OptimizeSettings};
 use fbknee_core::gait::problem::{DerivativeMethod, GaitProblem};
+use fbknee_core::gait::search::{
+    default_starts, search_interruptible, Basin, SearchResult, SearchSettings,
+};
 use fbknee_core::optim::fd::DEFAULT_FD_STEP;
 use fbknee_core::optim::{Derivatives, EvalError, IterationRecord, Nlp, Values};
+use fbknee_core::report::params_file::read_params as core_read_params;
+use fbknee_core::report::pool::Pool;
 use fbknee_core::{Error, ModelParam};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
@@ -76,6 +86,46 @@ fn log_dict<'py>(py: Python<'py>, r: &IterationRecord) -> PyResult<Bound<'py, Py
 #[pyclass(name = "OptimizeResult", module = "fbknee", frozen)]
 pub struct PyOptimizeResult {
     inner: OptimizeResult,
+    /// The search behind it (None for `search=False`) and its pool.
+    search: Option<(SearchResult, Pool)>,
+}
+
+impl PyOptimizeResult {
+    /// The result of a run from one start (`search=False`).
+    fn local(inner: OptimizeResult) -> Self {
+        PyOptimizeResult {
+            inner,
+            search: None,
+        }
+    }
+
+    /// The result of a search: its best start's run, with the search.
+    fn searched(found: SearchResult, pool: Pool) -> Self {
+        PyOptimizeResult {
+            inner: found.best.clone(),
+            search: Some((found, pool)),
+        }
+    }
+}
+
+fn basin_dict<'py>(py: Python<'py>, b: &Basin) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("criterion", b.criterion)?;
+    d.set_item("feasible", b.feasible)?;
+    d.set_item("max_violation", b.max_violation)?;
+    d.set_item("status", b.status.name())?;
+    d.set_item(
+        "branches",
+        b.branches.iter().map(|s| s.name()).collect::<Vec<_>>(),
+    )?;
+    d.set_item("t_ds", b.t_ds)?;
+    d.set_item("step_length", b.step_length)?;
+    d.set_item("reached", b.reached)?;
+    d.set_item("members", b.members.clone())?;
+    d.set_item("best_start", b.best_start)?;
+    d.set_item("chart", PyArray1::from_slice(py, &b.chart))?;
+    d.set_item("params", PyArray1::from_slice(py, &b.params))?;
+    Ok(d)
 }
 
 #[pymethods]
@@ -241,6 +291,106 @@ impl PyOptimizeResult {
             .collect()
     }
 
+    /// The search's certificate (None for `search=False`): a dict with `starts_run`,
+    /// `starts_finished`, `starts_cut`, `starts_failed`, `starts_skipped`,
+    /// `design_screened`, `distinct_optima`, `best_reached`, `best_reached_once` (the
+    /// warning: only one start reached the best), `best_start` (the index of the start
+    /// this result is the run of), `interrupted`, `evaluations`, `elapsed_s` (the whole
+    /// search), `theta_star` (rad) and `flexion_names` (the order of a basin's
+    /// `branches`); the numbers are those of `fbknee optimize`'s `search` section.
+    #[getter]
+    fn certificate<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some((f, _)) = &self.search else {
+            return Ok(None);
+        };
+        let c = &f.certificate;
+        let d = PyDict::new(py);
+        d.set_item("starts_run", c.starts_run)?;
+        d.set_item("starts_finished", c.starts_finished)?;
+        d.set_item("starts_cut", c.starts_cut)?;
+        d.set_item("starts_failed", c.starts_failed)?;
+        d.set_item("starts_skipped", c.starts_skipped)?;
+        d.set_item("design_screened", c.design_screened)?;
+        d.set_item("distinct_optima", c.distinct_optima)?;
+        d.set_item("best_reached", c.best_reached)?;
+        d.set_item("best_reached_once", c.best_reached_once)?;
+        d.set_item("best_start", f.best_start)?;
+        d.set_item("interrupted", f.interrupted)?;
+        d.set_item("evaluations", f.evaluations)?;
+        d.set_item("elapsed_s", f.elapsed_s)?;
+        d.set_item("theta_star", f.theta_star)?;
+        d.set_item("flexion_names", f.flexion_names.clone())?;
+        Ok(Some(d))
+    }
+
+    /// The search's distinct optima, best first (None for `search=False`): one dict per
+    /// basin with `criterion`, `feasible`, `max_violation`, `status`, `branches`
+    /// (`"extended"` or `"flexed"` per knee flexion of the chart, against the flexion of
+    /// maximum reach, in the order of `certificate["flexion_names"]`),
+    /// `t_ds` (gait 2's double support, s; None for gait 1), `step_length` (m), `reached`
+    /// (how many starts), `members` (their indices), `best_start`, and `chart` and
+    /// `params` (new arrays: a warm start for `pool=` or `start=`).
+    #[getter]
+    fn basins<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyList>>> {
+        let Some((f, _)) = &self.search else {
+            return Ok(None);
+        };
+        let out = PyList::empty(py);
+        for b in &f.basins {
+            out.append(basin_dict(py, b)?)?;
+        }
+        Ok(Some(out))
+    }
+
+    /// Every start of the search, in order (None for `search=False`): dicts with `index`,
+    /// `origin` (text: `"built-in"`, `"knees 0.000 ext/0.211 flex"`, `"pool 0"`, ...),
+    /// `pool_source` (the file or object of a pool start, else None), `outcome`
+    /// (`"finished"`, `"cut"`, `"failed"`), `criterion`, `max_violation`, `feasible`,
+    /// `iterations`, `basin` (index into `basins`, or None) and `error`.
+    #[getter]
+    fn search_starts<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyList>>> {
+        let Some((f, pool)) = &self.search else {
+            return Ok(None);
+        };
+        let out = PyList::empty(py);
+        for s in &f.starts {
+            let d = PyDict::new(py);
+            d.set_item("index", s.index)?;
+            d.set_item("origin", s.origin.to_string())?;
+            let source = match s.origin {
+                fbknee_core::gait::search::StartOrigin::Pool(k) => {
+                    pool.entry(fbknee_core::report::pool::PoolKind::Params, k)
+                }
+                fbknee_core::gait::search::StartOrigin::PoolChart(k) => {
+                    pool.entry(fbknee_core::report::pool::PoolKind::Chart, k)
+                }
+                _ => None,
+            };
+            d.set_item("pool_source", source.map(|e| e.source.clone()))?;
+            d.set_item("outcome", s.outcome.name())?;
+            d.set_item("criterion", s.criterion)?;
+            d.set_item("max_violation", s.max_violation)?;
+            d.set_item("feasible", s.feasible)?;
+            d.set_item("iterations", s.iterations)?;
+            d.set_item("basin", s.basin)?;
+            d.set_item("error", s.error.clone())?;
+            out.append(d)?;
+        }
+        Ok(Some(out))
+    }
+
+    /// What the pool left out (files of another gait, not parameter files, ...): a list
+    /// of `(source, reason)`; empty without a pool or for `search=False`.
+    #[getter]
+    fn pool_skipped(&self) -> Vec<(String, String)> {
+        self.search.as_ref().map_or_else(Vec::new, |(_, p)| {
+            p.skipped
+                .iter()
+                .map(|s| (s.source.clone(), s.reason.clone()))
+                .collect()
+        })
+    }
+
     /// The whole result as JSON text (the core's `OptimizeResult` through serde; its
     /// statuses are the same snake_case words as `status`, e.g. `"max_iterations"`).
     fn to_json(&self, py: Python<'_>) -> PyResult<String> {
@@ -262,13 +412,34 @@ impl PyOptimizeResult {
     }
 }
 
+/// A `pool=` entry: a file or folder, or an `OptimizeResult` (its chart).
+enum PoolArg {
+    Path(PathBuf),
+    Result(Vec<f64>),
+}
+
 /// Optimises a gait (SPEC §10): minimises `C_W` subject to every constraint `g <= 0`
-/// with the core's SQP in the joint-space chart, from `start` (public parameters; default
-/// the built-in start) and `starts - 1` deterministic perturbations of it, keeping the
-/// best feasible run (or the least violating one).
+/// with the core's SQP in the joint-space chart. By default (`search=True`) the core's
+/// basin-aware search (docs/SEARCH.md), as `fbknee optimize` runs it: start 0 is the
+/// built-in start run with `starts` perturbation starts (so the search never ends above
+/// `search=False`), then starts on either side of the knees' flexion of maximum reach,
+/// other step lengths, gait 2's `T_DS` spread, a screened design, `start` and the `pool`;
+/// each is probed, cut if clearly worse, else run to its end, and the optima are grouped
+/// into basins (`OptimizeResult.basins`, `.certificate`). `search=False`: the SQP from
+/// `start` (public parameters; default the built-in start) and `starts - 1`
+/// deterministic perturbations of it, keeping the best feasible run (or the least
+/// violating one), as `fbknee optimize --local`.
 ///
 /// - `gait`: 1 or 2; `knee`: the knee kind (None: the model's); `speed_kmh`: walking
 ///   speed (None: the model's `run.speed_kmh`); `model`: a `Model` (default built-in);
+///   `samples`: intervals per single-support phase (None: the model's; double support
+///   gets a quarter rounded up to even, as `--samples`);
+/// - `starts`: starts of the run from the start (None: 1 for gait 1, 4 for gait 2, as the
+///   CLI); with the search those of its start 0;
+/// - `search`: the basin-aware search (default) or one start's multistart (False);
+///   `pool`: warm starts for the search, a list of paths (result files, folders of them,
+///   sweep folders; as `--pool`) and `OptimizeResult`s (their charts); `start` joins the
+///   search as the first pool entry;
 /// - `max_iterations`: SQP iterations per start; `verbose`: print the SQP's iteration log
 ///   to the process's stderr;
 /// - `screening`: constraint screening threshold of the QPs for both gaits (`inf`: every
@@ -281,11 +452,12 @@ impl PyOptimizeResult {
 ///   the default) or `"fd"` (central finite differences, for comparison).
 ///
 /// Returns an `OptimizeResult` whatever the outcome (see its `status`). Raises the typed
-/// errors for bad input (UnknownOptionError, InvalidParameterError, DimensionError, ...)
-/// or a start that cannot be evaluated. Runs with the GIL released. Ctrl-C (any signal
-/// whose handler raises) stops every start within one SQP iteration and raises that
-/// exception (KeyboardInterrupt) with the partial `OptimizeResult` as its `result`
-/// attribute (status `"interrupted"`, the best point met).
+/// errors for bad input (UnknownOptionError, InvalidParameterError, DimensionError,
+/// IoError for a pool path that cannot be read, ...) or a start that cannot be evaluated.
+/// Runs with the GIL released. Ctrl-C (any signal whose handler raises) stops every start
+/// within one SQP iteration and raises that exception (KeyboardInterrupt) with the partial
+/// `OptimizeResult` as its `result` attribute (the best point met; with the search its
+/// `certificate["interrupted"]` is True).
 #[pyfunction]
 #[pyo3(
     signature = (
@@ -294,16 +466,20 @@ impl PyOptimizeResult {
         speed_kmh = None,
         model = None,
         start = None,
-        starts = IntArg::Small(1),
+        starts = None,
         max_iterations = IntArg::Small(300),
         verbose = false,
         screening = None,
         at_rest_first = true,
-        derivatives = "exact"
+        derivatives = "exact",
+        search = true,
+        pool = None,
+        samples = None
     ),
     text_signature = "(gait=2, knee=None, speed_kmh=None, model=None, start=None, \
-                      starts=1, max_iterations=300, verbose=False, screening=None, \
-                      at_rest_first=True, derivatives='exact')"
+                      starts=None, max_iterations=300, verbose=False, screening=None, \
+                      at_rest_first=True, derivatives='exact', search=True, pool=None, \
+                      samples=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 fn optimize(
@@ -313,28 +489,60 @@ fn optimize(
     speed_kmh: Option<FloatArg>,
     model: Option<PyRef<'_, PyModel>>,
     start: Option<&Bound<'_, PyAny>>,
-    starts: IntArg,
+    starts: Option<IntArg>,
     max_iterations: IntArg,
     verbose: bool,
     screening: Option<FloatArg>,
     at_rest_first: bool,
     derivatives: &str,
+    search: bool,
+    pool: Option<&Bound<'_, PyAny>>,
+    samples: Option<IntArg>,
 ) -> PyResult<PyOptimizeResult> {
     let derivatives: DerivativeMethod = derivatives.parse().map_err(to_pyerr)?;
     let gait = int_arg(&gait, "gait")?;
     // Non-finite speeds (an int beyond the float range too) are refused by build_gait as
     // InvalidParameterError on `speed_kmh`, as NaN always was.
     let speed_kmh = speed_kmh.map(|v| v.0);
-    let starts = int_arg(&starts, "starts")?;
+    let starts = starts
+        .map(|s| int_arg(&s, "starts").and_then(|n| starts_count("starts", n).map_err(to_pyerr)))
+        .transpose()?;
+    let samples = samples.map(|s| int_arg(&s, "samples")).transpose()?;
     let max_iterations = int_arg(&max_iterations, "max_iterations")?;
     // `inf` screens nothing out: only NaN is refused here (by the settings' check).
     let screening = screening.map(|t| t.0);
     let m = resolve_model(model.as_deref(), knee).map_err(to_pyerr)?;
     let start = start.map(|s| array1_f64(s, "start")).transpose()?;
-    let mut settings = OptimizeSettings {
-        starts: starts_count("starts", starts).map_err(to_pyerr)?,
-        ..OptimizeSettings::default()
+    let pool: Vec<PoolArg> = match pool {
+        None => Vec::new(),
+        Some(list) => {
+            if list.is_instance_of::<pyo3::types::PyString>() {
+                return Err(to_pyerr(Error::invalid(
+                    "pool",
+                    f64::NAN,
+                    "must be a list of paths and OptimizeResults (a single path: [path])",
+                )));
+            }
+            let mut out = Vec::new();
+            for item in list.try_iter()? {
+                let item = item?;
+                if let Ok(r) = item.cast::<PyOptimizeResult>() {
+                    out.push(PoolArg::Result(r.get().inner.chart.clone()));
+                } else {
+                    out.push(PoolArg::Path(item.extract::<PathBuf>()?));
+                }
+            }
+            out
+        }
     };
+    if !search && !pool.is_empty() {
+        return Err(to_pyerr(Error::invalid(
+            "pool",
+            pool.len() as f64,
+            "a pool needs search=True",
+        )));
+    }
+    let mut settings = OptimizeSettings::default();
     settings.sqp.max_iterations =
         at_least_one("max_iterations", max_iterations).map_err(to_pyerr)?;
     settings.sqp.verbose = verbose;
@@ -343,22 +551,74 @@ fn optimize(
     if let Some(t) = screening {
         settings = settings.with_screening(t).map_err(to_pyerr)?;
     }
-    let inner = run_interruptible(
-        py,
-        move |stop| {
-            let g = build_gait(gait, m, speed_kmh, None)?;
-            if let Some(s) = &start {
-                check_len("start", s, g.n_params())?;
-                check_finite("start", s)?;
+    let run = move |stop: &fbknee_core::interrupt::Interrupt| {
+        let g = build_gait(gait, m, speed_kmh, samples)?;
+        if let Some(s) = &start {
+            check_len("start", s, g.n_params())?;
+            check_finite("start", s)?;
+        }
+        let starts = starts.unwrap_or_else(|| default_starts(g.kind()));
+        let settings = OptimizeSettings { starts, ..settings };
+        if !search {
+            let r = optimize_interruptible(&g, start.as_deref(), &settings, Some(stop))?;
+            return Ok(PyOptimizeResult::local(r));
+        }
+        let mut p = Pool::new();
+        if let Some(s) = start {
+            p.push_start("start", &g, &s, None)?;
+        }
+        let kmh = g.settings().speed * 3.6;
+        for (k, entry) in pool.into_iter().enumerate() {
+            match entry {
+                PoolArg::Path(path) => p.read(&path, &g, kmh)?,
+                PoolArg::Result(chart) => {
+                    check_len(&format!("pool[{k}].chart"), &chart, g.n_params())?;
+                    p.push(
+                        format!("pool[{k}] (OptimizeResult)"),
+                        Vec::new(),
+                        Some(chart),
+                    );
+                }
             }
-            optimize_interruptible(&g, start.as_deref(), &settings, Some(stop))
-        },
+        }
+        let ss = SearchSettings {
+            optimize: settings,
+            builtin_starts: starts,
+            builtin_starts_gait2: starts,
+            ..SearchSettings::default()
+        };
+        let found = search_interruptible(&g, &ss, &p.params, &p.charts, Some(stop))?;
+        Ok(PyOptimizeResult::searched(found, p))
+    };
+    run_interruptible(
+        py,
+        run,
         // Ctrl-C: what the optimisation had when it stopped
-        ("result", |inner| {
-            Ok(Bound::new(py, PyOptimizeResult { inner })?.into_any())
-        }),
-    )?;
-    Ok(PyOptimizeResult { inner })
+        ("result", |r| Ok(Bound::new(py, r)?.into_any())),
+    )
+}
+
+/// Reads a parameter file for `gait` (a `Gait`) as `fbknee evaluate --params` and
+/// `fbknee optimize --start` read it (the core's reader): a JSON array of numbers in the
+/// gait's parameter order, or an object with a `params` array such as a result file of
+/// `fbknee optimize` / `evaluate --out` / `OptimizeResult.to_json`-based files. Returns
+/// `(params, chart)`: two new arrays, `chart` None when the file has no joint-space
+/// chart (`chart` or `result.chart`; where there is one it describes the gait exactly,
+/// SPEC §9: start from it with `pool=[path]`). Raises BadFileError (the message starts
+/// with the file's name) or IoError.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn read_params<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    gait: PyRef<'_, PyGait>,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Option<Bound<'py, PyArray1<f64>>>)> {
+    let g = gait.inner.clone();
+    let (params, source) = detach(py, move || core_read_params(&path, &g))?;
+    Ok((
+        PyArray1::from_vec(py, params),
+        source.chart.map(|c| PyArray1::from_vec(py, c)),
+    ))
 }
 
 /// A point and its values, remembered to answer the next call at the same point.
@@ -756,7 +1016,8 @@ impl PyGaitNlp {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyOptimizeResult>()?;
     m.add_class::<PyGaitNlp>()?;
-    m.add_function(wrap_pyfunction!(optimize, m)?)
+    m.add_function(wrap_pyfunction!(optimize, m)?)?;
+    m.add_function(wrap_pyfunction!(read_params, m)?)
 }
 
 /// `e` with `ctx` in front of what it names (`what`, or an invalid parameter's reason).

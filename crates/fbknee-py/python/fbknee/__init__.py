@@ -13,7 +13,12 @@ the shin's top point K_s. Arrays come back as new 1-D C-contiguous float64 numpy
 - ``Gait``: a cyclic gait (SPEC §9; gait 1 or 2) on a model at a speed: its built-in start,
   and ``evaluate(params)`` into the criterion ``C_W``, the constraints ``g <= 0`` and the
   record (time series as numpy arrays, impacts).
-- ``optimize``: the SQP of SPEC §10 on a gait, returning an ``OptimizeResult``.
+- ``optimize``: the SQP of SPEC §10 on a gait, by default in the core's basin-aware
+  search (``search=False``: one start and its perturbations), returning an
+  ``OptimizeResult`` (with the search's ``certificate`` and ``basins``); ``pool=`` takes
+  result files, folders and earlier ``OptimizeResult``s as warm starts.
+- ``read_params``: a parameter or result file read for a ``Gait`` as the CLI's
+  ``--params`` reads it: ``(params, chart)``.
 - ``GaitNlp``: the same NLP as the SQP sees it (scaled chart variables, bounds, objective,
   constraints, finite-difference derivatives), for other solvers such as scipy's SLSQP.
 - ``sweep``: gait optimisations over every (gait, knee, speed) (Figs. 13 and 18), locally
@@ -50,6 +55,7 @@ from fbknee._fbknee import (
     optimize,
     parse_speed,
     parse_speeds,
+    read_params,
     run_sweep_cases,
 )
 from fbknee.sweep import sweep, to_array as sweep_to_array
@@ -61,6 +67,7 @@ __all__ = [
     "Gait",
     "optimize",
     "OptimizeResult",
+    "read_params",
     "GaitNlp",
     "run_sweep_cases",
     "sweep",

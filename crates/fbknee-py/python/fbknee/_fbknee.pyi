@@ -435,6 +435,49 @@ class Gait:
     def __repr__(self) -> str: ...
 
 @final
+class _Certificate(TypedDict):
+    starts_run: int
+    starts_finished: int
+    starts_cut: int
+    starts_failed: int
+    starts_skipped: int
+    design_screened: int
+    distinct_optima: int
+    best_reached: int
+    best_reached_once: bool
+    best_start: int
+    interrupted: bool
+    evaluations: int
+    elapsed_s: float
+    theta_star: float
+    flexion_names: list[str]
+
+class _Basin(TypedDict):
+    criterion: float
+    feasible: bool
+    max_violation: float
+    status: _Status
+    branches: list[Literal["extended", "flexed"]]
+    t_ds: Optional[float]
+    step_length: float
+    reached: int
+    members: list[int]
+    best_start: int
+    chart: NDArray[np.float64]
+    params: NDArray[np.float64]
+
+class _SearchStart(TypedDict):
+    index: int
+    origin: str
+    pool_source: Optional[str]
+    outcome: Literal["finished", "cut", "failed"]
+    criterion: float
+    max_violation: float
+    feasible: bool
+    iterations: int
+    basin: Optional[int]
+    error: Optional[str]
+
 class OptimizeResult:
     @property
     def status(self) -> _Status: ...
@@ -472,6 +515,14 @@ class OptimizeResult:
     def log(self) -> list[_IterationRecord]: ...
     @property
     def evaluation(self) -> _GaitEvaluation: ...
+    @property
+    def certificate(self) -> Optional[_Certificate]: ...
+    @property
+    def basins(self) -> Optional[list[_Basin]]: ...
+    @property
+    def search_starts(self) -> Optional[list[_SearchStart]]: ...
+    @property
+    def pool_skipped(self) -> list[tuple[str, str]]: ...
     def worst_constraints(self, k: int = 5) -> list[tuple[str, _ConstraintPhase, float, float]]: ...
     def to_json(self) -> str: ...
     def __repr__(self) -> str: ...
@@ -482,13 +533,19 @@ def optimize(
     speed_kmh: Optional[float] = None,
     model: Optional[Model] = None,
     start: Optional[NDArray[np.float64]] = None,
-    starts: int = 1,
+    starts: Optional[int] = None,
     max_iterations: int = 300,
     verbose: bool = False,
     screening: Optional[float] = None,
     at_rest_first: bool = True,
     derivatives: Literal["exact", "fd"] = "exact",
+    search: bool = True,
+    pool: Optional[Sequence[Union[str, os.PathLike[str], OptimizeResult]]] = None,
+    samples: Optional[int] = None,
 ) -> OptimizeResult: ...
+def read_params(
+    path: Union[str, os.PathLike[str]], gait: Gait
+) -> tuple[NDArray[np.float64], Optional[NDArray[np.float64]]]: ...
 
 class _SweepRow(TypedDict):
     gait: _GaitNumber
