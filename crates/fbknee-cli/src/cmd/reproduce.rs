@@ -121,6 +121,10 @@ impl ReproduceArgs {
             settings: settings.clone(),
             starts_gait2,
             warm_start: true,
+            // compile fix only (the sharing pass is wired by reproduce's owner)
+            share_basins: false,
+            share_rounds: fbknee_core::sweep::DEFAULT_SHARE_ROUNDS,
+            search: false,
         };
         main_spec
             .validate()
@@ -136,6 +140,10 @@ impl ReproduceArgs {
                 settings: settings.clone(),
                 starts_gait2,
                 warm_start: false,
+                // compile fix only (the sharing pass is wired by reproduce's owner)
+                share_basins: false,
+                share_rounds: fbknee_core::sweep::DEFAULT_SHARE_ROUNDS,
+                search: false,
             });
         }
         for s in &specs[1..] {
