@@ -1491,6 +1491,82 @@ fn sweep_resume_of_a_complete_folder_does_nothing() {
 }
 
 #[test]
+fn sweep_shares_basins_unless_told_not_to() {
+    // Gait 1's open knee at 1.5 km/h reaches its lower basin from the revolute knee's
+    // optimum (docs/SEARCH.md): a further journal line, the table's origin, the summary.
+    let args = |out: &str, extra: &[&str]| {
+        let mut a = vec![
+            "sweep",
+            "--gait",
+            "1",
+            "--knee",
+            "open,revolute",
+            "--speeds",
+            "1.5km/h",
+            "--quiet",
+            "--out",
+        ];
+        a.push(out);
+        a.extend_from_slice(extra);
+        a.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    let run = |a: Vec<String>| fbknee(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let dir = scratch("sweep_share");
+    let o = run(args(path_str(&dir), &[]));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("from revolute 1.5 km/h") && text.contains("1 case lowered"),
+        "{text}"
+    );
+    let rounds: Vec<u64> = sweep_rows(&dir)
+        .iter()
+        .map(|r| r["round"].as_u64().unwrap())
+        .collect();
+    assert_eq!(rounds, [0, 0, 1]);
+    let csv = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
+    assert!(
+        csv.lines().next().unwrap().ends_with(",origin,round"),
+        "{csv}"
+    );
+    assert!(csv.contains(",from revolute 1.5 km/h,1\n"), "{csv}");
+    // Resumed: nothing runs, nothing is written.
+    let before = std::fs::read(dir.join("results.jsonl")).unwrap();
+    let o = run(args(path_str(&dir), &["--resume"]));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("2 already done, 0 run now"),
+        "{}",
+        stdout(&o)
+    );
+    assert_eq!(std::fs::read(dir.join("results.jsonl")).unwrap(), before);
+
+    let dir = scratch("sweep_no_share");
+    let o = run(args(path_str(&dir), &["--no-share-basins"]));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("off (--no-share-basins)"),
+        "{}",
+        stdout(&o)
+    );
+    assert!(!stdout(&o).contains("from revolute"), "{}", stdout(&o));
+    assert_eq!(sweep_rows(&dir).len(), 2);
+    // The pass only adds rows on top of the series': resuming with it finishes the job.
+    let o = run(args(path_str(&dir), &["--resume"]));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("1 case lowered"), "{}", stdout(&o));
+    assert_eq!(sweep_rows(&dir).len(), 3);
+    // The search changes the series' rows: resuming with it is refused.
+    let o = run(args(path_str(&dir), &["--resume", "--search"]));
+    assert_clean_error(&o, 2, &["search"]);
+    let o = run(args(
+        path_str(&scratch("sweep_rounds")),
+        &["--share-rounds", "0"],
+    ));
+    assert_clean_error(&o, 2, &["--share-rounds 0"]);
+}
+
+#[test]
 fn sweep_bad_input_is_a_usage_error() {
     let dir = scratch("sweep_bad");
     let out = path_str(&dir);

@@ -1,5 +1,6 @@
 //! `fbknee sweep`: gait optimisations over gaits × knees × speeds (paper Figs. 13 and 18)
-//! with [`fbknee_core::sweep::run_sweep`], the series in parallel.
+//! with [`fbknee_core::sweep::run_sweep`], the series in parallel, then the core's sharing
+//! pass (`--no-share-basins` turns it off, `--search` makes each case's own run the search).
 //!
 //! The folder's files, the journal and resume are the core's ([`fbknee_core::sweep::SweepPlan`],
 //! one format for the CLI and Python: a sweep started by one resumes from the other).
@@ -9,7 +10,8 @@
 //! - `results.jsonl`: one JSON row per finished case, appended at once (under a mutex,
 //!   flushed and fsync'd per line), so a killed sweep loses no finished case; `--resume`
 //!   reads it back, drops a truncated last line (repairing the file) and runs only the
-//!   cases not there yet, so the file ends with every case exactly once;
+//!   cases not there yet, so the file ends with every case's own run exactly once, then
+//!   the sharing pass's improvements (`round` > 0; the last of a case is its result);
 //! - `summary.csv`: every case of the sweep, written atomically at the end.
 //!
 //! A progress bar with ETA goes to stderr when it is a terminal (not with `--quiet`); the
@@ -41,7 +43,13 @@ use crate::output::{self, cell};
 #[command(
     after_help = "Every (gait, knee) series runs through its speeds in order, each \
     speed starting from the previous speed's optimum when that was feasible (else from the \
-    built-in start); the series run in parallel. The results do not depend on --jobs.\n\n\
+    built-in start); the series run in parallel. Then the sharing pass (off with \
+    --no-share-basins): every case is optimised again from the optima of its neighbours (the \
+    same series at the next lower and higher speed, the other knees at the same gait and \
+    speed), in rounds, until no case improves; a case keeps a result that is feasible and \
+    lower. Each row says which start won (`origin`: own, `from 2.4 km/h`, `from revolute \
+    2.2 km/h`) and in which round (results.jsonl has each improvement as a further line). \
+    The results do not depend on --jobs.\n\n\
     Exit code 0 when every case converged to a feasible gait; 1 otherwise (every result is \
     still written); 2 for bad input; 130 after Ctrl-C, which stops every series within one SQP \
     iteration, keeps the finished cases and drops those under way (`--resume` runs them).\n\nExamples:\n  fbknee sweep --gait 1 --knee \
@@ -104,6 +112,27 @@ pub struct SweepArgs {
     #[arg(long)]
     pub no_warm_start: bool,
 
+    /// No sharing pass: every case keeps its own run's optimum (see below). May differ
+    /// on --resume (the pass only adds rows).
+    #[arg(long)]
+    pub no_share_basins: bool,
+
+    /// Most rounds of the sharing pass, 1 to 100.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = fbknee_core::sweep::DEFAULT_SHARE_ROUNDS,
+        allow_negative_numbers = true
+    )]
+    pub share_rounds: usize,
+
+    /// Each case's own run is the basin-aware multistart (`optimize`'s run, then starts
+    /// on both sides of the flexion of maximum reach, other step lengths, gait 2's T_DS,
+    /// a screened design and the previous speed's optimum; docs/SEARCH.md) instead of one
+    /// run. About 10x a run for gait 1 (1-2.5 s a case) and 20-100 s a gait-2 case.
+    #[arg(long)]
+    pub search: bool,
+
     /// Gait 2 with the `impact` rows: run the SQP on the impact rows from the start, not
     /// with the heel landing at rest first (as `optimize --no-at-rest-first`).
     #[arg(long)]
@@ -153,6 +182,13 @@ impl SweepArgs {
         if self.max_iterations == 0 {
             return Err(InputError::new("--max-iterations must be at least 1").into());
         }
+        if !(1..=100).contains(&self.share_rounds) {
+            return Err(InputError::new(format!(
+                "--share-rounds {}: must be between 1 and 100",
+                self.share_rounds
+            ))
+            .into());
+        }
         let model = self.model.load()?;
         let mut settings = OptimizeSettings {
             starts: fbknee_core::sweep::sweep_starts(self.starts, None).0,
@@ -169,9 +205,9 @@ impl SweepArgs {
             settings,
             starts_gait2: fbknee_core::sweep::sweep_starts(self.starts, None).1,
             warm_start: !self.no_warm_start,
-            share_basins: true,
-            share_rounds: fbknee_core::sweep::DEFAULT_SHARE_ROUNDS,
-            search: false,
+            share_basins: !self.no_share_basins,
+            share_rounds: self.share_rounds,
+            search: self.search,
         };
         spec.validate()
             .map_err(|e| InputError::new(format!("the sweep: {e}")))?;
@@ -198,21 +234,30 @@ impl SweepArgs {
         if let Some(note) = folder.note() {
             eprintln!("note: {note}");
         }
-        let done_count = folder.done().len();
+        let done_count = folder.done_cases();
         let remaining = cases.len() - done_count;
 
         let bar = progress_bar(remaining as u64, self.quiet);
         let stop = super::ctrl_c();
         let on_row = |row: &SweepRow| {
             folder.append(row);
-            bar.set_message(format!(
-                "gait {} {} {} km/h: {}",
+            let case = format!(
+                "gait {} {} {} km/h",
                 row.gait.number(),
                 row.knee,
-                cell(Some(row.speed_kmh), 2),
-                row.status
-            ));
-            bar.inc(1);
+                cell(Some(row.speed_kmh), 2)
+            );
+            if row.round == 0 {
+                bar.set_message(format!("{case}: {}", row.status));
+                bar.inc(1);
+            } else {
+                bar.set_message(format!(
+                    "sharing round {}: {case} lowered to C_W {} ({})",
+                    row.round,
+                    cell(Some(row.criterion), 3),
+                    row.origin
+                ));
+            }
         };
         let rows = run_sweep_interruptible(&spec, jobs, folder.done(), on_row, Some(&stop))?;
         bar.finish_and_clear();
@@ -231,6 +276,7 @@ impl SweepArgs {
                         if threads == 1 { "" } else { "s" }
                     ),
                 ),
+                ("sharing".to_string(), sharing_summary(&spec, &rows)),
                 ("results".to_string(), results.display().to_string()),
             ],
         )?;
@@ -291,6 +337,22 @@ impl SweepArgs {
     }
 }
 
+/// The sharing pass in one line: how many rows it lowered, in how many rounds.
+fn sharing_summary(spec: &SweepSpec, rows: &[SweepRow]) -> String {
+    if !spec.share_basins {
+        return "off (--no-share-basins)".to_string();
+    }
+    let lowered = rows.iter().filter(|r| r.round > 0).count();
+    let rounds = rows.iter().map(|r| r.round).max().unwrap_or(0);
+    match lowered {
+        0 => "no case lowered by a neighbour's optimum".to_string(),
+        n => format!(
+            "{n} case{} lowered by a neighbour's optimum (last in round {rounds})",
+            if n == 1 { "" } else { "s" }
+        ),
+    }
+}
+
 /// Refuses a list flag that names an item twice (`--knee crossed,crossed`): an
 /// [`InputError`] naming the item.
 fn given_once(flag: &str, items: impl Iterator<Item = String>) -> Result<(), InputError> {
@@ -343,6 +405,7 @@ fn write_table(out: &mut dyn Write, rows: &[SweepRow]) -> anyhow::Result<()> {
                     cell(Some(r.criterion_ds), 1),
                     cell(Some(r.criterion_ss), 1)
                 ),
+                r.origin.clone(),
             ]
         })
         .collect();
@@ -357,6 +420,7 @@ fn write_table(out: &mut dyn Write, rows: &[SweepRow]) -> anyhow::Result<()> {
             "step[m]",
             "T[s]",
             "C_W DS/SS",
+            "origin",
         ],
         &cells,
     )
