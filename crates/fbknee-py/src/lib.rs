@@ -23,6 +23,7 @@
 //! `cargo test --workspace` and clippy link this crate.
 
 pub mod biped;
+pub mod claims;
 pub mod errors;
 pub mod fourbar;
 pub mod gait;
@@ -41,6 +42,7 @@ fn _fbknee(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     model::register(m)?;
     fourbar::register(m)?;
+    claims::register(m)?;
     biped::register(m)?;
     gait::register(m)?;
     optimize::register(m)?;

@@ -3,6 +3,8 @@
 //! (kinematics, dynamics, impacts, gait evaluation; generic over the scalar) computes; this
 //! layer decides how a request is read and what a result says:
 //!
+//! - [`claims`]: the reproduction of the paper's claims (`fbknee reproduce`'s plan,
+//!   `results.json`, the claims checked, the knees compared; `fbknee.paper_claims`);
 //! - [`fourbar`]: the four-bar knee's analysis tables (`fbknee fourbar`,
 //!   `fbknee.fourbar_report`);
 //! - [`samples`]: the double-support sample count that goes with a single-support one
@@ -19,6 +21,7 @@
 //! Elsewhere in the same layer: the sweep journal and resume ([`crate::sweep`]), speeds
 //! as text ([`crate::speed`]), the paper's vectors ([`crate::gait::paper`]).
 
+pub mod claims;
 pub mod fourbar;
 pub mod params_file;
 pub mod pool;

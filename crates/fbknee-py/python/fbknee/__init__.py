@@ -24,6 +24,8 @@ the shin's top point K_s. Arrays come back as new 1-D C-contiguous float64 numpy
 - ``sweep``: gait optimisations over every (gait, knee, speed) (Figs. 13 and 18), locally
   (``run_sweep_cases``, the core's threaded sweep) or per series on a ``dask.distributed``
   cluster (pure Python, ``fbknee.sweep``).
+- ``paper_claims``: the claims of SPEC §11 judged on the ``results.json`` of
+  ``fbknee reproduce`` (the same rules as its REPORT.md).
 - ``parse_speed``, ``parse_speeds``: speeds as text (``"2.2km/h"``, ``"1.0:4.0:0.2km/h"``),
   read by the core's one parser, the CLI's, into km/h.
 - Errors: every exception is a ``FbkneeError``, itself a ``ValueError``; one subclass per
@@ -53,6 +55,7 @@ from fbknee._fbknee import (
     __version__,
     fourbar_report,
     optimize,
+    paper_claims,
     parse_speed,
     parse_speeds,
     read_params,
@@ -73,6 +76,7 @@ __all__ = [
     "sweep",
     "sweep_to_array",
     "fourbar_report",
+    "paper_claims",
     "parse_speed",
     "parse_speeds",
     "FbkneeError",

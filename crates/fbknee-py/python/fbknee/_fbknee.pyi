@@ -246,6 +246,15 @@ def fourbar_report(
     not exist). ``range``: ``"usable"`` or ``"full"``; ``step_deg`` in [0.001, 90].
     Raises UnknownOptionError, InvalidParameterError (a revolute knee, a bad step)."""
 
+def paper_claims(path: Union[str, os.PathLike[str]]) -> dict[str, Any]:
+    """The claims of SPEC §11 judged on a reproduction: ``path`` is the ``results.json``
+    that ``fbknee reproduce --out DIR`` writes (or ``DIR``). A dict with
+    ``reference_kmh``, ``series_speeds``, ``claims`` (id, text, holds, verdict, numbers,
+    figures, line), ``knee_verdicts`` (the four-bar against the plain and mass-matched
+    revolute knee per knee variant, gait and speed, on the best optimum found),
+    ``comparison`` (the knee variants at 2.2 km/h) and ``comparison_sentence``; the same
+    numbers as the run's REPORT.md. Raises BadFileError (not such a file), IoError."""
+
 def parse_speed(text: str) -> float:
     """One walking speed with its unit (``"2.2km/h"``, ``"0.61 m/s"``), read as the
     CLI's ``--speed`` reads it, in km/h. Raises InvalidParameterError (field ``speed``)
