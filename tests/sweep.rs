@@ -551,6 +551,25 @@ fn the_backward_pass_lifts_a_row_planted_in_a_poor_basin() {
     assert_eq!(rows[0], poor);
 }
 
+#[test]
+fn the_search_as_each_cases_own_run() {
+    // Gait 1, open knee, 3.5 km/h: one run ends at 353.59, the search at 353.30 from the
+    // straight stance knee (docs/SEARCH.md); the row names the winning start.
+    let s = SweepSpec {
+        knees: vec![KneeKind::Open],
+        speeds_kmh: vec![3.5],
+        search: true,
+        ..spec()
+    };
+    let (rows, _) = run(&s, 2, &[]);
+    show(&rows);
+    let r = &rows[0];
+    assert!(r.feasible && r.origin.starts_with("own, search: "), "{r:?}");
+    assert!((r.criterion - 353.30).abs() < 0.05, "{}", r.criterion);
+    let (plain, _) = run(&SweepSpec { search: false, ..s }, 2, &[]);
+    assert!(plain[0].criterion > r.criterion + 0.1 && plain[0].origin == "own");
+}
+
 /// `docs/SEARCH.md`'s sweep table: a gait-1 crossed+open+revolute sweep at 1.5, 2.2,
 /// 2.9, 3.5 km/h without and with the sharing pass (and `SWEEP_SEARCH=1`: with the
 /// search), rows and times. `cargo test --release --test sweep -- --ignored --nocapture

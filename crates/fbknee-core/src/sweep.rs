@@ -199,7 +199,9 @@ pub struct SweepRow {
     pub iterations: usize,
     /// Whether the case started from the previous speed's optimum.
     pub warm: bool,
-    /// Wall time of the case (s); the only field that varies between identical runs.
+    /// Wall time of the case (s; of the whole search with [`SweepSpec::search`], of the
+    /// winning re-optimisation for a row of the sharing pass); the only field that varies
+    /// between identical runs.
     pub elapsed_s: f64,
     /// Public parameters of the kept point (SPEC §9).
     pub params: Vec<f64>,
@@ -600,6 +602,8 @@ fn run_series(
                                 _ => origin,
                             }
                         ),
+                        // the whole search's time, not its best start's
+                        elapsed_s: t0.elapsed().as_secs_f64(),
                         ..SweepRow::from_result(&case, &r, warm)
                     },
                     Err(e) => SweepRow::failed(&case, &e, t0.elapsed().as_secs_f64()),
