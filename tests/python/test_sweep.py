@@ -57,7 +57,8 @@ def test_native_call_gives_the_same_rows(local):
 def test_at_rest_first_reaches_the_gait2_cases():
     # cut short (one iteration), gait 2 with and without the at-rest first stage differs,
     # and each row is the matching `optimize` call's (one start: a sweep's default for
-    # gait 2 is four, `optimize`'s one)
+    # gait 2 is four, `optimize` is told one; `optimize` alone: a sweep's own runs are
+    # not the search unless asked)
     rows = {}
     for flag in (True, False):
         (row,) = fbknee.sweep(
@@ -65,7 +66,8 @@ def test_at_rest_first_reaches_the_gait2_cases():
             at_rest_first=flag, starts=1,
         )
         r = fbknee.optimize(
-            gait=2, knee="crossed", speed_kmh=2.2, max_iterations=1, at_rest_first=flag
+            gait=2, knee="crossed", speed_kmh=2.2, max_iterations=1, at_rest_first=flag,
+            search=False, starts=1,
         )
         assert row["criterion"] == r.criterion and row["params"].tobytes() == r.params.tobytes()
         rows[flag] = row
@@ -129,3 +131,59 @@ def test_bad_input_raises_typed_errors(request, use_client):
         fbknee.sweep(speeds_kmh=[2.0, 2.0], **kw)
     with pytest.raises(fbknee.InvalidParameterError):
         fbknee.sweep(speeds_kmh=[2.0], jobs=0)
+
+
+# ------------------------------------------------------------------ the sharing pass
+
+def open_and_revolute(**kw):
+    return fbknee.sweep(gaits=1, knees=("open", "revolute"), speeds_kmh=[1.5], jobs=2, **kw)
+
+
+@pytest.fixture(scope="module")
+def shared():
+    return open_and_revolute()
+
+
+def test_the_pass_reaches_the_open_knees_lower_basin(shared):
+    # docs/SEARCH.md: gait 1's open knee at 1.5 km/h, 25.34 from its own start, 23.69
+    # from the revolute knee's optimum
+    own = open_and_revolute(share_basins=False)
+    assert [r["origin"] for r in own] == ["own", "own"]
+    assert [r["round"] for r in own] == [0, 0]
+    open_row, revolute_row = shared
+    assert open_row["origin"] == "from revolute 1.5 km/h" and open_row["round"] == 1
+    assert open_row["feasible"]
+    assert open_row["criterion"] < own[0]["criterion"] - 1.0
+    assert_same_rows([revolute_row], own[1:])
+    a = fbknee.sweep_to_array(shared)
+    assert list(a["origin"]) == ["from revolute 1.5 km/h", "own"]
+    assert list(a["round"]) == [1, 0]
+
+
+def test_a_journal_with_the_pass_resumes_to_the_same_rows(shared, tmp_path):
+    import json
+
+    rows = open_and_revolute(journal=tmp_path)
+    assert_same_rows(rows, shared)
+    journal = tmp_path / "results.jsonl"
+    lines = journal.read_text().splitlines()
+    # each case's own run, then the improvement as a further line
+    assert [json.loads(line)["round"] for line in lines] == [0, 0, 1]
+    assert_same_rows(open_and_revolute(journal=tmp_path, resume=True), shared)
+    # a journal written before the pass (rows without origin and round): the pass runs
+    # on resume and ends with the same rows
+    old = []
+    for line in lines[:2]:
+        row = json.loads(line)
+        del row["origin"], row["round"]
+        old.append(json.dumps(row))
+    journal.write_text("\n".join(old) + "\n")
+    assert_same_rows(open_and_revolute(journal=tmp_path, resume=True), shared)
+    assert len(journal.read_text().splitlines()) == 3
+
+
+def test_dask_runs_the_pass_on_the_series_rows(shared, client):
+    rows = fbknee.sweep(
+        gaits=1, knees=("open", "revolute"), speeds_kmh=[1.5], client=client, jobs=2
+    )
+    assert_same_rows(rows, shared)

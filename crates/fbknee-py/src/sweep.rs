@@ -1,7 +1,9 @@
 //! Speed sweeps, mirroring `fbknee_core::sweep`: `fbknee._fbknee.run_sweep_cases(...)` runs
 //! the core's `run_sweep` (every (gait, knee) series sequential along its speeds, the series
 //! in parallel on `jobs` threads) with the GIL released and returns one dict per row.
-//! The pure-Python `fbknee.sweep` builds on it (and splits the series over a Dask cluster).
+//! The pure-Python `fbknee.sweep` builds on the private `_sweep_spec` (the spec, validated
+//! by the core, as JSON) and `_run_sweep_spec` (runs a spec: locally, one series on a Dask
+//! worker, or the sharing pass over a cluster's rows).
 
 use fbknee_core::gait::optimize::OptimizeSettings;
 use fbknee_core::gait::GaitKind;
@@ -58,6 +60,8 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
     d.set_item("max_violation", r.max_violation)?;
     d.set_item("iterations", r.iterations)?;
     d.set_item("warm", r.warm)?;
+    d.set_item("origin", &r.origin)?;
+    d.set_item("round", r.round)?;
     d.set_item("error", r.error.as_deref())?;
     d.set_item("params", PyArray1::from_slice(py, &r.params))?;
     Ok(d)
@@ -131,92 +135,270 @@ fn run_sweep_cases<'py>(
     journal: Option<std::path::PathBuf>,
     resume: bool,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
-    let spec = (|| -> fbknee_core::Result<(SweepSpec, usize)> {
-        let gaits = gaits
-            .iter()
-            .enumerate()
-            .map(|(i, g)| g.get(&format!("gaits[{i}]")))
-            .collect::<fbknee_core::Result<Vec<_>>>()?;
-        // Non-finite speeds (an int beyond the float range) are refused by the spec's check.
-        let speeds_kmh: Vec<f64> = speeds_kmh.iter().map(|v| v.0).collect();
-        let starts = starts.map(|n| n.get("starts")).transpose()?;
-        let starts_gait2 = starts_gait2.map(|n| n.get("starts_gait2")).transpose()?;
-        let max_iterations = max_iterations.get("max_iterations")?;
-        let jobs = jobs.map(|n| n.get("jobs")).transpose()?;
-        let model = resolve_model(model.as_deref(), None)?;
-        let gaits = gaits
-            .into_iter()
-            .map(gait_kind)
-            .collect::<fbknee_core::Result<Vec<_>>>()?;
-        let knees = knees
-            .iter()
-            .map(|k| k.parse::<KneeKind>())
-            .collect::<fbknee_core::Result<Vec<_>>>()?;
-        let starts = starts.map(|n| starts_count("starts", n)).transpose()?;
-        let starts_gait2 = starts_gait2
-            .map(|n| starts_count("starts_gait2", n))
-            .transpose()?;
-        // The CLI's rule: starts not chosen run 1 (gait 1) and 4 (gait 2).
-        let (starts, starts_gait2) = fbknee_core::sweep::sweep_starts(starts, starts_gait2);
-        let mut settings = OptimizeSettings {
-            starts,
-            ..OptimizeSettings::default()
-        };
-        settings.sqp.max_iterations = count("max_iterations", max_iterations)?;
-        settings.at_rest_first = at_rest_first;
-        settings.derivatives = derivatives.parse()?;
-        let jobs = match jobs {
-            Some(n) => {
-                let j = count("jobs", n)?;
-                if j > MAX_JOBS {
-                    return Err(Error::invalid(
-                        "jobs",
-                        n as f64,
-                        format!("at most {MAX_JOBS} threads"),
-                    ));
-                }
-                j
-            }
-            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        };
-        let spec = SweepSpec {
-            gaits,
-            knees,
-            speeds_kmh,
-            model,
-            settings,
-            starts_gait2,
-            warm_start,
-            share_basins: true,
-            share_rounds: fbknee_core::sweep::DEFAULT_SHARE_ROUNDS,
-            search: false,
-        };
-        spec.validate()?;
-        Ok((spec, jobs))
-    })();
-    let (spec, jobs) = spec.map_err(to_pyerr)?;
+    let (spec, jobs) = build_spec(SpecArgs {
+        gaits,
+        knees,
+        speeds_kmh,
+        model: model.as_deref(),
+        starts,
+        starts_gait2,
+        max_iterations,
+        warm_start,
+        jobs,
+        at_rest_first,
+        derivatives,
+        share_basins: true,
+        search: false,
+    })
+    .map_err(to_pyerr)?;
+    run_spec(py, spec, jobs, Vec::new(), journal, resume)
+}
+
+/// The rows of a run as dicts (`row_dict`).
+fn rows_out<'py>(py: Python<'py>, rows: &[SweepRow]) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    rows.iter().map(|r| row_dict(py, r)).collect()
+}
+
+/// Runs `spec` on `jobs` threads with the GIL released, `done` rows taken as done, in
+/// the folder `journal` if given; Ctrl-C raises KeyboardInterrupt with the rows finished
+/// before as its `rows`.
+fn run_spec<'py>(
+    py: Python<'py>,
+    spec: SweepSpec,
+    jobs: usize,
+    done: Vec<SweepRow>,
+    journal: Option<std::path::PathBuf>,
+    resume: bool,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let rows = run_interruptible(
         py,
         move |stop| match &journal {
-            None => run_sweep_interruptible(&spec, jobs, &[], |_| {}, Some(stop)),
+            None => run_sweep_interruptible(&spec, jobs, &done, |_| {}, Some(stop)),
             Some(dir) => run_sweep_in_folder(&spec, jobs, dir, resume, |_| {}, Some(stop))
                 .map(|(rows, _note)| rows),
         },
         // Ctrl-C: the rows finished before (the cases under way are dropped)
         ("rows", |rows: Vec<SweepRow>| {
-            let dicts = rows
-                .iter()
-                .map(|r| row_dict(py, r))
-                .collect::<PyResult<Vec<_>>>()?;
-            Ok(PyList::new(py, dicts)?.into_any())
+            Ok(PyList::new(py, rows_out(py, &rows)?)?.into_any())
         }),
     )?;
-    rows.iter().map(|r| row_dict(py, r)).collect()
+    rows_out(py, &rows)
+}
+
+/// The arguments of a sweep as Python passes them, before the core's checks.
+struct SpecArgs<'a> {
+    gaits: Vec<IntArg>,
+    knees: Vec<String>,
+    speeds_kmh: Vec<FloatArg>,
+    model: Option<&'a PyModel>,
+    starts: Option<IntArg>,
+    starts_gait2: Option<IntArg>,
+    max_iterations: IntArg,
+    warm_start: bool,
+    jobs: Option<IntArg>,
+    at_rest_first: bool,
+    derivatives: &'a str,
+    share_basins: bool,
+    search: bool,
+}
+
+/// The sweep's spec, validated by the core ([`SweepSpec::validate`]: typed errors naming
+/// the field), and the thread count.
+fn build_spec(a: SpecArgs<'_>) -> fbknee_core::Result<(SweepSpec, usize)> {
+    let SpecArgs {
+        gaits,
+        knees,
+        speeds_kmh,
+        model,
+        starts,
+        starts_gait2,
+        max_iterations,
+        warm_start,
+        jobs,
+        at_rest_first,
+        derivatives,
+        share_basins,
+        search,
+    } = a;
+    let gaits = gaits
+        .iter()
+        .enumerate()
+        .map(|(i, g)| g.get(&format!("gaits[{i}]")))
+        .collect::<fbknee_core::Result<Vec<_>>>()?;
+    // Non-finite speeds (an int beyond the float range) are refused by the spec's check.
+    let speeds_kmh: Vec<f64> = speeds_kmh.iter().map(|v| v.0).collect();
+    let starts = starts.map(|n| n.get("starts")).transpose()?;
+    let starts_gait2 = starts_gait2.map(|n| n.get("starts_gait2")).transpose()?;
+    let max_iterations = max_iterations.get("max_iterations")?;
+    let jobs = jobs.map(|n| n.get("jobs")).transpose()?;
+    let model = resolve_model(model, None)?;
+    let gaits = gaits
+        .into_iter()
+        .map(gait_kind)
+        .collect::<fbknee_core::Result<Vec<_>>>()?;
+    let knees = knees
+        .iter()
+        .map(|k| k.parse::<KneeKind>())
+        .collect::<fbknee_core::Result<Vec<_>>>()?;
+    let starts = starts.map(|n| starts_count("starts", n)).transpose()?;
+    let starts_gait2 = starts_gait2
+        .map(|n| starts_count("starts_gait2", n))
+        .transpose()?;
+    // The CLI's rule: starts not chosen run 1 (gait 1) and 4 (gait 2).
+    let (starts, starts_gait2) = fbknee_core::sweep::sweep_starts(starts, starts_gait2);
+    let mut settings = OptimizeSettings {
+        starts,
+        ..OptimizeSettings::default()
+    };
+    settings.sqp.max_iterations = count("max_iterations", max_iterations)?;
+    settings.at_rest_first = at_rest_first;
+    settings.derivatives = derivatives.parse()?;
+    let jobs = match jobs {
+        Some(n) => {
+            let j = count("jobs", n)?;
+            if j > MAX_JOBS {
+                return Err(Error::invalid(
+                    "jobs",
+                    n as f64,
+                    format!("at most {MAX_JOBS} threads"),
+                ));
+            }
+            j
+        }
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let spec = SweepSpec {
+        gaits,
+        knees,
+        speeds_kmh,
+        model,
+        settings,
+        starts_gait2,
+        warm_start,
+        share_basins,
+        share_rounds: fbknee_core::sweep::DEFAULT_SHARE_ROUNDS,
+        search,
+    };
+    spec.validate()?;
+    Ok((spec, jobs))
+}
+
+/// `fbknee.sweep`'s spec (private): the arguments of `run_sweep_cases` (but `journal`,
+/// `resume`) and `share_basins`, `search`, checked by the core, as `(spec JSON, jobs)`:
+/// the one validation of a sweep, also before any task goes to a cluster. Raises what
+/// `run_sweep_cases` raises for bad input.
+#[pyfunction]
+#[pyo3(
+    name = "_sweep_spec",
+    signature = (
+        gaits,
+        knees,
+        speeds_kmh,
+        model = None,
+        starts = None,
+        starts_gait2 = None,
+        max_iterations = IntArg::Small(300),
+        warm_start = true,
+        jobs = None,
+        at_rest_first = true,
+        derivatives = "exact",
+        share_basins = true,
+        search = false
+    )
+)]
+#[allow(clippy::too_many_arguments)]
+fn sweep_spec(
+    gaits: Vec<IntArg>,
+    knees: Vec<String>,
+    speeds_kmh: Vec<FloatArg>,
+    model: Option<PyRef<'_, PyModel>>,
+    starts: Option<IntArg>,
+    starts_gait2: Option<IntArg>,
+    max_iterations: IntArg,
+    warm_start: bool,
+    jobs: Option<IntArg>,
+    at_rest_first: bool,
+    derivatives: &str,
+    share_basins: bool,
+    search: bool,
+) -> PyResult<(String, usize)> {
+    let (spec, jobs) = build_spec(SpecArgs {
+        gaits,
+        knees,
+        speeds_kmh,
+        model: model.as_deref(),
+        starts,
+        starts_gait2,
+        max_iterations,
+        warm_start,
+        jobs,
+        at_rest_first,
+        derivatives,
+        share_basins,
+        search,
+    })
+    .map_err(to_pyerr)?;
+    let json = serde_json::to_string(&spec)
+        .map_err(|e| to_pyerr(Error::invalid("spec", f64::NAN, e.to_string())))?;
+    Ok((json, jobs))
+}
+
+/// Runs a spec of `_sweep_spec` (private) on `jobs` threads, the GIL released: `done`,
+/// rows as journal lines (a cluster's series) taken as done; `journal` / `resume` as
+/// `run_sweep_cases`'s. Returns the rows as dicts, or with `rows_json` as journal lines
+/// (what a Dask worker sends back: the chart the sharing pass starts from included).
+#[pyfunction]
+#[pyo3(
+    name = "_run_sweep_spec",
+    signature = (spec_json, jobs, done = Vec::new(), journal = None, resume = false, rows_json = false)
+)]
+fn run_sweep_spec<'py>(
+    py: Python<'py>,
+    spec_json: &str,
+    jobs: usize,
+    done: Vec<String>,
+    journal: Option<std::path::PathBuf>,
+    resume: bool,
+    rows_json: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let parsed = (|| -> fbknee_core::Result<(SweepSpec, Vec<SweepRow>)> {
+        let spec: SweepSpec = serde_json::from_str(spec_json)
+            .map_err(|e| Error::invalid("spec", f64::NAN, e.to_string()))?;
+        let done = done
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                serde_json::from_str(l)
+                    .map_err(|e| Error::invalid(format!("done[{i}]"), f64::NAN, e.to_string()))
+            })
+            .collect::<fbknee_core::Result<Vec<SweepRow>>>()?;
+        count("jobs", jobs as i64)?;
+        Ok((spec, done))
+    })();
+    let (spec, done) = parsed.map_err(to_pyerr)?;
+    if !rows_json {
+        return Ok(PyList::new(py, run_spec(py, spec, jobs, done, journal, resume)?)?.into_any());
+    }
+    let rows = run_interruptible(
+        py,
+        move |stop| run_sweep_interruptible(&spec, jobs, &done, |_| {}, Some(stop)),
+        ("rows", |_rows: Vec<SweepRow>| Ok(py.None().into_bound(py))),
+    )?;
+    let lines = rows
+        .iter()
+        .map(|r| {
+            serde_json::to_string(r)
+                .map_err(|e| to_pyerr(Error::invalid("row", f64::NAN, e.to_string())))
+        })
+        .collect::<PyResult<Vec<String>>>()?;
+    Ok(PyList::new(py, lines)?.into_any())
 }
 
 /// Adds the functions of this file to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(run_sweep_cases, m)?)
+    m.add_function(wrap_pyfunction!(run_sweep_cases, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_spec, m)?)?;
+    m.add_function(wrap_pyfunction!(run_sweep_spec, m)?)
 }
 
 #[cfg(test)]

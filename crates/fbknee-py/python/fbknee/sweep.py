@@ -2,9 +2,11 @@
 
 ``sweep(...)`` runs locally in one call into the core's ``run_sweep`` (threads, GIL
 released), or, given a ``dask.distributed`` ``Client``, one task per (gait, knee) series
-on the cluster's workers. Either way each series is optimised sequentially along its speeds
-with warm starts, exactly as the core does, so both give the same rows (bitwise identical
-parameters); only the scheduling differs.
+on the cluster's workers and then the sharing pass locally. Either way each series is
+optimised sequentially along its speeds with warm starts and the rows then share basins,
+exactly as the core does, so both give the same rows (bitwise identical parameters); only
+the scheduling differs. Every check of the arguments is the core's (``SweepSpec.validate``,
+through ``_fbknee._sweep_spec``), before any task goes to a cluster.
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ _ROW_DTYPE = np.dtype(
         ("max_violation", np.float64),
         ("iterations", np.int64),
         ("warm", np.bool_),
+        ("origin", "U64"),
+        ("round", np.int64),
     ]
 )
 
@@ -126,42 +130,10 @@ def _speeds(speeds_kmh):
     return [float(v) for v in np.atleast_1d(a)]
 
 
-def _check(gaits, knees, speeds, options):
-    """The checks of the core's SweepSpec.validate that need no model, done before any
-    task is submitted to a cluster (the workers check the rest)."""
-    for field, values in (("gaits", gaits), ("knees", knees), ("speeds_kmh", speeds)):
-        if not values:
-            raise _invalid(field, 0.0, f"at least one element in {field}")
-    for g in gaits:
-        if g not in (1, 2):
-            raise _unknown("gait", g, "1, 2")
-    for k in knees:
-        if k not in KNEE_ORDER:
-            raise _unknown("knee kind", k, ", ".join(KNEE_ORDER))
-    for field, values in (("gaits", gaits), ("knees", knees)):
-        for i, v in enumerate(values):
-            if v in values[:i]:
-                raise _invalid(field, float(i), f"{v!r} is listed twice")
-    for i, v in enumerate(speeds):
-        if not (math.isfinite(v) and v > 0.0):
-            raise _invalid(f"speeds_kmh[{i}]", v, "a speed must be positive and finite")
-    if len({round(v * 1e9) for v in speeds}) != len(speeds):
-        raise _invalid("speeds_kmh", 0.0, "a speed is listed twice")
-    for name in ("starts", "starts_gait2", "max_iterations"):
-        v = options[name]
-        if v is None and name in ("starts", "starts_gait2"):
-            continue
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise _invalid(name, float(v) if isinstance(v, (int, float)) else math.nan,
-                           "must be a positive integer")
-
-
-def _run_series(gait, knee, speeds_kmh, model_json, options):
-    """One (gait, knee) series on a worker: the model comes as JSON text."""
-    model = None if model_json is None else _fbknee.Model.from_json(model_json)
-    return _fbknee.run_sweep_cases(
-        [gait], [knee], list(speeds_kmh), model=model, jobs=1, **options
-    )
+def _run_series(spec_json):
+    """One (gait, knee) series on a worker (its spec, model included, as JSON): its rows as
+    journal lines, which the sharing pass reads back."""
+    return _fbknee._run_sweep_spec(spec_json, 1, rows_json=True)
 
 
 def to_array(rows):
@@ -187,6 +159,8 @@ def sweep(
     warm_start=True,
     at_rest_first=True,
     derivatives="exact",
+    share_basins=True,
+    search=False,
     journal=None,
     resume=False,
 ):
@@ -204,9 +178,19 @@ def sweep(
       impact heel-strike rows, optimise with the heel landing at rest first (as
       ``optimize``'s); ``derivatives``: ``"exact"`` (default) or ``"fd"`` (as
       ``optimize``'s);
-    - ``jobs``: local threads (default every core; ignored with a client);
+    - ``share_basins``: after the series, the sharing pass (as ``fbknee sweep``; off with
+      ``--no-share-basins``): every case is optimised again from the optima of its
+      neighbours (the same series at the next lower and higher speed, the other knees at
+      the same gait and speed), in rounds, until none improves; a case keeps a result
+      that is feasible and lower. Each row says which start won (``origin``: ``"own"``,
+      ``"from 2.4 km/h"``, ``"from revolute 2.2 km/h"``) and in which ``round`` (0: its
+      own run);
+    - ``search``: each case's own run is the basin-aware multistart (``fbknee sweep
+      --search``; about 10x a run for gait 1, 20-100 s a gait-2 case) instead of one run;
+    - ``jobs``: local threads (default every core; with a client, those of the sharing
+      pass, which runs locally);
     - ``client``: a ``dask.distributed.Client``: one task per (gait, knee) series, each run
-      on a worker by ``fbknee._fbknee.run_sweep_cases`` (the model is sent as JSON);
+      on a worker (its spec, model included, sent as JSON), then the sharing pass here;
     - ``as_array``: return a numpy structured array (no ``params``) instead of dicts;
     - ``journal``: a sweep folder (str or path, created if needed) kept by the core as the
       CLI's ``fbknee sweep --out`` keeps it: ``sweep.json``, ``results.jsonl`` (every row
@@ -215,8 +199,9 @@ def sweep(
       ``fbknee sweep``), running only the cases its journal lacks. Local sweeps only
       (not with ``client``).
 
-    Returns the rows sorted by (gait, knee in the order crossed/open/revolute, speed); the
-    same rows, with bitwise identical ``params``, whatever ``jobs`` or ``client``.
+    Returns the rows sorted by (gait, knee in the order crossed/open/revolute, speed), as
+    the sharing pass left them; the same rows, with bitwise identical ``params``, whatever
+    ``jobs`` or ``client``.
     Raises UnknownOptionError / InvalidParameterError for bad input, BadFileError for a
     journal folder that cannot be started or resumed as asked (a journal with rows without
     ``resume``, nothing to resume, another model or settings).
@@ -231,19 +216,22 @@ def sweep(
         warm_start=warm_start,
         at_rest_first=bool(at_rest_first),
         derivatives=derivatives,
+        search=bool(search),
     )
     if journal is None and resume:
         raise _invalid("resume", 1.0, "resume needs the journal folder to resume")
-    if client is None:
-        rows = _fbknee.run_sweep_cases(
-            gaits, knees, speeds, model=model, jobs=jobs, journal=journal, resume=bool(resume),
-            **options
-        )
-    elif journal is not None:
+    if client is not None and journal is not None:
         raise _invalid("journal", math.nan, "a journal is kept by a local sweep only, not "
                        "with a client")
+    # The core checks everything (typed errors) before any work or task.
+    spec_json, threads = _fbknee._sweep_spec(
+        gaits, knees, speeds, model=model, jobs=jobs, share_basins=bool(share_basins),
+        **options
+    )
+    if client is None:
+        rows = _fbknee._run_sweep_spec(spec_json, threads, journal=journal,
+                                       resume=bool(resume))
     else:
-        _check(gaits, knees, speeds, options)
         if not (
             callable(getattr(client, "submit", None))
             and callable(getattr(client, "gather", None))
@@ -252,12 +240,15 @@ def sweep(
                 f"client: expected a dask.distributed.Client (with submit and gather), got "
                 f"{type(client).__name__}"
             )
-        model_json = None if model is None else model.to_json()
-        futures = [
-            client.submit(_run_series, g, k, speeds, model_json, options, pure=False)
+        series = [
+            _fbknee._sweep_spec([g], [k], speeds, model=model, jobs=1, share_basins=False,
+                                **options)[0]
             for g in gaits
             for k in knees
         ]
-        rows = [row for series in client.gather(futures) for row in series]
+        futures = [client.submit(_run_series, spec, pure=False) for spec in series]
+        done = [line for lines in client.gather(futures) for line in lines]
+        # The series' rows taken as done: only the sharing pass runs here.
+        rows = _fbknee._run_sweep_spec(spec_json, threads, done=done)
     rows.sort(key=_row_key)
     return to_array(rows) if as_array else rows

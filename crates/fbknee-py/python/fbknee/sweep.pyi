@@ -27,6 +27,8 @@ class SweepRowDict(TypedDict):
     max_violation: float
     iterations: int
     warm: bool
+    origin: str
+    round: int
     error: Optional[str]
     params: NDArray[np.float64]
 
@@ -48,6 +50,8 @@ def sweep(
     warm_start: bool = True,
     at_rest_first: bool = True,
     derivatives: Literal["exact", "fd"] = "exact",
+    share_basins: bool = True,
+    search: bool = False,
     journal: Optional[str | os.PathLike[str]] = None,
     resume: bool = False,
 ) -> Any:
