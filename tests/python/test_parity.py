@@ -182,7 +182,8 @@ def _py_sweep(out, resume=False):
 def _journal(folder):
     lines = (folder / "results.jsonl").read_text().splitlines()
     rows = [_without_times(json.loads(line)) for line in lines if line.strip()]
-    return sorted(rows, key=lambda r: r["speed_kmh"])
+    # each case's own run, then the sharing pass's improvements of it
+    return sorted(rows, key=lambda r: (r["speed_kmh"], r.get("round", 0)))
 
 
 def _keep_first_row(folder):
@@ -196,7 +197,7 @@ def test_a_sweep_resumes_across_the_front_ends(cli, tmp_path):
     full = tmp_path / "full"
     _cli_sweep(cli, full)
     reference = _journal(full)
-    assert [r["speed_kmh"] for r in reference] == [2.0, 2.2]
+    assert [r["speed_kmh"] for r in reference if r["round"] == 0] == [2.0, 2.2]
 
     # Started by the CLI, cut to its first row, resumed from Python.
     a = tmp_path / "cli-then-py"
