@@ -2823,6 +2823,54 @@ fn optimize_searches_by_default_and_reports_its_basins() {
 }
 
 #[test]
+fn a_pool_of_another_knees_optimum_reaches_the_lower_basin_and_warns() {
+    // issue 19's case: gait 1, open knee, 2.2 km/h: the search alone ends at 77.28; from
+    // the revolute knee's optimum as a chart it reaches 67.37, from that one start only
+    let dir = scratch("optimize_pool_other_knee");
+    let rev = dir.join("rev.json");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--knee",
+        "revolute",
+        "--local",
+        "--out",
+        path_str(&rev),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = dir.join("open.json");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--knee",
+        "open",
+        "--pool",
+        path_str(&rev),
+        "--out",
+        path_str(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("pool chart 0")
+            && text.contains("WARNING: the best optimum was reached by one start only"),
+        "{text}"
+    );
+    let v = read_json(&out);
+    let s = &v["search"];
+    let best = s["best_start"].as_u64().unwrap() as usize;
+    assert_eq!(s["starts"][best]["pool_source"], path_str(&rev));
+    assert_eq!(s["certificate"]["best_reached_once"], true);
+    let basins = s["basins"].as_array().unwrap();
+    assert!(basins.len() >= 2);
+    let (low, next) = (num(&basins[0]["criterion"]), num(&basins[1]["criterion"]));
+    assert!(low < 0.9 * next, "{low} vs {next}");
+    assert!((low - 67.37).abs() < 0.01, "{low}");
+}
+
+#[test]
 fn optimize_pool_refusals_are_bad_input_and_misfits_warn() {
     let dir = scratch("optimize_pool_bad");
     let o = fbknee(&[
