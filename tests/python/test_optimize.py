@@ -261,6 +261,32 @@ def test_a_pool_of_results_and_files(tmp_path, searched):
         fbknee.optimize(gait=1, pool=str(path))
 
 
+def test_ctrl_c_stops_the_search_and_keeps_its_best_point():
+    import os
+    import signal
+    import threading
+
+    # SIGINT while the starts run (a gait-1 search takes a second or more)
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt) as e:
+            fbknee.optimize(gait=1, knee="crossed")
+    finally:
+        timer.cancel()
+    r = e.value.result
+    c = r.certificate
+    assert c["interrupted"] and np.isfinite(r.params).all() and np.isfinite(r.criterion)
+    starts = r.search_starts
+    assert starts[0]["outcome"] == "finished"
+    # no start is cut after the request; those not begun by then did not run
+    for s in starts:
+        assert s["outcome"] != "cut"
+        if s["outcome"] == "failed":
+            assert "interrupted" in s["error"]
+    assert c["starts_finished"] == sum(b["reached"] for b in r.basins)
+
+
 def test_samples_follow_the_cores_rule():
     r = fbknee.optimize(gait=2, samples=12, max_iterations=1, search=False, starts=1)
     g = fbknee.Gait(2, samples=12)
