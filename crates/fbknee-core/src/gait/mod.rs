@@ -14,6 +14,7 @@ pub mod optimize;
 pub mod paper;
 pub mod problem;
 pub mod search;
+pub mod siblings;
 pub mod spline;
 
 use serde::{Deserialize, Serialize};
