@@ -571,8 +571,9 @@ fn the_search_as_each_cases_own_run() {
 }
 
 /// `docs/SEARCH.md`'s sweep table: a gait-1 crossed+open+revolute sweep at 1.5, 2.2,
-/// 2.9, 3.5 km/h without and with the sharing pass (and `SWEEP_SEARCH=1`: with the
-/// search), rows and times. `cargo test --release --test sweep -- --ignored --nocapture
+/// 2.9, 3.5 km/h without and with the sharing pass (`SWEEP_SEARCH=1`: each case's own
+/// run the search; `SWEEP_GAIT=2`: gait 2, four starts; `SWEEP_SPEEDS=2.2,2.9km/h`: other
+/// speeds), rows and times. `cargo test --release --test sweep -- --ignored --nocapture
 /// measure`.
 #[test]
 #[ignore]
@@ -584,7 +585,8 @@ fn measure_the_sharing_pass() {
     let base = SweepSpec {
         gaits: vec![gait],
         knees: KneeKind::ALL.to_vec(),
-        speeds_kmh: vec![1.5, 2.2, 2.9, 3.5],
+        speeds_kmh: std::env::var("SWEEP_SPEEDS")
+            .map_or_else(|_| vec![1.5, 2.2, 2.9, 3.5], |s| parse_speeds(&s).unwrap()),
         starts_gait2: Some(4),
         search: std::env::var_os("SWEEP_SEARCH").is_some(),
         ..spec()

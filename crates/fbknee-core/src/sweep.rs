@@ -37,7 +37,7 @@ use crate::gait::optimize::{
     optimize_chart_interruptible, optimize_interruptible, OptimizeResult, OptimizeSettings,
 };
 use crate::gait::problem::{GaitProblem, CHART1, CHART2};
-use crate::gait::search::{search_with_charts, SearchSettings, StartOrigin};
+use crate::gait::search::{search_interruptible, SearchSettings, StartOrigin};
 use crate::gait::{kmh_to_mps, Gait, GaitKind};
 use crate::interrupt::Interrupt;
 use crate::model::{KneeKind, Model};
@@ -590,10 +590,9 @@ fn run_series(
         let row = match Gait::new(&model, gait_kind, kmh_to_mps(speed_kmh)) {
             Err(e) => SweepRow::failed(&case, &e, t0.elapsed().as_secs_f64()),
             Ok(gait) if spec.search => {
-                // The search cannot be interrupted within a case (it takes no flag).
                 let pool: Vec<Vec<f64>> =
                     previous.and_then(|p| p.chart.clone()).into_iter().collect();
-                match search_case(&gait, &settings, &pool) {
+                match search_case(&gait, &settings, &pool, interrupt) {
                     Ok((r, origin, warm)) => SweepRow {
                         origin: format!(
                             "{OWN_ORIGIN}, search: {}",
@@ -637,11 +636,14 @@ fn run_series(
 
 /// A case's own run by the search: its best result, the winning start (as the search
 /// names it) and whether that was the chart of `pool` (the previous speed's optimum).
-/// The search runs `settings` as its start 0 (its `starts` perturbation starts).
+/// The search runs `settings` as its start 0 (its `starts` perturbation starts); once
+/// `interrupt` is requested the result's status is `interrupted` (the case is then
+/// dropped, as an interrupted run is).
 fn search_case(
     gait: &Gait,
     settings: &OptimizeSettings,
     pool: &[Vec<f64>],
+    interrupt: Option<&Interrupt>,
 ) -> Result<(OptimizeResult, String, bool)> {
     let ss = SearchSettings {
         optimize: settings.clone(),
@@ -649,14 +651,19 @@ fn search_case(
         builtin_starts_gait2: settings.starts,
         ..SearchSettings::default()
     };
-    let r = search_with_charts(gait, &ss, &[], pool)?;
+    let r = search_interruptible(gait, &ss, &[], pool, interrupt)?;
     let origin = r
         .starts
         .get(r.best_start)
         .map(|s| s.origin.clone())
         .unwrap_or(StartOrigin::Builtin);
     let warm = matches!(origin, StartOrigin::PoolChart(_));
-    Ok((r.best, origin.to_string(), warm))
+    let mut best = r.best;
+    if r.interrupted {
+        // cut short: not the search's result, whatever its best start's status
+        best.status = Status::Interrupted;
+    }
+    Ok((best, origin.to_string(), warm))
 }
 
 /// Whether `new` replaces `old` in the sharing pass: `new` feasible and `old` not, or
