@@ -364,7 +364,12 @@ impl OptimizeArgs {
             )
             // The core's error stays the source: a start it refuses is bad input
             // (exit code 2).
-            .map_err(|e| anyhow::Error::new(e).context("the search could not start"))?;
+            .map_err(|e| {
+                anyhow::Error::new(e).context(
+                    "the search could not start (its start 0 is the built-in start; \
+                     --local --start FILE runs from a start of your own)",
+                )
+            })?;
             let r = found.best.clone();
             (r, Some((found, search_settings, pool)))
         };
