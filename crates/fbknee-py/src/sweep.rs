@@ -86,15 +86,23 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
 ///   `sweep.json`, `results.jsonl` (each row appended as it finishes), `summary.csv` at
 ///   the end; `resume`: continue the sweep in `journal` (started by `fbknee sweep --out` or
 ///   here), running only the cases its journal lacks; it must have run with the same
-///   model, settings, `starts_gait2` and `warm_start`. Without `resume` a folder whose
-///   journal has rows is refused (BadFileError).
+///   model, settings, `starts_gait2`, `warm_start` and `search`. Without `resume` a
+///   folder whose journal has rows is refused (BadFileError).
+///
+/// The series are followed by the core's sharing pass (rows re-optimised from their
+/// neighbours' optima until none improves; `fbknee.sweep(share_basins=False)` runs
+/// without it), each case's own run is `optimize` (`fbknee.sweep(search=True)`: the
+/// search).
 ///
 /// Returns one dict per case, sorted by (gait, knee in the order crossed/open/revolute,
-/// speed), with gait, knee, speed_kmh, status, success, feasible, criterion,
-/// criterion_ds, criterion_ss, step_length, duration, duration_ds, max_violation,
-/// iterations, warm, error (None, or why the case could not start) and params (a new
-/// float64 array); with `journal`, the rows of the journal's earlier cases too. Raises UnknownOptionError / InvalidParameterError for bad input
-/// (unknown gait or knee, empty or repeated lists, speeds <= 0). Ctrl-C stops every
+/// speed), as the sharing pass left it, with gait, knee, speed_kmh, status, success,
+/// feasible, criterion, criterion_ds, criterion_ss, step_length, duration, duration_ds,
+/// max_violation, iterations, warm, origin (`"own"`, `"from 2.4 km/h"`, `"from revolute
+/// 2.2 km/h"`: the start that won), round (the sharing round that found it, 0: the
+/// case's own run), error (None, or why the case could not start) and params (a new
+/// float64 array); with `journal`, the rows of the journal's earlier cases too. Raises
+/// UnknownOptionError / InvalidParameterError for bad input (unknown gait or knee, empty
+/// or repeated lists, speeds <= 0). Ctrl-C stops every
 /// series within one SQP iteration and raises KeyboardInterrupt with the rows finished
 /// before as its `rows` attribute (the cases under way are dropped).
 #[pyfunction]
@@ -350,7 +358,14 @@ fn sweep_spec(
 #[pyfunction]
 #[pyo3(
     name = "_run_sweep_spec",
-    signature = (spec_json, jobs, done = Vec::new(), journal = None, resume = false, rows_json = false)
+    signature = (
+        spec_json,
+        jobs,
+        done = Vec::new(),
+        journal = None,
+        resume = false,
+        rows_json = false
+    )
 )]
 fn run_sweep_spec<'py>(
     py: Python<'py>,
