@@ -39,7 +39,7 @@ _ROW_DTYPE = np.dtype(
         ("max_violation", np.float64),
         ("iterations", np.int64),
         ("warm", np.bool_),
-        ("origin", "U64"),
+        ("origin", "U96"),
         ("round", np.int64),
     ]
 )
