@@ -187,6 +187,45 @@ fn a_chart_pool_reaches_the_lower_open_knee_basin() {
 }
 
 #[test]
+fn the_default_search_reaches_the_lower_open_knee_basin_from_a_sibling_knee() {
+    // No pool: the revolute knee's optimum comes from the search's sibling starts.
+    let open = gait1(KneeKind::Open);
+    let one = optimize(&open, None, &OptimizeSettings::default()).unwrap();
+    let r = search(&open, &small(), &[]).unwrap();
+    check_table(&r);
+    assert!(r.best.feasible);
+    assert!(
+        r.best.criterion < 0.95 * one.criterion,
+        "search {} vs one start {}",
+        r.best.criterion,
+        one.criterion
+    );
+    assert_eq!(
+        r.starts[r.best_start].origin,
+        StartOrigin::Sibling(KneeKind::Revolute)
+    );
+    assert!(r
+        .starts
+        .iter()
+        .any(|s| s.origin == StartOrigin::Sibling(KneeKind::Crossed)));
+    // Without the siblings the same search stays in the upper basin.
+    let alone = search(
+        &open,
+        &SearchSettings {
+            siblings: false,
+            ..small()
+        },
+        &[],
+    )
+    .unwrap();
+    assert!(alone.best.criterion > 0.99 * one.criterion);
+    assert!(!alone
+        .starts
+        .iter()
+        .any(|s| matches!(s.origin, StartOrigin::Sibling(_))));
+}
+
+#[test]
 fn bad_settings_and_pools_are_refused() {
     let g = gait1(KneeKind::Revolute);
     let bad = |s: SearchSettings, pool: &[Vec<f64>]| {

@@ -18,10 +18,12 @@ use serde::{Deserialize, Serialize};
 
 use super::optimize::{optimize_chart_interruptible, OptimizeResult, OptimizeSettings};
 use super::problem::GaitProblem;
+use super::siblings::sibling_optima;
 use super::{initial::initial_guess, Gait, GaitKind};
 use crate::error::{Error, Result};
 use crate::interrupt::Interrupt;
 use crate::kinematics::leg::FlexionBranch;
+use crate::model::KneeKind;
 use crate::optim::Status;
 
 /// Settings of [`search`]. Every field has a default (`#[serde(default)]`: a settings file
@@ -82,6 +84,11 @@ pub struct SearchSettings {
     /// Two optima are one basin if their `C_W` agree to this relative tolerance, their
     /// knee branches agree and their postures are within `basin_distance`. Default 1e-3.
     pub basin_tolerance: f64,
+    /// Start from the optima of the model's other knee kinds for the same gait, speed and
+    /// grid ([`super::siblings::sibling_optima`], one start each, computed before the
+    /// starts run): the open knee's lower gait-1 basins are reached only from the revolute
+    /// knee's optimum (docs/SEARCH.md). Default true.
+    pub siblings: bool,
     /// Largest distance between two optima of one basin: max norm over the chart's
     /// angles and flexions (not velocities, `T_DS` or the rear-toe force, along which
     /// gait 2's optima lie in flat valleys), in scaled units (0.1 rad). Default 1.0.
@@ -113,6 +120,7 @@ impl Default for SearchSettings {
             design_radius: 0.5,
             design_keep: 3,
             seed: 1,
+            siblings: true,
             probe_iterations: 15,
             cut_margin: 0.25,
             probe_iterations_gait2: 30,
@@ -245,6 +253,9 @@ pub enum StartOrigin {
     Pool(usize),
     /// Entry `k` of the warm-start pool of charts ([`search_with_charts`]).
     PoolChart(usize),
+    /// The optimum of the same gait on the model's other knee kind `knee`
+    /// ([`SearchSettings::siblings`]).
+    Sibling(KneeKind),
 }
 
 impl std::fmt::Display for StartOrigin {
@@ -264,6 +275,7 @@ impl std::fmt::Display for StartOrigin {
             StartOrigin::Design(k) => write!(f, "design {k}"),
             StartOrigin::Pool(k) => write!(f, "pool {k}"),
             StartOrigin::PoolChart(k) => write!(f, "pool chart {k}"),
+            StartOrigin::Sibling(k) => write!(f, "{k} knee's optimum"),
         }
     }
 }
@@ -739,6 +751,13 @@ pub fn search_interruptible(
     for (k, z) in chart_pool.iter().enumerate() {
         let z: Vec<f64> = (0..n).map(|j| z[j].clamp(lo[j], hi[j])).collect();
         starts.push((StartOrigin::PoolChart(k), z));
+    }
+    if settings.siblings && !stopped() {
+        for sib in sibling_optima(gait, &settings.optimize, interrupt)? {
+            evaluations += sib.evaluations;
+            let z: Vec<f64> = (0..n).map(|j| sib.chart[j].clamp(lo[j], hi[j])).collect();
+            starts.push((StartOrigin::Sibling(sib.knee), z));
+        }
     }
     // Identical starts run once (the first of them).
     let mut unique: Vec<(StartOrigin, Vec<f64>)> = Vec::new();

@@ -31,6 +31,8 @@ pub struct Sibling {
     pub status: Status,
     /// Its optimum's joint-space chart: a start for `gait`'s search.
     pub chart: Vec<f64>,
+    /// Gait evaluations its optimisation took.
+    pub evaluations: usize,
 }
 
 /// The same gait (kind, speed, samples, heel strike) on each of the model's other knee
@@ -71,11 +73,15 @@ pub fn sibling_optima(
         .par_iter()
         .map(|(k, g)| {
             let r = optimize_interruptible(g, None, &one, interrupt).ok()?;
-            r.chart.iter().all(|x| x.is_finite()).then(|| Sibling {
+            if !r.chart.iter().all(|x| x.is_finite()) {
+                return None;
+            }
+            Some(Sibling {
                 knee: *k,
                 criterion: r.criterion,
                 feasible: r.feasible,
                 status: r.status,
+                evaluations: r.evaluations,
                 chart: r.chart,
             })
         })
