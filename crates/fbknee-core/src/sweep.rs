@@ -718,7 +718,10 @@ fn share_basins(
     }
     let gaits: Vec<Option<Gait>> = rows
         .iter()
-        .map(|r| Gait::new(&models[&r.knee], r.gait, kmh_to_mps(r.speed_kmh)).ok())
+        .map(|r| {
+            let m = models.get(&r.knee)?;
+            Gait::new(m, r.gait, kmh_to_mps(r.speed_kmh)).ok()
+        })
         .collect();
     let mut sources: Vec<bool> = vec![true; n];
     for round in 1..=spec.share_rounds {
