@@ -172,7 +172,12 @@ fn a_chart_pool_reaches_the_lower_open_knee_basin() {
         &OptimizeSettings::default(),
     )
     .unwrap();
-    let r = search_with_charts(&open, &small(), &[], &[rev.chart]).unwrap();
+    // Without the sibling starts, which would reach it too.
+    let no_siblings = SearchSettings {
+        siblings: false,
+        ..small()
+    };
+    let r = search_with_charts(&open, &no_siblings, &[], &[rev.chart]).unwrap();
     check_table(&r);
     println!("{}", r.basin_table());
     assert!(r.best.feasible);
@@ -200,14 +205,15 @@ fn the_default_search_reaches_the_lower_open_knee_basin_from_a_sibling_knee() {
         r.best.criterion,
         one.criterion
     );
-    assert_eq!(
-        r.starts[r.best_start].origin,
-        StartOrigin::Sibling(KneeKind::Revolute)
+    assert!(
+        matches!(&r.starts[r.best_start].origin, StartOrigin::Sibling(n) if n.starts_with("revolute")),
+        "{:?}",
+        r.starts[r.best_start].origin
     );
     assert!(r
         .starts
         .iter()
-        .any(|s| s.origin == StartOrigin::Sibling(KneeKind::Crossed)));
+        .any(|s| s.origin == StartOrigin::Sibling("crossed / shin_b".into())));
     // Without the siblings the same search stays in the upper basin.
     let alone = search(
         &open,

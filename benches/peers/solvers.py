@@ -14,9 +14,9 @@ differences (computed in Rust, in parallel) for the reference rows.
 - `run_casadi`: gait 1 only, the NLP rebuilt in CasADi (`casadi_gait1.py`) and solved by
   CasADi's bundled IPOPT with CasADi's exact first and second derivatives; its whole
   run (building the expressions and the solver, then solving) is timed.
-- `run_ours`: `fbknee.optimize(..., starts=1, at_rest_first=False)`, whose internal
+- `run_ours`: `fbknee.optimize(..., starts=1, search=False, at_rest_first=False)`, whose internal
   problem is the same NLP throughout.
-- `run_ours_default`: gait 2 only, `fbknee.optimize(..., starts=1)` with its default
+- `run_ours_default`: gait 2 only, `fbknee.optimize(..., starts=1, search=False)` with its default
   `at_rest_first=True`: the SQP first solves gait 2 with the heel landing at rest (a
   different constraint set on the way, docs/MODEL.md) and keeps that optimum where it is
   one of this NLP too; the returned point is judged on this NLP like every other.
@@ -323,7 +323,7 @@ def run_ours(gait: int, knee: str, speed_kmh: float = 2.2,
     nlp = make_nlp(gait, knee, speed_kmh)
     t0 = time.perf_counter()
     r = fbknee.optimize(
-        gait=gait, model=model_for(knee), speed_kmh=speed_kmh, starts=1,
+        gait=gait, model=model_for(knee), speed_kmh=speed_kmh, starts=1, search=False,
         at_rest_first=at_rest_first, derivatives="exact",
     )
     wall = time.perf_counter() - t0

@@ -34,6 +34,12 @@ def test_python_gives_the_verdicts_the_cli_printed(reproduction):
     for c in claims["claims"]:
         assert c["holds"] in (True, False, None)
         assert c["verdict"] in ("HOLDS", "DOES NOT HOLD", "CANNOT BE CHECKED (no converged pair)")
+    # Each claim names the optima that decide it and where each came from.
+    report = (out / "REPORT.md").read_text()
+    for c in claims["claims"]:
+        assert c["basins"], c
+        assert all(re.search(r"\((own|from .+|own, search: .+)\)$", b) for b in c["basins"]), c
+        assert "Decided by: " + "; ".join(c["basins"]) + "." in report
     # The folder is accepted for its results.json.
     assert fbknee.paper_claims(out) == claims
 

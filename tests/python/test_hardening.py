@@ -17,8 +17,8 @@ import fbknee
 
 def test_the_largest_iteration_limit_is_no_limit():
     # `4 * max_iterations + 20` wrapped: C_W 102.154 instead of 102.047.
-    big = fbknee.optimize(gait=1, knee="crossed", max_iterations=2**63 - 1)
-    default = fbknee.optimize(gait=1, knee="crossed")
+    big = fbknee.optimize(gait=1, knee="crossed", max_iterations=2**63 - 1, search=False)
+    default = fbknee.optimize(gait=1, knee="crossed", search=False)
     assert big.status == default.status != "max_iterations"
     assert big.criterion == default.criterion
 

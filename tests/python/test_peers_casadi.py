@@ -31,7 +31,7 @@ def peer(request):
 def points(peer):
     """The built-in start, our optimum, and a deterministic perturbation of the start."""
     nlp = peer.nlp
-    r = fbknee.optimize(gait=1, model=peer.model, speed_kmh=2.2, starts=1)
+    r = fbknee.optimize(gait=1, model=peer.model, speed_kmh=2.2, starts=1, search=False)
     rng = np.random.default_rng(7)
     return {"start": nlp.x0, "optimum": solvers.ours_point(nlp, r),
             "perturbed": nlp.x0 + 0.05 * rng.standard_normal(nlp.n)}

@@ -258,7 +258,7 @@ def test_ctrl_c_stops_an_optimisation_and_keeps_its_best_point():
     timer.start()
     try:
         with pytest.raises(KeyboardInterrupt) as e:
-            fbknee.optimize(gait=2, knee="crossed", starts=2, at_rest_first=False)
+            fbknee.optimize(gait=2, knee="crossed", starts=2, at_rest_first=False, search=False)
     finally:
         timer.cancel()
     r = e.value.result

@@ -2848,6 +2848,8 @@ fn a_pool_of_another_knees_optimum_reaches_the_lower_basin_and_warns() {
         "open",
         "--pool",
         path_str(&rev),
+        // The siblings would reach the same basin (see the next test).
+        "--no-siblings",
         "--out",
         path_str(&out),
     ]);
@@ -2868,6 +2870,47 @@ fn a_pool_of_another_knees_optimum_reaches_the_lower_basin_and_warns() {
     let (low, next) = (num(&basins[0]["criterion"]), num(&basins[1]["criterion"]));
     assert!(low < 0.9 * next, "{low} vs {next}");
     assert!((low - 67.37).abs() < 0.01, "{low}");
+}
+
+#[test]
+fn the_default_search_reaches_the_lower_basin_from_the_other_knees_optima() {
+    // The same case without a pool: the sibling starts (the other knee variants' optima)
+    // take the open knee to 67.37; --no-siblings leaves it at 77.28.
+    let dir = scratch("optimize_siblings");
+    let out = dir.join("open.json");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--knee",
+        "open",
+        "--out",
+        path_str(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("optimum of revolute"), "{}", stdout(&o));
+    let v = read_json(&out);
+    assert!((num(&v["result"]["criterion"]) - 67.37).abs() < 0.01);
+    let starts = v["search"]["starts"].as_array().unwrap();
+    let siblings: Vec<&str> = starts
+        .iter()
+        .filter_map(|s| s["origin_text"].as_str())
+        .filter(|t| t.starts_with("optimum of "))
+        .collect();
+    assert!(siblings.len() >= 4, "{siblings:?}");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--knee",
+        "open",
+        "--no-siblings",
+        "--out",
+        path_str(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = read_json(&out);
+    assert!(num(&v["result"]["criterion"]) > 77.0);
 }
 
 #[test]

@@ -439,7 +439,9 @@ enum PoolArg {
 /// - `search`: the basin-aware search (default) or one start's multistart (False);
 ///   `pool`: warm starts for the search, a list of paths (result files, folders of them,
 ///   sweep folders; as `--pool`) and `OptimizeResult`s (their charts); `start` joins the
-///   search as the first pool entry;
+///   search as the first pool entry; `siblings`: the search also starts from the optima
+///   of the model's other knee variants (gait 1: knee kinds, motor places, mass rules;
+///   gait 2: knee kinds; as `fbknee optimize` without `--no-siblings`);
 /// - `max_iterations`: SQP iterations per start; `verbose`: print the SQP's iteration log
 ///   to the process's stderr;
 /// - `screening`: constraint screening threshold of the QPs for both gaits (`inf`: every
@@ -474,12 +476,13 @@ enum PoolArg {
         derivatives = "exact",
         search = true,
         pool = None,
-        samples = None
+        samples = None,
+        siblings = true
     ),
     text_signature = "(gait=2, knee=None, speed_kmh=None, model=None, start=None, \
                       starts=None, max_iterations=300, verbose=False, screening=None, \
                       at_rest_first=True, derivatives='exact', search=True, pool=None, \
-                      samples=None)"
+                      samples=None, siblings=True)"
 )]
 #[allow(clippy::too_many_arguments)]
 fn optimize(
@@ -498,6 +501,7 @@ fn optimize(
     search: bool,
     pool: Option<&Bound<'_, PyAny>>,
     samples: Option<IntArg>,
+    siblings: bool,
 ) -> PyResult<PyOptimizeResult> {
     let derivatives: DerivativeMethod = derivatives.parse().map_err(to_pyerr)?;
     let gait = int_arg(&gait, "gait")?;
@@ -585,6 +589,7 @@ fn optimize(
             optimize: settings,
             builtin_starts: starts,
             builtin_starts_gait2: starts,
+            siblings,
             ..SearchSettings::default()
         };
         let found = search_interruptible(&g, &ss, &p.params, &p.charts, Some(stop))?;

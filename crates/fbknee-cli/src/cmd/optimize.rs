@@ -111,6 +111,13 @@ pub struct OptimizeArgs {
     #[arg(long)]
     pub local: bool,
 
+    /// Without the search's sibling starts: the optima of the model's other knee variants
+    /// at the same gait and speed (gait 1: the other knee kinds, the flexion motor, the
+    /// revolute knee plain and mass-matched; gait 2: the other knee kinds), each run once
+    /// and used as a start (docs/SEARCH.md).
+    #[arg(long)]
+    pub no_siblings: bool,
+
     /// Warm starts for the search (repeatable): a result file (`optimize`/`evaluate
     /// --out`, any --params file), a folder of them (its *.json files), or a sweep folder
     /// (its rows of the same gait at the nearest speed, every knee). Entries with a chart
@@ -353,6 +360,7 @@ impl OptimizeArgs {
                 optimize: settings.clone(),
                 builtin_starts: starts,
                 builtin_starts_gait2: starts,
+                siblings: !self.no_siblings,
                 ..SearchSettings::default()
             };
             let found = search_interruptible(
@@ -805,6 +813,7 @@ mod tests {
             speed: None,
             start: None,
             local: true,
+            no_siblings: false,
             pool: Vec::new(),
             out: None,
             starts: None,

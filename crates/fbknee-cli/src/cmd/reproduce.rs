@@ -371,6 +371,9 @@ impl Report<'_> {
                     .collect::<Vec<_>>()
                     .join(", ")
             );
+            if !c.basins.is_empty() {
+                let _ = writeln!(s, "  - Decided by: {}.", c.basins.join("; "));
+            }
         }
         let _ = writeln!(
             s,

@@ -23,7 +23,6 @@ use super::{initial::initial_guess, Gait, GaitKind};
 use crate::error::{Error, Result};
 use crate::interrupt::Interrupt;
 use crate::kinematics::leg::FlexionBranch;
-use crate::model::KneeKind;
 use crate::optim::Status;
 
 /// Settings of [`search`]. Every field has a default (`#[serde(default)]`: a settings file
@@ -84,10 +83,11 @@ pub struct SearchSettings {
     /// Two optima are one basin if their `C_W` agree to this relative tolerance, their
     /// knee branches agree and their postures are within `basin_distance`. Default 1e-3.
     pub basin_tolerance: f64,
-    /// Start from the optima of the model's other knee kinds for the same gait, speed and
-    /// grid ([`super::siblings::sibling_optima`], one start each, computed before the
-    /// starts run): the open knee's lower gait-1 basins are reached only from the revolute
-    /// knee's optimum (docs/SEARCH.md). Default true.
+    /// Start from the optima of the model's other knee variants for the same gait, speed
+    /// and grid ([`super::siblings::sibling_optima`]: gait 1 the other knee kinds, motor
+    /// places and mass rules, gait 2 the other knee kinds; one start each, computed
+    /// before the starts run): the open knee's lower gait-1 basins are reached only from
+    /// other knees' optima (docs/SEARCH.md). Default true.
     pub siblings: bool,
     /// Largest distance between two optima of one basin: max norm over the chart's
     /// angles and flexions (not velocities, `T_DS` or the rear-toe force, along which
@@ -253,9 +253,9 @@ pub enum StartOrigin {
     Pool(usize),
     /// Entry `k` of the warm-start pool of charts ([`search_with_charts`]).
     PoolChart(usize),
-    /// The optimum of the same gait on the model's other knee kind `knee`
-    /// ([`SearchSettings::siblings`]).
-    Sibling(KneeKind),
+    /// The optimum of the same gait on the knee variant of this name
+    /// ([`SearchSettings::siblings`], [`super::siblings::variant_name`]).
+    Sibling(String),
 }
 
 impl std::fmt::Display for StartOrigin {
@@ -275,7 +275,7 @@ impl std::fmt::Display for StartOrigin {
             StartOrigin::Design(k) => write!(f, "design {k}"),
             StartOrigin::Pool(k) => write!(f, "pool {k}"),
             StartOrigin::PoolChart(k) => write!(f, "pool chart {k}"),
-            StartOrigin::Sibling(k) => write!(f, "{k} knee's optimum"),
+            StartOrigin::Sibling(k) => write!(f, "optimum of {k}"),
         }
     }
 }
@@ -756,7 +756,7 @@ pub fn search_interruptible(
         for sib in sibling_optima(gait, &settings.optimize, interrupt)? {
             evaluations += sib.evaluations;
             let z: Vec<f64> = (0..n).map(|j| sib.chart[j].clamp(lo[j], hi[j])).collect();
-            starts.push((StartOrigin::Sibling(sib.knee), z));
+            starts.push((StartOrigin::Sibling(sib.name), z));
         }
     }
     // Identical starts run once (the first of them).

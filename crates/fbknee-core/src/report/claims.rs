@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::gait::optimize::OptimizeSettings;
+pub use crate::gait::siblings::variant_name;
 use crate::gait::{kmh_to_mps, Gait, GaitKind, GaitRecord};
 use crate::model::{KneeKind, Model, MotorPlace};
 use crate::sweep::{SweepRow, SweepSpec, DEFAULT_SHARE_ROUNDS};
@@ -61,19 +62,6 @@ pub struct KneeVariant {
     pub knee: KneeKind,
     /// The model with that knee (kind, motor place, point mass).
     pub model: Model,
-}
-
-/// The name of `model`'s knee as a variant: `KIND / MOTOR` for a four-bar,
-/// `revolute / plain` or `revolute / mass-matched (M kg per knee)` for the revolute knee.
-pub fn variant_name(model: &Model) -> String {
-    match model.knee.kind {
-        KneeKind::Revolute if model.knee.revolute_point_mass == 0.0 => "revolute / plain".into(),
-        KneeKind::Revolute => format!(
-            "revolute / mass-matched ({:.2} kg per knee)",
-            model.knee.revolute_point_mass
-        ),
-        k => format!("{k} / {}", model.knee.motor.name()),
-    }
 }
 
 /// The six knees of the three-way comparison: crossed and open four-bars with the shin_b
@@ -315,6 +303,10 @@ pub struct Claim {
     pub numbers: String,
     /// The figures that show it (`fig13`, ...).
     pub figures: Vec<&'static str>,
+    /// The optima that decide it: `gait 1 crossed 2.2 km/h: 102.05 (own)`, with where
+    /// each row's optimum came from (its own run, or the sweep's sharing pass: `from
+    /// open 2.2 km/h`, `from 2.4 km/h`), in the main sweep's row order.
+    pub basins: Vec<String>,
 }
 
 impl Claim {
@@ -522,6 +514,7 @@ impl Assessment {
                 "verdict": c.verdict(),
                 "numbers": c.numbers,
                 "figures": c.figures,
+                "basins": c.basins,
                 "line": c.short(),
             })).collect::<Vec<_>>(),
             "knee_verdicts": self.knee_verdicts.iter().map(|v| json!({
@@ -559,6 +552,27 @@ impl Assessment {
                 .filter(|r| r.success)
         };
         let (c, r) = (KneeKind::Crossed, KneeKind::Revolute);
+        // The converged rows of `gaits` x `knees` at the speeds `at` keeps.
+        let deciding = |gaits: &[GaitKind], knees: &[KneeKind], at: &dyn Fn(f64) -> bool| {
+            main.iter()
+                .filter(|x| {
+                    x.success
+                        && gaits.contains(&x.gait)
+                        && knees.contains(&x.knee)
+                        && at(x.speed_kmh)
+                })
+                .map(|x| {
+                    format!(
+                        "gait {} {} {} km/h: {:.2} ({})",
+                        x.gait.number(),
+                        x.knee,
+                        x.speed_kmh,
+                        x.criterion,
+                        x.origin
+                    )
+                })
+                .collect::<Vec<_>>()
+        };
         let pairs = |gait: GaitKind, filter: &dyn Fn(f64) -> bool| -> Vec<(f64, f64, f64)> {
             speeds
                 .iter()
@@ -605,6 +619,7 @@ impl Assessment {
             holds: h,
             numbers: format!("{d}{above_text}"),
             figures: vec!["fig13"],
+            basins: deciding(&[GaitKind::One], &[c, r], &|_| true),
         });
 
         // (b), (c): ranges over the step at the figure speeds (gait 1).
@@ -647,6 +662,9 @@ impl Assessment {
             holds: h,
             numbers: d,
             figures: vec!["fig15"],
+            basins: deciding(&[GaitKind::One], &[c, r], &|sp| {
+                self.series_speeds.iter().any(|&x| same_speed(x, sp))
+            }),
         });
         let com = ranges(&|rec| range(rec.samples.iter().map(|s| s.com[1])));
         let hip = ranges(&|rec| range(rec.samples.iter().map(|s| s.hip[1])));
@@ -662,6 +680,9 @@ impl Assessment {
             },
             numbers: format!("CoM height: {dc}. Hip height: {dh}"),
             figures: vec!["fig17", "fig16"],
+            basins: deciding(&[GaitKind::One], &[c, r], &|sp| {
+                self.series_speeds.iter().any(|&x| same_speed(x, sp))
+            }),
         });
 
         let pd = pairs(GaitKind::Two, &|_| true);
@@ -672,6 +693,7 @@ impl Assessment {
             holds: h,
             numbers: d,
             figures: vec!["fig18"],
+            basins: deciding(&[GaitKind::Two], &[c, r], &|_| true),
         });
 
         let pe: Vec<(f64, KneeKind, f64, f64)> = speeds
@@ -704,6 +726,7 @@ impl Assessment {
                 )
             },
             figures: vec!["fig18"],
+            basins: deciding(&[GaitKind::One, GaitKind::Two], &[c, r], &|_| true),
         });
 
         let pf: Vec<&SweepRow> = main
@@ -736,6 +759,7 @@ impl Assessment {
                 )
             },
             figures: vec!["fig21", "fig19"],
+            basins: deciding(&[GaitKind::Two], &[c, r, KneeKind::Open], &|_| true),
         });
         out
     }

@@ -551,6 +551,7 @@ def optimize(
     search: bool = True,
     pool: Optional[Sequence[Union[str, os.PathLike[str], OptimizeResult]]] = None,
     samples: Optional[int] = None,
+    siblings: bool = True,
 ) -> OptimizeResult: ...
 def read_params(
     path: Union[str, os.PathLike[str]], gait: Gait
