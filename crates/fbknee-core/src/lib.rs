@@ -20,6 +20,7 @@
 
 pub mod dynamics;
 pub mod error;
+pub mod export;
 pub mod gait;
 pub mod impact;
 pub mod interrupt;

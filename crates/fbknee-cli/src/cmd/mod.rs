@@ -8,6 +8,7 @@
 pub mod animate;
 pub mod dynamics;
 pub mod evaluate;
+pub mod export;
 pub mod fourbar;
 pub mod model;
 pub mod optimize;
@@ -51,6 +52,9 @@ pub enum Command {
     /// REPORT.md checking each claim (HOLDS / DOES NOT HOLD) with the three-way knee
     /// comparison at 2.2 km/h.
     Reproduce(reproduce::ReproduceArgs),
+    /// Export the biped to MuJoCo (MJCF) or URDF: masses, inertias, CoMs, hinges, the
+    /// four-bar loops, foot contacts and motors; with a result, its gait for replay.
+    Export(export::ExportArgs),
 }
 
 impl Command {
@@ -65,6 +69,7 @@ impl Command {
             Command::Animate(args) => args.run(out),
             Command::Sweep(args) => args.run(out),
             Command::Reproduce(args) => args.run(out),
+            Command::Export(args) => args.run(out),
         }
     }
 }
