@@ -25,6 +25,7 @@
 pub mod biped;
 pub mod claims;
 pub mod errors;
+pub mod export;
 pub mod fourbar;
 pub mod gait;
 pub mod model;
@@ -48,5 +49,6 @@ fn _fbknee(m: &Bound<'_, PyModule>) -> PyResult<()> {
     optimize::register(m)?;
     speed::register(m)?;
     sweep::register(m)?;
+    export::register(m)?;
     Ok(())
 }

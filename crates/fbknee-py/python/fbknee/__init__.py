@@ -53,6 +53,8 @@ from fbknee._fbknee import (
     SingularError,
     UnknownOptionError,
     __version__,
+    export_mjcf,
+    export_urdf,
     fourbar_report,
     optimize,
     paper_claims,
@@ -64,6 +66,8 @@ from fbknee._fbknee import (
 from fbknee.sweep import sweep, to_array as sweep_to_array
 
 __all__ = [
+    "export_mjcf",
+    "export_urdf",
     "Model",
     "FourBar",
     "Biped",

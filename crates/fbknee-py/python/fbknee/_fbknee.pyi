@@ -232,6 +232,28 @@ class BadFileError(FbkneeError):
     path: str
     message: str
 
+def export_mjcf(
+    path: Union[str, os.PathLike[str]],
+    model: Optional[Model] = None,
+    result: Optional[Union[str, os.PathLike[str]]] = None,
+) -> list[str]:
+    """Writes the biped as MuJoCo MJCF to ``path`` (atomically), as ``fbknee export
+    --format mjcf``: ``model`` (default: the built-in one) or, with ``result`` (a result
+    file of ``fbknee optimize`` or ``evaluate --out``), the result's model, its initial
+    state as the keyframe ``initial`` and its trajectory as ``<stem>.trajectory.csv``
+    beside the XML. Returns the paths written, the XML first. Raises the model's errors,
+    BadFileError (a result that does not fit), IoError."""
+
+def export_urdf(
+    path: Union[str, os.PathLike[str]],
+    model: Optional[Model] = None,
+    result: Optional[Union[str, os.PathLike[str]]] = None,
+) -> list[str]:
+    """Writes the biped's spanning tree as URDF to ``path`` and its loop closures to
+    ``<stem>.loops.json`` beside it (URDF cannot hold closed loops), as ``fbknee export
+    --format urdf``. ``model`` as for ``export_mjcf``, or the model of the result file
+    ``result``. Returns the paths written, the URDF first."""
+
 def fourbar_report(
     model: Optional[Model] = None,
     knee: Optional[Literal["crossed", "open"]] = None,
