@@ -553,8 +553,9 @@ fn the_backward_pass_lifts_a_row_planted_in_a_poor_basin() {
 
 #[test]
 fn the_search_as_each_cases_own_run() {
-    // Gait 1, open knee, 3.5 km/h: one run ends at 353.59, the search at 353.30 from the
-    // straight stance knee (docs/SEARCH.md); the row names the winning start.
+    // Gait 1, open knee, 3.5 km/h: one run ends at 353.59, the search at 340.89 from the
+    // crossed knee's optimum with the flexion motor (a sibling start, docs/SEARCH.md);
+    // the row names the winning start.
     let s = SweepSpec {
         knees: vec![KneeKind::Open],
         speeds_kmh: vec![3.5],
@@ -565,7 +566,8 @@ fn the_search_as_each_cases_own_run() {
     show(&rows);
     let r = &rows[0];
     assert!(r.feasible && r.origin.starts_with("own, search: "), "{r:?}");
-    assert!((r.criterion - 353.30).abs() < 0.05, "{}", r.criterion);
+    assert!((r.criterion - 340.89).abs() < 0.05, "{}", r.criterion);
+    assert!(r.origin.contains("optimum of crossed / flexion"), "{}", r.origin);
     let (plain, _) = run(&SweepSpec { search: false, ..s }, 2, &[]);
     assert!(plain[0].criterion > r.criterion + 0.1 && plain[0].origin == "own");
 }
