@@ -381,7 +381,7 @@ fn urdf_tree_links_axes_and_loop_pairs() {
         }
         let hinges = joints
             .iter()
-            .filter(|j| matches!(j.attribute("type"), Some("revolute" | "continuous")))
+            .filter(|j| matches!(j.attribute("type"), Some("revolute")))
             .count();
         assert_eq!(hinges, tree.joints.len() + 1);
 

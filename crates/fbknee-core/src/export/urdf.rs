@@ -56,6 +56,11 @@ pub fn loops_json(tree: &Tree) -> String {
     serde_json::to_string_pretty(&v).unwrap_or_default() + "\n"
 }
 
+/// The range (rad) written for joints the model does not limit (the bars' relative angles):
+/// URDF's `continuous` joints are two position coordinates (cos, sin) in Pinocchio, so they
+/// are revolute joints with a range no motion of the knee reaches.
+pub const UNLIMITED_ANGLE: f64 = 2.0 * std::f64::consts::TAU;
+
 fn write_urdf_text(tree: &Tree) -> String {
     let m = &tree.model;
     let t = &m.run.torque;
@@ -116,9 +121,10 @@ fn write_urdf_text(tree: &Tree) -> String {
     );
     let _ = writeln!(
         x,
-        "  <joint name=\"{}\" type=\"continuous\"><parent link=\"root_slide_z\"/><child \
-         link=\"{}\"/><axis xyz=\"0 -1 0\"/></joint>",
-        ROOT_JOINTS[2], tree.bodies[0].name
+        "  <joint name=\"{}\" type=\"revolute\"><parent link=\"root_slide_z\"/><child \
+         link=\"{}\"/><axis xyz=\"0 -1 0\"/><limit lower=\"{}\" upper=\"{big}\" \
+         effort=\"0\" velocity=\"{big}\"/></joint>",
+        ROOT_JOINTS[2], tree.bodies[0].name, -big
     );
     for (b, body) in tree.bodies.iter().enumerate() {
         let [ix, iy, iz] = tree.principal_moments(b);
@@ -156,7 +162,15 @@ fn write_urdf_text(tree: &Tree) -> String {
                             t.gamma_max
                         ),
                     ),
-                    None => ("continuous", String::new()),
+                    // a bar's relative angle: unlimited in the model; a revolute joint
+                    // with a range no motion reaches keeps nq = nv in loaders
+                    None => (
+                        "revolute",
+                        format!(
+                            "<limit lower=\"{}\" upper=\"{}\" effort=\"0\" velocity=\"{big}\"/>",
+                            -UNLIMITED_ANGLE, UNLIMITED_ANGLE
+                        ),
+                    ),
                 };
                 let _ = writeln!(
                     x,
