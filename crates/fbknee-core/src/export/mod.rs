@@ -105,7 +105,7 @@ pub struct LoopClosure {
 pub struct Actuator {
     /// SPEC §5's name (`ankle1`, `ankle2`, `knee1`, `hip1`, `hip2`, `knee2`).
     pub name: &'static str,
-    /// `(hinge index in [`Tree::joints`], coefficient)`, non-zero coefficients only.
+    /// Pairs (hinge index in [`Tree::joints`], coefficient), non-zero coefficients only.
     pub terms: Vec<(usize, f64)>,
 }
 
