@@ -567,7 +567,11 @@ fn the_search_as_each_cases_own_run() {
     let r = &rows[0];
     assert!(r.feasible && r.origin.starts_with("own, search: "), "{r:?}");
     assert!((r.criterion - 340.89).abs() < 0.05, "{}", r.criterion);
-    assert!(r.origin.contains("optimum of crossed / flexion"), "{}", r.origin);
+    assert!(
+        r.origin.contains("optimum of crossed / flexion"),
+        "{}",
+        r.origin
+    );
     let (plain, _) = run(&SweepSpec { search: false, ..s }, 2, &[]);
     assert!(plain[0].criterion > r.criterion + 0.1 && plain[0].origin == "own");
 }
