@@ -139,12 +139,19 @@ pub struct CaseKey {
     speed_nkmh: i64,
 }
 
+/// A speed (km/h) as the integer that names its case: nano-km/h, rounded. Two speeds
+/// name the same case when their keys are equal (the one rule of sweeps, their
+/// duplicate check and the reproduction's claims).
+pub fn speed_key(speed_kmh: f64) -> i64 {
+    (speed_kmh * 1e9).round() as i64
+}
+
 /// The key of a (gait, knee, speed) triple; rows sort by it.
 pub fn case_key(gait: GaitKind, knee: KneeKind, speed_kmh: f64) -> CaseKey {
     CaseKey {
         gait: gait.number(),
         knee: KneeKind::ALL.iter().position(|&k| k == knee).unwrap_or(0),
-        speed_nkmh: (speed_kmh * 1e9).round() as i64,
+        speed_nkmh: speed_key(speed_kmh),
     }
 }
 
@@ -364,11 +371,8 @@ impl SweepSpec {
             for m in &models {
                 m.check_speed_kmh(&format!("speeds_kmh[{i}]"), v)?;
             }
-            let key = (v * 1e9).round();
-            if self.speeds_kmh[..i]
-                .iter()
-                .any(|&w| (w * 1e9).round() == key)
-            {
+            let key = speed_key(v);
+            if self.speeds_kmh[..i].iter().any(|&w| speed_key(w) == key) {
                 return Err(Error::invalid(
                     format!("speeds_kmh[{i}]"),
                     v,

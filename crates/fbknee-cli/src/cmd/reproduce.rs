@@ -175,14 +175,6 @@ fn fmt_cw(v: Option<f64>) -> String {
 }
 
 impl Report<'_> {
-    /// The converged row of the main sweep.
-    fn row(&self, gait: GaitKind, knee: KneeKind, speed: f64) -> Option<&SweepRow> {
-        self.results
-            .rows_of(MAIN_RUN)
-            .find(|r| r.gait == gait && r.knee == knee && same_speed(r.speed_kmh, speed))
-            .filter(|r| r.success)
-    }
-
     /// Draws every figure, SVG and PNG.
     fn write_figures(&self, dir: &Path, base: &Model) -> anyhow::Result<Figures> {
         let mut files = Vec::new();
@@ -476,7 +468,7 @@ impl Report<'_> {
         for &v in speeds {
             let cells: Vec<String> = series
                 .iter()
-                .map(|&(g, k)| match self.row(g, k, v) {
+                .map(|&(g, k)| match self.results.main_row(g, k, v) {
                     Some(r) => format!(
                         "{}{}",
                         fmt_cw(Some(r.criterion)),

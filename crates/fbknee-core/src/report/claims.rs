@@ -48,9 +48,9 @@ fn snap(v: f64) -> f64 {
     format!("{v:.11e}").parse().unwrap_or(v)
 }
 
-/// Two speeds that name the same case.
+/// Two speeds that name the same case ([`crate::sweep::speed_key`]).
 pub fn same_speed(a: f64, b: f64) -> bool {
-    (a - b).abs() < 1e-6
+    crate::sweep::speed_key(a) == crate::sweep::speed_key(b)
 }
 
 /// One knee of the comparison: kind, motor place or mass rule, and the model that has it.
@@ -282,6 +282,13 @@ impl ReproductionResults {
             .iter()
             .filter(move |r| r.run == name)
             .map(|r| &r.row)
+    }
+
+    /// The main sweep's row of (gait, knee, speed) if it converged to a feasible gait.
+    pub fn main_row(&self, gait: GaitKind, knee: KneeKind, speed: f64) -> Option<&SweepRow> {
+        self.rows_of(MAIN_RUN)
+            .find(|r| r.gait == gait && r.knee == knee && same_speed(r.speed_kmh, speed))
+            .filter(|r| r.success)
     }
 
     /// The failed rows (not converged to a feasible gait), with their run.
@@ -545,12 +552,7 @@ impl Assessment {
     /// The claims of SPEC §11 on the main sweep's rows.
     fn check_claims(&self, results: &ReproductionResults, speeds: &[f64]) -> Vec<Claim> {
         let main: Vec<&SweepRow> = results.rows_of(MAIN_RUN).collect();
-        let row = |gait: GaitKind, knee: KneeKind, speed: f64| -> Option<&SweepRow> {
-            main.iter()
-                .copied()
-                .find(|r| r.gait == gait && r.knee == knee && same_speed(r.speed_kmh, speed))
-                .filter(|r| r.success)
-        };
+        let row = |gait, knee, speed| results.main_row(gait, knee, speed);
         let (c, r) = (KneeKind::Crossed, KneeKind::Revolute);
         // The converged rows of `gaits` x `knees` at the speeds `at` keeps.
         let deciding = |gaits: &[GaitKind], knees: &[KneeKind], at: &dyn Fn(f64) -> bool| {
