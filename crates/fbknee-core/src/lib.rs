@@ -18,6 +18,7 @@
 //!   vectors).
 #![warn(missing_docs)]
 
+pub mod codesign;
 pub mod dynamics;
 pub mod error;
 pub mod export;

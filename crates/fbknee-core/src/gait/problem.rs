@@ -408,6 +408,27 @@ impl GaitProblem {
         Ok(jac)
     }
 
+    /// The same problem (chart, scaling, bounds, `C_W`'s scale, constraint layout) on another
+    /// model of the same knee kind, at the same speed and on the same grid: a co-design's
+    /// changed linkage ([`crate::codesign`]) evaluates every speed's chart on the changed
+    /// robot with the scaling of the start, so its variables keep their meaning.
+    pub fn for_model(&self, model: &crate::model::Model) -> Result<GaitProblem> {
+        let own = self.gait.biped().model();
+        if model.knee.kind != own.knee.kind || model.run.limits != own.run.limits {
+            return Err(Error::invalid(
+                "model",
+                f64::NAN,
+                "a problem moves to a model of the same knee kind and joint limits only",
+            ));
+        }
+        let s = self.gait.settings();
+        let gait = Gait::new(model, self.gait.kind(), s.speed)?
+            .with_samples(s.samples_ss, s.samples_ds)?;
+        let mut p = self.clone();
+        p.gait = gait;
+        Ok(p)
+    }
+
     /// The gait.
     pub fn gait(&self) -> &Gait {
         &self.gait

@@ -266,6 +266,37 @@ pub struct FourBar<T: Real = f64> {
 }
 
 impl<T: Real> FourBar<T> {
+    /// Normalised discriminant `h² / b²` of the circle intersection: positive where the
+    /// knee assembles, zero at an assembly limit (on any scalar: with dual lengths, its
+    /// derivatives with respect to them; the co-design's assembly margin).
+    pub fn discriminant(&self, theta: T) -> T {
+        let p1 = self.point_b();
+        let delta = self.a_prime(theta) - p1;
+        let l = delta.norm();
+        if l.re() < 1e-300 {
+            return T::cst(-1.0);
+        }
+        let x = (l * l + self.b * self.b - self.d * self.d) / (T::cst(2.0) * l);
+        (self.b * self.b - x * x) / (self.b * self.b)
+    }
+
+    /// The same linkage (kind, motor place, assembly branch) with lengths `[a, b, c, d]` on
+    /// another scalar: with dual lengths, every pose carries its derivatives with respect
+    /// to them. The branch is kept as it is, not chosen anew (see [`FourBar::new`]).
+    pub fn with_lengths<U: Real>(&self, l: [U; 4]) -> FourBar<U> {
+        let [a, b, c, d] = l;
+        FourBar {
+            a,
+            b,
+            c,
+            d,
+            kind: self.kind,
+            motor: self.motor,
+            branch: self.branch,
+            cached_range: None,
+        }
+    }
+
     /// This four-bar with its lengths cast by `f` (to a dual number: constants, or seeded as
     /// variables for derivatives with respect to the lengths).
     pub fn map<U: Real>(&self, f: impl Fn(T) -> U) -> FourBar<U> {
@@ -478,19 +509,6 @@ impl FourBar {
         // Table 1 assembles at full extension, so this cannot fail.
         FourBar::new(0.029, 0.035, 0.015, 0.025, kind, MotorPlace::ShinB)
             .unwrap_or_else(|_| unreachable!("Table 1 four-bar assembles"))
-    }
-
-    /// Normalised discriminant `h² / b²` of the circle intersection: positive where the
-    /// knee assembles, zero at an assembly limit.
-    pub fn discriminant(&self, theta: f64) -> f64 {
-        let p1 = self.point_b();
-        let delta = self.a_prime(theta) - p1;
-        let l = delta.norm();
-        if l < 1e-300 {
-            return -1.0;
-        }
-        let x = (l * l + self.b * self.b - self.d * self.d) / (2.0 * l);
-        (self.b * self.b - x * x) / (self.b * self.b)
     }
 
     /// The loop residual `G` of a pose (shin frame); zero up to round-off.

@@ -311,6 +311,105 @@ pub struct Model {
     pub knee: KneeParams,
     /// Run defaults.
     pub run: RunDefaults,
+    /// The co-design's rules for this robot (`[codesign]`: length bounds, bar mass per
+    /// metre); absent: the defaults of [`CodesignTable`]. Not written when absent, so
+    /// model files and result files without it read and write as before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub codesign: Option<CodesignTable>,
+}
+
+/// The `[codesign]` table of a model (`fbknee codesign`, [`crate::codesign`]): bounds on
+/// the four-bar's lengths and the rule by which its bars' masses follow their lengths.
+/// Every field is optional.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct CodesignTable {
+    /// Least bar length (m) of every bar without its own bounds. Default 0.010.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_length: Option<f64>,
+    /// Largest bar length (m) of every bar without its own bounds. Default 0.060.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_length: Option<f64>,
+    /// Bounds `[lo, hi]` (m) of `knee.a` (equal bounds pin it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub a: Option<[f64; 2]>,
+    /// Bounds of `knee.b`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub b: Option<[f64; 2]>,
+    /// Bounds of `knee.c`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub c: Option<[f64; 2]>,
+    /// Bounds of `knee.d`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub d: Option<[f64; 2]>,
+    /// Mass per metre (kg/m) of the `b` bar. Default: the model's `knee.mass_b / knee.b`
+    /// (Table 1: 0.3 kg / 0.035 m), so the model's own lengths keep its masses.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mass_per_metre_b: Option<f64>,
+    /// Mass per metre (kg/m) of the `d` bar. Default: `knee.mass_d / knee.d` (0.3 / 0.025).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mass_per_metre_d: Option<f64>,
+}
+
+/// Default least bar length of the co-design (m).
+pub const CODESIGN_MIN_LENGTH: f64 = 0.010;
+/// Default largest bar length of the co-design (m).
+pub const CODESIGN_MAX_LENGTH: f64 = 0.060;
+
+impl CodesignTable {
+    /// The bounds `[lo, hi]` (m) of `a, b, c, d`.
+    pub fn bounds(&self) -> [[f64; 2]; 4] {
+        let lo = self.min_length.unwrap_or(CODESIGN_MIN_LENGTH);
+        let hi = self.max_length.unwrap_or(CODESIGN_MAX_LENGTH);
+        [self.a, self.b, self.c, self.d].map(|x| x.unwrap_or([lo, hi]))
+    }
+
+    /// The bars' masses per metre `[b, d]` (kg/m) for the model `knee`.
+    pub fn mass_per_metre(&self, knee: &KneeParams) -> [f64; 2] {
+        [
+            self.mass_per_metre_b.unwrap_or(knee.mass_b / knee.b),
+            self.mass_per_metre_d.unwrap_or(knee.mass_d / knee.d),
+        ]
+    }
+
+    /// Refuses bounds and masses per metre that no co-design can use (typed errors naming
+    /// the field: `codesign.b`, `codesign.mass_per_metre_d`, ...).
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("codesign.min_length", self.min_length),
+            ("codesign.max_length", self.max_length),
+            ("codesign.mass_per_metre_b", self.mass_per_metre_b),
+            ("codesign.mass_per_metre_d", self.mass_per_metre_d),
+        ] {
+            if let Some(x) = v {
+                if !x.is_finite() || x <= 0.0 || x > MAX_LENGTH.max(MAX_MASS) {
+                    return Err(Error::invalid(name, x, "must be positive and finite"));
+                }
+            }
+        }
+        for (name, [lo, hi]) in ["codesign.a", "codesign.b", "codesign.c", "codesign.d"]
+            .into_iter()
+            .zip(self.bounds())
+        {
+            for x in [lo, hi] {
+                if !x.is_finite() || x <= 0.0 || x > MAX_LENGTH {
+                    return Err(Error::invalid(
+                        name,
+                        x,
+                        format!("bar length bounds must lie in (0, {MAX_LENGTH}] m"),
+                    ));
+                }
+            }
+            if lo > hi {
+                return Err(Error::invalid(
+                    name,
+                    lo,
+                    format!("the lower bound exceeds the upper one ({hi} m)"),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for Model {
@@ -376,6 +475,7 @@ impl Default for Model {
                 },
                 heel_strike: HeelStrike::Impact,
             },
+            codesign: None,
         }
     }
 }

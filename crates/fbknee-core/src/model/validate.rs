@@ -330,6 +330,9 @@ impl Model {
                 .map_err(name)?;
         }
         self.check_speed_kmh("run.speed_kmh", r.speed_kmh)?;
+        if let Some(c) = &self.codesign {
+            c.validate()?;
+        }
         Ok(())
     }
 }
