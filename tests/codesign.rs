@@ -169,16 +169,18 @@ fn pinned_bounds_give_table_1s_optimum() {
 
 #[test]
 fn bounds_admitting_no_linkage_are_an_error_before_any_optimisation() {
-    let mut m = Model::default();
-    // b and d far longer than a and c allow: no assembly over 0-100 deg on one branch
+    // b far longer than a, c and d allow: no assembly over 0-100 deg on one branch
     // without a dead point, wherever in the box.
-    m.codesign = Some(CodesignTable {
-        a: Some([0.010, 0.011]),
-        c: Some([0.010, 0.011]),
-        b: Some([0.050, 0.060]),
-        d: Some([0.010, 0.011]),
-        ..CodesignTable::default()
-    });
+    let m = Model {
+        codesign: Some(CodesignTable {
+            a: Some([0.010, 0.011]),
+            c: Some([0.010, 0.011]),
+            b: Some([0.050, 0.060]),
+            d: Some([0.010, 0.011]),
+            ..CodesignTable::default()
+        }),
+        ..Model::default()
+    };
     let t0 = std::time::Instant::now();
     let e = codesign(&spec(m, MotorPlace::ShinB)).unwrap_err();
     assert!(matches!(e, Error::InvalidParameter { .. }), "{e}");
@@ -186,11 +188,13 @@ fn bounds_admitting_no_linkage_are_an_error_before_any_optimisation() {
     // No optimisation ran: the refusal costs a design scan only.
     assert!(t0.elapsed().as_secs_f64() < 30.0);
     // Bounds that are not bounds at all are refused by the model check.
-    let mut m = Model::default();
-    m.codesign = Some(CodesignTable {
-        b: Some([0.05, 0.02]),
-        ..CodesignTable::default()
-    });
+    let m = Model {
+        codesign: Some(CodesignTable {
+            b: Some([0.05, 0.02]),
+            ..CodesignTable::default()
+        }),
+        ..Model::default()
+    };
     assert!(m.validate().is_err());
 }
 

@@ -913,6 +913,60 @@ pub fn ds_vs_ss(path: &Path, series: &[PartsSeries]) -> anyhow::Result<()> {
     write_panel(path, panel)
 }
 
+/// `fbknee codesign`: the transmission factor of both knees over the gait (`mu_of` gives
+/// `(t / T, mu_1, mu_2)` per sample, the core's rule), one colour per record, knee 1 solid
+/// and knee 2 dashed, with the `mu_min` limit.
+pub fn transmission(
+    path: &Path,
+    series: &[Labelled],
+    mu_min: f64,
+    mu_of: impl Fn(&GaitRecord) -> Vec<(f64, f64, f64)>,
+) -> anyhow::Result<()> {
+    let title = format!(
+        "Transmission factor μ over the step, {}",
+        gaits_of_or_empty(series)
+    );
+    non_empty(series, &title)?;
+    let mut panel = Panel {
+        title,
+        x_desc: "normalised time in the step t / T".into(),
+        y_desc: "transmission factor μ = |sin β|".into(),
+        x_range: Some(-0.02..1.02),
+        ..Panel::default()
+    };
+    for (i, (label, r)) in series.iter().enumerate() {
+        let pts = mu_of(r);
+        for (k, dash) in [(1, Dash::Solid), (2, Dash::Dashed)] {
+            panel.lines.push(Line {
+                label: Some(format!("{label}, knee {k}")),
+                pieces: vec![pts
+                    .iter()
+                    .map(|p| (p.0, if k == 1 { p.1 } else { p.2 }))
+                    .collect()],
+                look: Look {
+                    color: PALETTE[i % PALETTE.len()],
+                    dash: Some(dash),
+                    width: 2,
+                    marker: None,
+                },
+            });
+        }
+    }
+    panel.hlines = vec![HLine {
+        y: mu_min,
+        label: Some("μ_min".into()),
+        note: Some(format!("μ_min = {mu_min}")),
+        below: true,
+        look: Look {
+            color: RED,
+            dash: Some(Dash::Dotted),
+            width: 2,
+            marker: None,
+        },
+    }];
+    write_panel(path, panel)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

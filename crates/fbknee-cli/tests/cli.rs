@@ -2950,3 +2950,129 @@ fn optimize_pool_refusals_are_bad_input_and_misfits_warn() {
     let v = read_json(&out);
     assert_eq!(v["search"]["pool"]["skipped"].as_array().unwrap().len(), 1);
 }
+
+// ---- codesign -----------------------------------------------------------------------
+
+#[test]
+fn codesign_quick_writes_a_winner_every_command_takes() {
+    let dir = scratch("codesign-quick");
+    let out = dir.join("cd");
+    let o = fbknee(&[
+        "codesign",
+        "--gait",
+        "1",
+        "--quick",
+        "--samples",
+        "12",
+        "--no-references",
+        "--out",
+        path_str(&out),
+    ]);
+    let text = stdout(&o);
+    assert!(o.status.success(), "{}\n{text}", stderr(&o));
+    for f in [
+        "winner.toml",
+        "codesign.json",
+        "linkage.svg",
+        "cost_vs_speed.svg",
+        "transmission.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing:\n{text}");
+    }
+    assert!(text.contains("verdict:"), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("codesign.json")).unwrap()).unwrap();
+    let w = &report["motors"][report["best"].as_u64().unwrap() as usize];
+    let c = w["criterion"].as_f64().unwrap();
+    let start = w["start_criterion"].as_f64().unwrap();
+    assert!(c <= start * (1.0 + 1e-9), "{c} above Table 1's {start}");
+    assert!(w["feasible"].as_bool().unwrap());
+    // The winner is a model file like any other: it checks, and optimises to its C_W.
+    let winner = out.join("winner.toml");
+    let o = fbknee(&["model", "--check", path_str(&winner)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let res = dir.join("reopt.json");
+    let o = fbknee(&[
+        "optimize",
+        "--gait",
+        "1",
+        "--samples",
+        "12",
+        "--model",
+        path_str(&winner),
+        "--out",
+        path_str(&res),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
+    let again = r["result"]["criterion"].as_f64().unwrap();
+    assert!(
+        (again / c - 1.0).abs() < 5e-3,
+        "optimize --model winner.toml: {again} against the co-design's {c}"
+    );
+}
+
+#[test]
+fn codesign_refuses_bad_input_before_any_work() {
+    let dir = scratch("codesign-bad");
+    // A revolute knee has no linkage.
+    let o = fbknee(&[
+        "codesign",
+        "--knee",
+        "revolute",
+        "--out",
+        path_str(&dir.join("a")),
+    ]);
+    assert_usage_error(&o, &["revolute"]);
+    // One weight per speed.
+    let o = fbknee(&[
+        "codesign",
+        "--speeds",
+        "1.5,2.2km/h",
+        "--weights",
+        "1",
+        "--out",
+        path_str(&dir.join("b")),
+    ]);
+    assert_clean_error(&o, 2, &["--weights"]);
+    assert!(!dir.join("b").exists());
+    // An unknown motor place.
+    let o = fbknee(&[
+        "codesign",
+        "--motor",
+        "elbow",
+        "--out",
+        path_str(&dir.join("c")),
+    ]);
+    assert_usage_error(&o, &["elbow"]);
+    // Bounds that admit no linkage: a clear error naming them, no optimisation run.
+    let o = fbknee(&["model", "--print"]);
+    let model = dir.join("tight.toml");
+    std::fs::write(
+        &model,
+        stdout(&o)
+            + "\n[codesign]\na = [0.010, 0.011]\nb = [0.050, 0.060]\nc = [0.010, 0.011]\nd = [0.010, 0.011]\n",
+    )
+    .unwrap();
+    let t0 = std::time::Instant::now();
+    let o = fbknee(&[
+        "codesign",
+        "--model",
+        path_str(&model),
+        "--out",
+        path_str(&dir.join("d")),
+    ]);
+    assert_clean_error(&o, 2, &["codesign bounds"]);
+    assert!(t0.elapsed().as_secs_f64() < 60.0);
+    assert!(!dir.join("d").join("winner.toml").exists());
+    // Bounds upside down are refused by the model check.
+    let bad = dir.join("upside.toml");
+    std::fs::write(
+        &bad,
+        stdout(&fbknee(&["model", "--print"])) + "\n[codesign]\nb = [0.05, 0.02]\n",
+    )
+    .unwrap();
+    let o = fbknee(&["model", "--check", path_str(&bad)]);
+    assert_clean_error(&o, 2, &["codesign.b"]);
+}

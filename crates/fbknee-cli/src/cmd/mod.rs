@@ -6,6 +6,7 @@
 //! [`Command::run`].
 
 pub mod animate;
+pub mod codesign;
 pub mod dynamics;
 pub mod evaluate;
 pub mod export;
@@ -55,6 +56,10 @@ pub enum Command {
     /// Export the biped to MuJoCo (MJCF) or URDF: masses, inertias, CoMs, hinges, the
     /// four-bar loops, foot contacts and motors; with a result, its gait for replay.
     Export(export::ExportArgs),
+    /// Co-design the four-bar knee with its gait: the lengths a, b, c, d and every speed's
+    /// gait optimised together (C_W at one speed or a weighted mean over several); writes
+    /// winner.toml, codesign.json and figures, with Table 1 and the revolute knee compared.
+    Codesign(codesign::CodesignArgs),
 }
 
 impl Command {
@@ -70,6 +75,7 @@ impl Command {
             Command::Sweep(args) => args.run(out),
             Command::Reproduce(args) => args.run(out),
             Command::Export(args) => args.run(out),
+            Command::Codesign(args) => args.run(out),
         }
     }
 }

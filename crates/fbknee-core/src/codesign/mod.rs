@@ -180,6 +180,8 @@ pub struct SpeedResult {
     pub params: Vec<f64>,
     /// The gait's record (samples, torques, reactions, constraints).
     pub record: GaitRecord,
+    /// The start linkage's best optimum's record (for the figures' comparison).
+    pub start_record: GaitRecord,
 }
 
 /// One start of the joint SQP.
@@ -345,6 +347,59 @@ impl CodesignReport {
     }
 }
 
+/// The transmission factor of both knees over a four-bar gait's samples: `(t / T, mu_1,
+/// mu_2)` with `mu = |cos(q_thigh - q_ad)|` (SPEC §3; the state's order of SPEC §4). Empty
+/// for a revolute knee's record (9 coordinates).
+pub fn transmission_over_gait(r: &GaitRecord) -> Vec<(f64, f64, f64)> {
+    use crate::kinematics::fourbar::transmission_factor;
+    let d = if r.duration > 0.0 { r.duration } else { 1.0 };
+    r.samples
+        .iter()
+        .filter(|s| s.x.len() == 13)
+        .map(|s| {
+            (
+                s.t / d,
+                transmission_factor(s.x[3], s.x[8]),
+                transmission_factor(s.x[4], s.x[10]),
+            )
+        })
+        .collect()
+}
+
+/// The files of a co-design in `dir` (created if missing), each written atomically:
+/// `winner.toml` (the best motor place's model: it evaluates and optimises with every
+/// command), `winner_<motor>.toml` for each motor place when there are several, and
+/// `codesign.json` (the whole report). Returns the paths written.
+pub fn write_outputs(
+    report: &CodesignReport,
+    dir: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, &e))?;
+    let mut out = Vec::new();
+    let toml = |m: &Model| m.to_string_format(crate::model::Format::Toml);
+    let p = dir.join("winner.toml");
+    crate::model::write_atomic(&p, toml(&report.winner().model)?.as_bytes())?;
+    out.push(p);
+    if report.motors.len() > 1 {
+        for r in &report.motors {
+            let p = dir.join(format!("winner_{}.toml", r.motor.name()));
+            crate::model::write_atomic(&p, toml(&r.model)?.as_bytes())?;
+            out.push(p);
+        }
+    }
+    let p = dir.join("codesign.json");
+    crate::model::write_atomic(&p, report.to_json()?.as_bytes())?;
+    out.push(p);
+    Ok(out)
+}
+
+/// Reads a `codesign.json` back (typed `BadFile` errors naming the file).
+pub fn read_report(path: &std::path::Path) -> Result<CodesignReport> {
+    let text = crate::model::read_input(path)?;
+    crate::model::parse_json(&text)
+        .map_err(|e| Error::bad_file(path, format!("not a co-design report: {e}")))
+}
+
 /// The single-support samples of a spec (`None`: the model's).
 fn gait_at(model: &Model, kind: GaitKind, speed_kmh: f64, samples: Option<usize>) -> Result<Gait> {
     let g = Gait::new(model, kind, kmh_to_mps(speed_kmh))?;
@@ -414,6 +469,20 @@ fn best_point(sol: &crate::optim::SqpSolution) -> (Vec<f64>, f64, f64) {
 /// reference knees. See the module docs.
 pub fn codesign(spec: &CodesignSpec) -> Result<CodesignReport> {
     codesign_interruptible(spec, None)
+}
+
+/// [`codesign_interruptible`] on a pool of `threads` threads (the report does not depend on
+/// the count: every parallel step is compared in a fixed order).
+pub fn codesign_threads(
+    spec: &CodesignSpec,
+    threads: usize,
+    interrupt: Option<&Interrupt>,
+) -> Result<CodesignReport> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .map_err(|e| Error::invalid("threads", threads as f64, e.to_string()))?;
+    pool.install(|| codesign_interruptible(spec, interrupt))
 }
 
 /// [`codesign`] that stops within one SQP iteration once `interrupt` is requested; the
@@ -879,6 +948,7 @@ fn finish(
             params: e.params.clone(),
             chart,
             record,
+            start_record: so.record.clone(),
         });
     }
     let fb = FourBar::from_params(&model.knee)?;

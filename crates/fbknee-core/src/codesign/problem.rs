@@ -323,7 +323,9 @@ impl CodesignProblem {
                     .residuals(y)
                     .unwrap_or(Err(EvalError::Undefined("residuals".into())))?;
                 let z = p.from_scaled(y);
-                let ms = p.model_sensitivity(&z, &ModelParam::ALL[..SEEDS]).map_err(und)?;
+                let ms = p
+                    .model_sensitivity(&z, &ModelParam::ALL[..SEEDS])
+                    .map_err(und)?;
                 Ok((
                     vals.f,
                     vals.ineq.iter().copied().collect(),

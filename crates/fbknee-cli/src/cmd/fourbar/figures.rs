@@ -781,3 +781,107 @@ fn linkage_outline(fb: &FourBar, p: &FourBarPose) -> Vec<(f64, f64)> {
         })
         .collect()
 }
+
+/// Linkages side by side at one scale (`fbknee codesign`: Table 1's and the winner's),
+/// each drawn at a few flexions (the first opaque and lettered, the others fading) with
+/// its ICR path over a flexion range, relative to A in the shin frame.
+pub struct LinkagePairFigure {
+    /// The figure's title.
+    pub title: String,
+    /// `(panel title, linkage)`.
+    pub linkages: Vec<(String, FourBar)>,
+    /// Flexions (rad) at which each linkage is drawn.
+    pub flexions: Vec<f64>,
+    /// The ICR path's range (rad).
+    pub range: (f64, f64),
+}
+
+impl LinkagePairFigure {
+    /// The ICR path of `fb` over the range, in millimetres (points far beyond the
+    /// linkage, near parallel bars, left out).
+    fn icr_path(&self, fb: &FourBar) -> Vec<(f64, f64)> {
+        let reach = 3.0 * (fb.a + fb.b + fb.c + fb.d);
+        sweep(fb, &grid(self.range.0, self.range.1, 0.5, false))
+            .into_iter()
+            .flatten()
+            .filter_map(|s| s.icr.filter(|p| p.norm() < reach).map(mm))
+            .collect()
+    }
+}
+
+impl Figure for LinkagePairFigure {
+    fn size(&self) -> (u32, u32) {
+        (750 * self.linkages.len().max(1) as u32, 780)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {
+        let area = root.titled(&self.title, text(22.0)).drawn()?;
+        let panels = area.split_evenly((1, self.linkages.len().max(1)));
+        let mut pts: Vec<(f64, f64)> = Vec::new();
+        let mut drawn = Vec::new();
+        for (name, fb) in &self.linkages {
+            let poses: Vec<Sample> = self
+                .flexions
+                .iter()
+                .filter_map(|t| super::sample(fb, *t))
+                .collect();
+            for s in &poses {
+                pts.extend(
+                    linkage_points(fb, &s.pose)
+                        .into_iter()
+                        .map(|p| mm(rel_a(&s.pose, p))),
+                );
+            }
+            let icr = self.icr_path(fb);
+            pts.extend(icr.iter().copied());
+            drawn.push((name, fb, poses, icr));
+        }
+        let titled: Vec<_> = panels
+            .iter()
+            .zip(&drawn)
+            .map(|(p, (name, _, _, _))| p.titled(name, text(18.0)).drawn())
+            .collect::<anyhow::Result<_>>()?;
+        let Some(first) = titled.first() else {
+            return Ok(());
+        };
+        let (bx, by) = bounds(pts.iter().copied());
+        let (w, h) = plot_px(first);
+        let (x, y) = equal_aspect(bx, by, 0.08, w, h);
+        for (area, (_, fb, poses, icr)) in titled.iter().zip(&drawn) {
+            let mut chart = chart_on(area, x.clone(), y.clone())?;
+            mesh(&mut chart, "x along AB (mm)", "y along the shin axis (mm)")?;
+            chart
+                .draw_series(LineSeries::new(icr.iter().copied(), RED.stroke_width(2)))
+                .drawn()?
+                .label(format!(
+                    "ICR, θ = {:.0}°–{:.0}°",
+                    self.range.0.to_degrees(),
+                    self.range.1.to_degrees()
+                ))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
+            for (i, s) in poses.iter().enumerate() {
+                let alpha = 1.0 - 0.6 * i as f64 / poses.len().max(2).saturating_sub(1) as f64;
+                draw_linkage(&mut chart, fb, &s.pose, alpha, i == 0)?;
+            }
+            let note: Vec<String> = poses
+                .iter()
+                .map(|s| format!("{:.0}°", s.theta.to_degrees()))
+                .collect();
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(GREY)
+                .label_font(text(15.0))
+                .position(SeriesLabelPosition::LowerRight)
+                .draw()
+                .drawn()?;
+            area.draw_text(
+                &format!("drawn at θ = {} (fading)", note.join(", ")),
+                &text(15.0),
+                (Y_LABELS as i32 + 10, 30),
+            )
+            .drawn()?;
+        }
+        Ok(())
+    }
+}
