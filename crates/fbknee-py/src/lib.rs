@@ -24,6 +24,7 @@
 
 pub mod biped;
 pub mod claims;
+pub mod codesign;
 pub mod errors;
 pub mod export;
 pub mod fourbar;
@@ -44,6 +45,7 @@ fn _fbknee(m: &Bound<'_, PyModule>) -> PyResult<()> {
     model::register(m)?;
     fourbar::register(m)?;
     claims::register(m)?;
+    codesign::register(m)?;
     biped::register(m)?;
     gait::register(m)?;
     optimize::register(m)?;

@@ -829,7 +829,9 @@ fn codesign_motor(
             for (s, v) in spec.speeds_kmh.iter().enumerate() {
                 let z = prob.chart(x, s);
                 let g = gait_at(&m, spec.gait, *v, spec.samples)?;
-                let c0 = GaitProblem::new(g.clone())?
+                // The start's scaling (a built-in start may not exist at this linkage).
+                let c0 = prob.templates()[s]
+                    .for_model(&m)?
                     .evaluate_chart(&z, false)?
                     .criterion;
                 match search_interruptible(&g, &quiet, &[], std::slice::from_ref(&z), interrupt) {
@@ -910,7 +912,7 @@ fn finish(
     for (s, v) in spec.speeds_kmh.iter().enumerate() {
         let g = gait_at(&model, spec.gait, *v, spec.samples)?;
         let z = prob.chart(x, s);
-        let p = GaitProblem::new(g.clone())?;
+        let p = prob.templates()[s].for_model(&model)?;
         let mut e = p.evaluate_chart(&z, true)?;
         let mut chart = z.clone();
         // A local polish at the winner's linkage (it only ever replaces a worse point).

@@ -24,6 +24,8 @@ the shin's top point K_s. Arrays come back as new 1-D C-contiguous float64 numpy
 - ``sweep``: gait optimisations over every (gait, knee, speed) (Figs. 13 and 18), locally
   (``run_sweep_cases``, the core's threaded sweep) or per series on a ``dask.distributed``
   cluster (pure Python, ``fbknee.sweep``).
+- ``codesign``: the four-bar's lengths optimised together with the gait of every speed
+  (``fbknee codesign``); ``read_codesign`` reads its ``codesign.json`` back.
 - ``paper_claims``: the claims of SPEC §11 judged on the ``results.json`` of
   ``fbknee reproduce`` (the same rules as its REPORT.md).
 - ``parse_speed``, ``parse_speeds``: speeds as text (``"2.2km/h"``, ``"1.0:4.0:0.2km/h"``),
@@ -53,6 +55,7 @@ from fbknee._fbknee import (
     SingularError,
     UnknownOptionError,
     __version__,
+    codesign,
     export_mjcf,
     export_urdf,
     fourbar_report,
@@ -60,12 +63,15 @@ from fbknee._fbknee import (
     paper_claims,
     parse_speed,
     parse_speeds,
+    read_codesign,
     read_params,
     run_sweep_cases,
 )
 from fbknee.sweep import sweep, to_array as sweep_to_array
 
 __all__ = [
+    "codesign",
+    "read_codesign",
     "export_mjcf",
     "export_urdf",
     "Model",

@@ -232,6 +232,35 @@ class BadFileError(FbkneeError):
     path: str
     message: str
 
+def codesign(
+    gait: int = 1,
+    knee: Optional[Literal["crossed", "open"]] = None,
+    motor: Optional[str] = None,
+    speeds: Optional[Union[str, float, Sequence[float]]] = None,
+    weights: Optional[Sequence[float]] = None,
+    model: Optional[Model] = None,
+    out: Optional[Union[str, os.PathLike[str]]] = None,
+    samples: Optional[int] = None,
+    quick: bool = False,
+    design_points: Optional[int] = None,
+    references: bool = True,
+    jobs: Optional[int] = None,
+) -> dict[str, Any]:
+    """Co-designs the four-bar knee with its gait, as ``fbknee codesign``: minimises
+    ``C_W`` at one speed, or the weighted mean over ``speeds`` (one gait per speed, one
+    linkage for all), over the lengths ``a, b, c, d`` and every speed's gait parameters
+    together. ``motor`` a place or ``"all"``; ``speeds`` km/h as numbers or the CLI's
+    text; ``model``'s ``[codesign]`` table gives the bounds and the mass per metre;
+    ``out`` a folder for ``winner.toml`` and ``codesign.json``. Returns the report as a
+    dict (``codesign.json``'s content, plus ``written`` with ``out``). Raises the model's
+    errors, InvalidParameterError (bounds admitting no linkage, before any
+    optimisation), UnknownOptionError. The GIL is released; Ctrl-C raises
+    KeyboardInterrupt within one SQP iteration."""
+
+def read_codesign(path: Union[str, os.PathLike[str]]) -> dict[str, Any]:
+    """Reads a ``codesign.json`` (or the folder holding it) back as the dict
+    ``codesign`` returns. Raises BadFileError when it is not one."""
+
 def export_mjcf(
     path: Union[str, os.PathLike[str]],
     model: Optional[Model] = None,
