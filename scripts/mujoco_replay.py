@@ -153,9 +153,14 @@ class StepReport:
     duration: float
     length: float
     criterion: float
+    #: largest horizontal drift of the stance ankle over the step (m), the landing included
     stance_slip: float
+    #: largest |angle| of the stance foot (rad; gait 2's double support rotates it)
     stance_tilt: float
+    #: largest |a_ref - a| of the joint variables when the step's reference starts (rad)
     start_error: float
+    #: the same for their rates (rad/s): MuJoCo's landing has only begun then, so this is
+    #: mostly the rigid impact's velocity jump that the soft contact has yet to make
     start_rate_error: float
 
 
@@ -464,9 +469,9 @@ def print_table(s: dict):
     print(f"  {'joint (leg 1 = stance)':24} {'RMS err (rad)':>14} {'max err (rad)':>14}")
     for name in s["tracking_rms_rad"]:
         print(f"  {name:24} {s['tracking_rms_rad'][name]:14.3e} {s['tracking_max_rad'][name]:14.3e}")
-    print(f"  {'step':>4} {'T (s)':>8} {'d (m)':>8} {'C_W MuJoCo':>11} {'slip (m)':>9} {'tilt (rad)':>10} {'start err (rad, rad/s)':>23}")
+    print(f"  {'step':>4} {'T (s)':>8} {'d (m)':>8} {'C_W MuJoCo':>11} {'slip (m)':>9} {'tilt (rad)':>10} {'start err (rad)':>15}")
     for st in s["steps"]:
-        print(f"  {st['index']:4d} {st['duration']:8.4f} {st['length']:8.4f} {st['criterion']:11.2f} {st['stance_slip']:9.2e} {st['stance_tilt']:10.2e} {st['start_error']:11.2e} {st['start_rate_error']:11.2e}")
+        print(f"  {st['index']:4d} {st['duration']:8.4f} {st['length']:8.4f} {st['criterion']:11.2f} {st['stance_slip']:9.2e} {st['stance_tilt']:10.2e} {st['start_error']:15.2e}")
     print(f"  ours: T = {s['duration_ours']:.4f} s, d = {s['step_length_ours']:.4f} m, C_W = {s['criterion_ours']:.2f}")
     if s["criterion_mujoco_mean"] is not None:
         ours = s["criterion_ours"]
