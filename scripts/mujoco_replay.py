@@ -25,10 +25,12 @@ Simulation choices (docs/EXPORT.md, "Replay"):
   implicitly: the swing ankle has ~3e-3 kg m^2 of inertia, and Kd = 20 makes an explicit
   velocity feedback unstable above dt = 2 I / Kd ~ 0.3 ms; the torque–speed clamp is the
   actuators' force range, updated from the joint speeds before each step;
-- timestep 0.25 ms; contacts (sole boxes on the floor) solref = (2 ms, 1): stiff and
-  critically damped; the loops' connects solref = (0.5 ms, 1), solimp 0.99 (MuJoCo's
+- timestep 0.1 ms; contacts (sole boxes on the floor) solref = (1 ms, 1): stiff and
+  critically damped; the loops' connects solref = (0.2 ms, 1), solimp 0.99 (MuJoCo's
   stiffest safe setting at this step, 2 dt); elliptic friction cones with the model's
-  friction; these are command-line options.
+  friction; these are command-line options. Stiffer contacts bring MuJoCo's first step
+  closer to ours (docs/EXPORT.md has the convergence); these cost about 1 s of wall time
+  per simulated step.
 
 Touchdown (the end of a step): once the swing sole has left the floor and half the single
 support is over, either the reference's end `T` is reached with the sites the reference
@@ -491,11 +493,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=10)
     p.add_argument("--kp", type=float, default=200.0, help="N m/rad (default 200)")
     p.add_argument("--kd", type=float, default=20.0, help="N m s/rad (default 20)")
-    p.add_argument("--timestep", type=float, default=2.5e-4, help="s (default 2.5e-4)")
+    p.add_argument("--timestep", type=float, default=1e-4, help="s (default 1e-4)")
     p.add_argument("--integrator", choices=["implicitfast", "implicit", "euler", "rk4"], default="implicitfast")
     p.add_argument("--cone", choices=["elliptic", "pyramidal"], default="elliptic")
-    p.add_argument("--contact-timeconst", type=float, default=2e-3, help="contacts' solref time constant (s)")
-    p.add_argument("--loop-timeconst", type=float, default=5e-4, help="the loops' connect solref time constant (s)")
+    p.add_argument("--contact-timeconst", type=float, default=1e-3, help="contacts' solref time constant (s)")
+    p.add_argument("--loop-timeconst", type=float, default=2e-4, help="the loops' connect solref time constant (s)")
     p.add_argument("--hip-band", type=float, default=0.1, help="m beyond the reference's hip heights that is a fall")
     p.add_argument("--trunk-band", type=float, default=0.35, help="rad beyond the reference's trunk angles that is a fall")
     p.add_argument("--step-band", type=float, default=0.5, help="a step whose length or duration is off the reference's by more than this fraction is a stumble, counted as a fall")
