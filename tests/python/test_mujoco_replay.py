@@ -11,7 +11,8 @@ reasons for the gaps; these tests hold the facts it states:
   the first (MuJoCo's soft flat-foot impact leaves the next step off its reference, and
   the PD, weaker than gravity's toppling stiffness at the stance ankle, pays to recover);
 - the default optimum (clearance 0, active): its swing toe reaches the floor before the
-  landing and catches on it, so MuJoCo's first step costs more than twice our C_W.
+  landing and catches on it, so MuJoCo's first step costs more than twice our C_W;
+- and, without MuJoCo, the script's reference: exact on a cubic, one-sided at impacts.
 """
 
 import json
@@ -96,3 +97,43 @@ def test_zero_clearance_optimum_scuffs(optima):
     assert s["swing_grazes"] >= 1
     cw = s["criterion_mujoco_first_step"]
     assert cw is not None and cw > 2 * s["criterion_ours"], s
+
+
+def load_script():
+    """scripts/mujoco_replay.py as a module (it imports mujoco only when run)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("mujoco_replay", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_reference_interpolates_one_sided_at_impacts(tmp_path):
+    """The reference: cubic Hermite on (qpos, qvel) is exact for a cubic, torques linear,
+    the later of two rows at an impact's time from that time on, the last row held past the
+    end; legs mirror by name."""
+    R = load_script()
+    p = lambda t: 2 * t**3 - t**2 + 0.5 * t + 0.1  # noqa: E731
+    v = lambda t: 6 * t**2 - 2 * t + 0.5  # noqa: E731
+    rows = ["t,phase,qpos:hip1,qvel:hip1,ctrl:hip1"]
+    times = [0.0, 0.1, 0.2, 0.2, 0.3]
+    for k, t in enumerate(times):
+        jump = 1.0 if k >= 3 else 0.0  # a velocity jump at t = 0.2 (rows 2 and 3)
+        phase = "ds" if k < 3 else "ss"
+        rows.append(f"{t},{phase},{p(t)},{v(t) + jump},{10 * t + jump}")
+    path = tmp_path / "x.trajectory.csv"
+    path.write_text("\n".join(rows) + "\n")
+    ref = R.Reference(path)
+    assert ref.joints == ["hip1"] and ref.actuators == ["hip1"]
+    assert ref.duration == 0.3 and ref.duration_ds == 0.2
+    for t in [0.0, 0.03, 0.1, 0.17, 0.1999]:
+        q, qd, c = ref.at(t)
+        assert abs(q[0] - p(t)) < 1e-12 and abs(qd[0] - v(t)) < 1e-12, t
+        assert abs(c[0] - 10 * t) < 1e-12
+    q, qd, c = ref.at(0.2)
+    assert abs(q[0] - p(0.2)) < 1e-12 and abs(qd[0] - (v(0.2) + 1)) < 1e-12 and c[0] == 3.0
+    q, qd, c = ref.at(0.35)
+    assert q[0] == p(0.3) and qd[0] == v(0.3) + 1 and c[0] == 10 * 0.3 + 1
+    assert [R.swap_leg(n) for n in ["hip1", "thigh_bar_b2", "root_x"]] == ["hip2", "thigh_bar_b1", "root_x"]
