@@ -35,25 +35,28 @@ Simulation choices (docs/EXPORT.md, "Replay"):
 Touchdown (the end of a step): once the swing sole has left the floor and half the single
 support is over, either the reference's end `T` is reached with the sites the reference
 lands on (the swing foot's heel and toe for gait 1's flat landing, its heel for gait 2's
-heel strike: those on the floor at the reference's end) within `--touchdown-height` (2 mm)
+heel strike: those on the floor at the reference's end) within `--touchdown-height` (10 mm)
 of the floor (else the last sample is held until they are), or, earlier, the swing sole
 carries `--touchdown-force` (50 %) of the weight for `--touchdown-hold` (5 ms). A contact
 alone is not a touchdown: the optima touch the floor with the swing heel in mid swing and
 with the toe just before landing (SPEC's clearance is 0 m and active there), so MuJoCo sees
 grazing contacts (counted). And the optima land softly, the swing foot coming down flat at
 about 0.1 m/s, so a millimetre of tracking error would leave a foot that waits for contact
-hovering while the robot falls forward: the 2 mm window at `T` switches the reference as
+hovering while the robot falls forward: the 10 mm window at `T` switches the reference as
 the rigid model's impact does, and MuJoCo's contact completes the landing within a few
-milliseconds. A fall: the hip height or
-the trunk angle leaves the reference's range widened by `--hip-band` (m) / `--trunk-band`
-(rad), no touchdown within twice the step's duration, or a stumble: a step whose length
-or duration is off the reference's by more than `--step-band` (50 %); "steps walked" counts
-the steps before it. Reported: steps walked, the fall
-and its time, the tracking error of each joint variable (RMS, max; reference naming, leg 1
-= stance), C_W measured in MuJoCo on each step walked (the integral of the sum of squared
-actuator torques over the step, divided by the ankle-to-ankle step length at touchdown,
-SPEC §10) against the result's, the loop-closure residual of the connects and the deepest
-contact penetration. Exit code 0 whatever the robot does; 2 for bad input.
+milliseconds.
+
+A fall: the hip height or the trunk angle leaves the reference's range widened by
+`--hip-band` (0.1 m) / `--trunk-band` (0.35 rad), no touchdown within twice the step's
+duration, or a stumble: a step whose length or duration is off the reference's by more
+than `--step-band` (50 %); "steps walked" counts the steps before it.
+
+Reported: steps walked, the fall and its time, the tracking error of each joint variable
+(RMS, max; reference naming, leg 1 = stance), C_W measured in MuJoCo on each step walked
+(the integral of the sum of squared actuator torques over the step, divided by the
+ankle-to-ankle step length at touchdown, SPEC §10) against the result's, the loop-closure
+residual of the connects and the deepest contact penetration. Exit code 0 whatever the
+robot does; 2 for bad input.
 """
 
 from __future__ import annotations
