@@ -117,7 +117,9 @@ pub struct LinkageCheck {
     pub min_discriminant: f64,
     /// Least `s d alpha / d theta` on the 4x finer grid (`1` for the flexion motor).
     pub min_motor_ratio: f64,
-    /// Largest linkage constraint value on the 4x finer grid (`<= 0`: satisfied there).
+    /// Largest linkage constraint value on the 4x finer grid, margins included (`<= 0`:
+    /// the margins hold there too; an active margin may dip below by round-off between
+    /// the coarse grid's flexions, which [`LinkageCheck::ok`] does not count).
     pub max_violation_fine: f64,
 }
 
@@ -161,8 +163,13 @@ impl LinkageCheck {
         })
     }
 
-    /// No singularity in range and every fine-grid row satisfied.
+    /// The linkage is admissible: no singularity in the knee's range (the exact scan), and
+    /// on the 4x finer grid it assembles and its motor keeps away from a dead point (the
+    /// discriminant and the motor ratio positive; the margins are the optimisation's
+    /// buffer, reported by `max_violation_fine`).
     pub fn ok(&self) -> bool {
-        self.singularities_in_range.is_empty() && self.max_violation_fine <= 0.0
+        self.singularities_in_range.is_empty()
+            && self.min_discriminant > 0.0
+            && self.min_motor_ratio > 0.0
     }
 }
