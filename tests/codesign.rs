@@ -121,7 +121,8 @@ fn bar_masses_follow_the_lengths() {
     assert!((w.knee.mass_d - 0.3 / 0.025 * 0.03).abs() < 1e-15);
     // Table 1's lengths keep Table 1's masses.
     let t = model_with_lengths(&m, [m.knee.a, m.knee.b, m.knee.c, m.knee.d], rho);
-    assert!((t.knee.mass_b - 0.3).abs() < 1e-15 && (t.knee.mass_d - 0.3).abs() < 1e-15);
+    assert!(t.knee.mass_b == 0.3 && t.knee.mass_d == 0.3);
+    assert_eq!(t, m);
     let _ = LENGTH_SCALE;
 }
 
@@ -154,7 +155,7 @@ fn pinned_bounds_give_table_1s_optimum() {
     let r = codesign(&spec(m, MotorPlace::ShinB)).unwrap();
     let w = r.winner();
     assert_eq!(w.lengths, [k.a, k.b, k.c, k.d]);
-    assert!((w.masses[0] - k.mass_b).abs() < 1e-15 && (w.masses[1] - k.mass_d).abs() < 1e-15);
+    assert_eq!(w.masses, [k.mass_b, k.mass_d]);
     let s = &w.speeds[0];
     assert!(w.feasible, "{:?}", s.max_violation);
     // The same linkage: the joint SQP can only move the gait, from Table 1's best optimum.
@@ -214,7 +215,11 @@ fn quick_codesign_improves_on_table_1_and_satisfies_every_constraint() {
     assert!(w.linkage.ok());
     assert!(w.linkage.min_discriminant > 0.0 && w.linkage.min_motor_ratio > 0.0);
     // The margins hold on the 4x finer grid but for round-off between coarse flexions.
-    assert!(w.linkage.max_violation_fine <= 1e-3, "{}", w.linkage.max_violation_fine);
+    assert!(
+        w.linkage.max_violation_fine <= 1e-3,
+        "{}",
+        w.linkage.max_violation_fine
+    );
     assert!(s.min_mu >= w.model.run.mu_min - 1e-6);
     assert!(s.criterion <= s.start_criterion * (1.0 + 1e-9));
     for (i, l) in w.lengths.iter().enumerate() {

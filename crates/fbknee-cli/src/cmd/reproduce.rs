@@ -14,6 +14,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, Context};
+use fbknee_core::codesign::{codesign_threads, write_outputs, CodesignReport};
 use fbknee_core::gait::GaitKind;
 use fbknee_core::model::write_atomic;
 use fbknee_core::report::claims::{
@@ -117,7 +118,27 @@ impl ReproduceArgs {
             a: &assessment,
         };
         let figs = report.write_figures(dir, &base)?;
-        let text = report.markdown(&figs);
+        // The best four-bar knee for this robot (issue 20): the co-designs, each folder
+        // as `fbknee codesign` writes it; a failure is reported, not fatal.
+        let mut codesigns = Vec::new();
+        for spec in plan.codesign_specs() {
+            let sub = dir.join(format!("codesign-{}", spec.model.knee.kind));
+            let r = codesign_threads(&spec, jobs, None).and_then(|r| {
+                write_outputs(&r, &sub)?;
+                Ok(r)
+            });
+            writeln!(
+                out,
+                "co-design {}: {}",
+                spec.model.knee.kind,
+                match &r {
+                    Ok(r) => format!("C_W {:.3} ({})", r.winner().criterion, sub.display()),
+                    Err(e) => format!("failed: {e}"),
+                }
+            )?;
+            codesigns.push((spec.model.knee.kind, r.map_err(|e| e.to_string())));
+        }
+        let text = report.markdown(&figs) + &codesign_section(&results, &codesigns);
         write_atomic(&dir.join("REPORT.md"), text.as_bytes())?;
         writeln!(out, "figures: {}", figs.files.join(", "))?;
         writeln!(out, "report written to {}", dir.join("REPORT.md").display())?;
@@ -520,6 +541,76 @@ impl Report<'_> {
         );
         s
     }
+}
+
+/// REPORT.md's section "The best four-bar knee for this robot": the co-designs' table and
+/// verdicts, and the paper's claim judged on the best linkage against the revolute knee
+/// (the co-design's own reference, else the main sweep's row at the same speed).
+fn codesign_section(
+    results: &ReproductionResults,
+    codesigns: &[(KneeKind, Result<CodesignReport, String>)],
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "\n## The best four-bar knee for this robot\n\nGait 1 at {REFERENCE_KMH} km/h: the four-bar's \
+         lengths a, b, c, d optimised together with the gait (`fbknee codesign`, \
+         docs/CODESIGN.md), bar masses by Table 1's mass per metre, lengths 10-60 mm, no dead \
+         point over 0-100 deg, mu >= mu_min at every sample; the model's motor place. Folders \
+         `codesign-crossed/`, `codesign-open/` (winner.toml, codesign.json).\n"
+    );
+    let mut best: Option<(f64, String)> = None;
+    for (k, r) in codesigns {
+        match r {
+            Ok(r) => {
+                let _ = writeln!(
+                    s,
+                    "### {k} ({} single-support samples{})\n\n```\n{}```\n\n{}\n",
+                    r.samples_ss,
+                    if r.references.is_empty() {
+                        "; --quick: no references of its own, the revolute knee below is the \
+                         main sweep's row on its grid"
+                    } else {
+                        ""
+                    },
+                    r.table(),
+                    r.verdict
+                );
+                let w = r.winner();
+                if w.feasible && best.as_ref().is_none_or(|b| w.criterion < b.0) {
+                    best = Some((w.criterion, format!("{k} / {}", w.motor.name())));
+                }
+            }
+            Err(e) => {
+                let _ = writeln!(s, "### {k}\n\nthe co-design failed: {e}\n");
+            }
+        }
+    }
+    let revolute = codesigns
+        .iter()
+        .filter_map(|(_, r)| r.as_ref().ok())
+        .flat_map(|r| r.references.iter())
+        .find(|x| x.name == "revolute / plain")
+        .and_then(|x| x.criterion)
+        .or_else(|| {
+            results
+                .main_row(GaitKind::One, KneeKind::Revolute, REFERENCE_KMH)
+                .map(|r| r.criterion)
+        });
+    let verdict = match (&best, revolute) {
+        (Some((c, name)), Some(rv)) => format!(
+            "**{}**: the best co-designed four-bar ({name}) costs C_W {c:.3} against the plain \
+             revolute knee's {rv:.3} ({:+.1}%).",
+            if *c < rv { "HOLDS" } else { "DOES NOT HOLD" },
+            100.0 * (c / rv - 1.0)
+        ),
+        _ => "CANNOT BE CHECKED (no feasible co-design or no revolute optimum)".into(),
+    };
+    let _ = writeln!(
+        s,
+        "The paper's claim (a four-bar knee makes walking cheaper) on the best linkage: {verdict}"
+    );
+    s
 }
 
 fn as_ref2(v: &[(String, Vec<(f64, f64)>)]) -> Vec<(&str, Vec<(f64, f64)>)> {

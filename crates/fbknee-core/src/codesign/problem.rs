@@ -38,8 +38,17 @@ pub fn model_with_lengths(base: &Model, l: [f64; 4], rho: [f64; 2]) -> Model {
     m.knee.b = l[1];
     m.knee.c = l[2];
     m.knee.d = l[3];
-    m.knee.mass_b = rho[0] * l[1];
-    m.knee.mass_d = rho[1] * l[3];
+    // The model's own length with its own rate keeps its mass bit for bit (0.3 / 0.035 *
+    // 0.035 is not 0.3 in floating point, and a search is not blind to 5e-17 kg).
+    let keep = |len: f64, mass: f64, l: f64, r: f64| {
+        if l == len && r == mass / len {
+            mass
+        } else {
+            r * l
+        }
+    };
+    m.knee.mass_b = keep(base.knee.b, base.knee.mass_b, l[1], rho[0]);
+    m.knee.mass_d = keep(base.knee.d, base.knee.mass_d, l[3], rho[1]);
     m
 }
 

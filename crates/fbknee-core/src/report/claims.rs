@@ -115,6 +115,38 @@ pub struct ReproductionPlan {
 }
 
 impl ReproductionPlan {
+    /// The co-designs of REPORT.md's "best four-bar knee for this robot" (issue 20): gait
+    /// 1 at [`REFERENCE_KMH`], the crossed and the open assembly with the model's motor
+    /// place, each with its reference knees; `quick`: the quick settings on 12 samples
+    /// without references (the main sweep's revolute row is the comparison then).
+    pub fn codesign_specs(&self) -> Vec<crate::codesign::CodesignSpec> {
+        use crate::codesign::{CodesignSettings, CodesignSpec};
+        [KneeKind::Crossed, KneeKind::Open]
+            .into_iter()
+            .map(|k| {
+                let mut model = self.base.clone();
+                model.knee.kind = k;
+                let settings = if self.quick {
+                    CodesignSettings {
+                        references: false,
+                        ..CodesignSettings::quick()
+                    }
+                } else {
+                    CodesignSettings::default()
+                };
+                CodesignSpec {
+                    model,
+                    gait: GaitKind::One,
+                    motors: Vec::new(),
+                    speeds_kmh: vec![REFERENCE_KMH],
+                    weights: Vec::new(),
+                    samples: self.quick.then_some(12),
+                    settings,
+                }
+            })
+            .collect()
+    }
+
     /// The plan for `base`, `quick` or full, over `speeds_kmh` (default
     /// [`default_speeds`]); every sweep validated (a refusal names the sweep).
     pub fn new(base: &Model, quick: bool, speeds_kmh: Option<&[f64]>) -> Result<Self> {
