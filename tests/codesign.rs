@@ -239,3 +239,25 @@ fn quick_codesign_improves_on_table_1_and_satisfies_every_constraint() {
         s.criterion, s.start_criterion, w.lengths
     );
 }
+
+#[test]
+fn a_co_designed_linkage_has_a_built_in_start() {
+    // The open knee's gait-1 winner with motor thigh_c (docs/CODESIGN.md): the posture
+    // heuristic cannot assemble it at 102.6 deg, so its built-in start is Table 1's in
+    // the joint-space chart; `fbknee optimize --model winner.toml` starts from it.
+    let mut m = Model::with_knee(KneeKind::Open);
+    m.knee.motor = MotorPlace::ThighC;
+    m.knee.a = 0.020476;
+    m.knee.b = 0.016835;
+    m.knee.c = 0.013450;
+    m.knee.d = 0.010000;
+    m.validate().unwrap();
+    let g = gait(&m, GaitKind::One, 2.2);
+    let p = fbknee_core::gait::initial::initial_guess(&g).unwrap();
+    let e = g.evaluate(&p, false).unwrap();
+    assert!(e.criterion.is_finite());
+    // Table 1's own start is untouched by the fallback.
+    let t = gait(&Model::with_knee(KneeKind::Open), GaitKind::One, 2.2);
+    let p1 = fbknee_core::gait::initial::initial_guess(&t).unwrap();
+    assert_eq!(p1.len(), p.len());
+}

@@ -47,18 +47,48 @@ fn mid_posture(start: &[f64; 6], end: &[f64; 6]) -> [f64; 6] {
 /// heuristic's error: pass a start of your own there.
 pub fn initial_guess(gait: &Gait) -> Result<Vec<f64>> {
     let v = gait.settings().speed;
-    heuristic(gait).map_err(|e| {
-        Error::invalid(
-            "speed",
-            v,
-            format!(
-                "no built-in starting point of gait {} at {:.2} km/h ({e}); pass a start \
+    heuristic(gait)
+        .or_else(|e| table1_chart(gait).map_err(|_| e))
+        .map_err(|e| {
+            Error::invalid(
+                "speed",
+                v,
+                format!(
+                    "no built-in starting point of gait {} at {:.2} km/h ({e}); pass a start \
                  of your own",
-                gait.kind().number(),
-                v * 3.6
-            ),
-        )
-    })
+                    gait.kind().number(),
+                    v * 3.6
+                ),
+            )
+        })
+}
+
+/// The built-in start of a four-bar whose lengths the heuristic cannot build (a
+/// co-designed linkage that does not assemble at the heuristic's intermediate postures,
+/// e.g. an open knee of 20.5/16.8/13.5/10.0 mm at 102.6 deg): Table 1's linkage's built-in
+/// start in the joint-space chart (stance shin, flexions, trunk, mid-step angles, end
+/// velocities: the same step in joint space), read on this gait's linkage.
+fn table1_chart(gait: &Gait) -> Result<Vec<f64>> {
+    let m = gait.biped().model();
+    let t = crate::model::Model::default().knee;
+    let k = &m.knee;
+    if !k.kind.is_four_bar() || [k.a, k.b, k.c, k.d] == [t.a, t.b, t.c, t.d] {
+        return Err(Error::invalid(
+            "knee",
+            f64::NAN,
+            "no other linkage to start from",
+        ));
+    }
+    let mut tm = m.clone();
+    tm.knee.a = t.a;
+    tm.knee.b = t.b;
+    tm.knee.c = t.c;
+    tm.knee.d = t.d;
+    let s = gait.settings();
+    let tg = Gait::new(&tm, gait.kind(), s.speed)?.with_samples(s.samples_ss, s.samples_ds)?;
+    let p = heuristic(&tg)?;
+    let z = super::problem::GaitProblem::new(tg)?.chart_from_params(&p)?;
+    super::problem::params_of_chart(gait, &z)
 }
 
 fn heuristic(gait: &Gait) -> Result<Vec<f64>> {

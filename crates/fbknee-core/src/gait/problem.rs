@@ -181,6 +181,57 @@ impl Clone for GaitProblem {
     }
 }
 
+/// Public parameters of `gait` from chart values `z` (what
+/// [`GaitProblem::params_from_chart`] gives, without a problem: the built-in start's
+/// fallback, which cannot build one, uses it).
+pub(crate) fn params_of_chart(gait: &Gait, z: &[f64]) -> Result<Vec<f64>> {
+    check_len("chart", z, gait.n_params())?;
+    // The configurations read the biped alone; the problem's fields are not used.
+    let p = GaitProblemView;
+    match gait.kind() {
+        GaitKind::One => p.config1(gait.biped(), z)?.to_params(gait),
+        GaitKind::Two => p.config2(gait.biped(), z)?.to_params(gait),
+    }
+}
+
+/// The chart's configuration readers without a problem.
+struct GaitProblemView;
+
+impl GaitProblemView {
+    /// The gait-1 configuration of chart values `z` (length checked by the caller).
+    fn config1<T: Real>(&self, b: &Biped<T>, z: &[T]) -> Result<Gait1Config<T>> {
+        let (end, d) = end_from_chart(b, z[0], z[1], z[2], z[3])?;
+        Ok(Gait1Config {
+            end,
+            d,
+            mid: arr(&z[4..10]),
+            vn: arr(&z[10..16]),
+        })
+    }
+
+    fn config2<T: Real>(&self, b: &Biped<T>, z: &[T]) -> Result<Gait2Config<T>> {
+        let (ss_end, d) = heel_from_chart(b, z[19], z[20], z[21], z[22], z[23])?;
+        let (ts, _) = b.leg().max_reach();
+        let branch = if z[0].re() >= ts {
+            FlexionBranch::Flexed
+        } else {
+            FlexionBranch::Extended
+        };
+        let ds_end = ds_end_from_chart(b, z[1], z[2], z[3], z[0], d, branch)?;
+        Ok(Gait2Config {
+            ss_end,
+            d,
+            ds_end,
+            ds_vn: arr(&z[4..9]),
+            t_ds: z[9],
+            rx: arr(&z[10..13]),
+            mid: arr(&z[13..19]),
+            ss_vn: arr(&z[24..30]),
+            branch: Some(branch),
+        })
+    }
+}
+
 /// The first `N` entries of `s` as an array.
 fn arr<T: Real, const N: usize>(s: &[T]) -> [T; N] {
     let mut a = [T::zero(); N];
@@ -499,37 +550,12 @@ impl GaitProblem {
         }
     }
 
-    /// The gait-1 configuration of chart values `z` (length checked by the caller).
     fn config1<T: Real>(&self, b: &Biped<T>, z: &[T]) -> Result<Gait1Config<T>> {
-        let (end, d) = end_from_chart(b, z[0], z[1], z[2], z[3])?;
-        Ok(Gait1Config {
-            end,
-            d,
-            mid: arr(&z[4..10]),
-            vn: arr(&z[10..16]),
-        })
+        GaitProblemView.config1(b, z)
     }
 
     fn config2<T: Real>(&self, b: &Biped<T>, z: &[T]) -> Result<Gait2Config<T>> {
-        let (ss_end, d) = heel_from_chart(b, z[19], z[20], z[21], z[22], z[23])?;
-        let (ts, _) = b.leg().max_reach();
-        let branch = if z[0].re() >= ts {
-            FlexionBranch::Flexed
-        } else {
-            FlexionBranch::Extended
-        };
-        let ds_end = ds_end_from_chart(b, z[1], z[2], z[3], z[0], d, branch)?;
-        Ok(Gait2Config {
-            ss_end,
-            d,
-            ds_end,
-            ds_vn: arr(&z[4..9]),
-            t_ds: z[9],
-            rx: arr(&z[10..13]),
-            mid: arr(&z[13..19]),
-            ss_vn: arr(&z[24..30]),
-            branch: Some(branch),
-        })
+        GaitProblemView.config2(b, z)
     }
 
     /// The kernel's `(C_W, constraints, residuals)` at chart values `z` on any scalar (no
@@ -546,12 +572,7 @@ impl GaitProblem {
 
     /// Public parameters from chart values.
     pub fn params_from_chart(&self, z: &[f64]) -> Result<Vec<f64>> {
-        let g = &self.gait;
-        check_len("chart", z, g.n_params())?;
-        match g.kind() {
-            GaitKind::One => self.config1(g.biped(), z)?.to_params(g),
-            GaitKind::Two => self.config2(g.biped(), z)?.to_params(g),
-        }
+        params_of_chart(&self.gait, z)
     }
 
     /// Evaluates chart values (the record's parameters are the public ones).
