@@ -30,6 +30,7 @@ pub mod model;
 pub mod optim;
 pub mod report;
 pub mod scalar;
+pub mod simulate;
 pub mod speed;
 pub mod sweep;
 
