@@ -15,6 +15,7 @@
 //! - [`gait`]: `Gait` (`fbknee_core::gait`, `fbknee_core::gait::initial`);
 //! - [`optimize`]: `optimize`, `OptimizeResult` and `GaitNlp`
 //!   (`fbknee_core::gait::optimize`, `fbknee_core::gait::problem`);
+//! - [`simulate`]: `simulate` (`fbknee_core::simulate`);
 //! - [`speed`]: `parse_speed`, `parse_speeds` (`fbknee_core::speed`);
 //! - [`sweep`]: `run_sweep_cases` (`fbknee_core::sweep`, its journal and resume), under the
 //!   pure-Python `fbknee.sweep`.
@@ -30,6 +31,7 @@ pub mod fourbar;
 pub mod gait;
 pub mod model;
 pub mod optimize;
+pub mod simulate;
 pub mod speed;
 pub mod sweep;
 pub mod util;
@@ -50,5 +52,6 @@ fn _fbknee(m: &Bound<'_, PyModule>) -> PyResult<()> {
     speed::register(m)?;
     sweep::register(m)?;
     export::register(m)?;
+    simulate::register(m)?;
     Ok(())
 }

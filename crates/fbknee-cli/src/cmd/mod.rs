@@ -13,6 +13,7 @@ pub mod fourbar;
 pub mod model;
 pub mod optimize;
 pub mod reproduce;
+pub mod simulate;
 pub mod sweep;
 
 use std::io::Write;
@@ -55,6 +56,10 @@ pub enum Command {
     /// Export the biped to MuJoCo (MJCF) or URDF: masses, inertias, CoMs, hinges, the
     /// four-bar loops, foot contacts and motors; with a result, its gait for replay.
     Export(export::ExportArgs),
+    /// Simulate a result file's gait: hybrid dynamics under feed-forward + PD (or computed
+    /// torque) with motor limits, falls and slips reported; optionally the Poincaré map's
+    /// Floquet multipliers and the push test.
+    Simulate(simulate::SimulateArgs),
 }
 
 impl Command {
@@ -70,6 +75,7 @@ impl Command {
             Command::Sweep(args) => args.run(out),
             Command::Reproduce(args) => args.run(out),
             Command::Export(args) => args.run(out),
+            Command::Simulate(args) => args.run(out),
         }
     }
 }

@@ -3,6 +3,9 @@
 //! computed torque on the phase's independent coordinates; then the motor template of
 //! SPEC §10, `|Gamma_i| <= Gamma_max - k_w |omega_i|`, as saturation.
 
+// Index loops over state components mirror the equations (tableaux, Hermite sums).
+#![allow(clippy::needless_range_loop)]
+
 use serde::Serialize;
 
 use super::reference::{PhaseKind, Reference, ReferencePoint};
@@ -21,6 +24,9 @@ pub struct ControllerSettings {
     pub computed_torque: bool,
     /// Saturate at the motor template (SPEC §10). Default true.
     pub motor_limits: bool,
+    /// Add the reference's torques (PD mode; off with zero gains: a passive robot).
+    /// Default true.
+    pub feed_forward: bool,
 }
 
 impl Default for ControllerSettings {
@@ -30,6 +36,7 @@ impl Default for ControllerSettings {
             kd: 20.0,
             computed_torque: false,
             motor_limits: true,
+            feed_forward: true,
         }
     }
 }
@@ -112,7 +119,8 @@ pub fn command(
         let mut xdd = vec![0.0; b.n()];
         let idx = independent(b, kind);
         for (k, &i) in idx.iter().enumerate() {
-            xdd[i] = r.q[2][k] + settings.kp * (r.q[0][k] - q[k]) + settings.kd * (r.q[1][k] - qd[k]);
+            xdd[i] =
+                r.q[2][k] + settings.kp * (r.q[0][k] - q[k]) + settings.kd * (r.q[1][k] - qd[k]);
         }
         let mut xd_full = xd.to_vec();
         b.complete_rates(
@@ -129,7 +137,11 @@ pub fn command(
         };
         reference.inverse_dynamics(b, phase, tau, &s, data)?
     } else {
-        let mut t = r.torques;
+        let mut t = if settings.feed_forward {
+            r.torques
+        } else {
+            [0.0; 6]
+        };
         for i in 0..6 {
             t[i] += settings.kp * errors[i] + settings.kd * (r.joint_speeds[i] - speeds[i]);
         }

@@ -27,6 +27,9 @@
 //! the ground mid-swing (SPEC's clearance is 0 m), and until then the swing foot may dip
 //! `graze_depth` below it without contact; deeper is a scuff (a fall).
 
+// Index loops over state components mirror the equations (tableaux, Hermite sums).
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::DVector;
 use serde::Serialize;
 
@@ -272,6 +275,21 @@ impl Run {
     }
 }
 
+/// The outcome of [`Simulator::flow`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Flow {
+    /// Final positions.
+    pub x: Vec<f64>,
+    /// Final velocities.
+    pub xd: Vec<f64>,
+    /// Largest `|E(t) - E(0)| / E(0)` (kinetic + potential).
+    pub max_energy_change: f64,
+    /// Largest constraint residual before a projection.
+    pub max_drift: f64,
+    /// Constraint residual at the end.
+    pub constraint_residual: f64,
+}
+
 /// A push: a horizontal hip impulse (N s) in a step, spread over `push_duration`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Push {
@@ -384,10 +402,19 @@ impl PhaseRhs<'_> {
         )?;
         let f = self.force(t);
         let (xdd, multipliers) = if f == 0.0 {
-            let fd = b.forward_dynamics(x, xd, &cmd.torques, &self.phase.contacts, &mut self.data)?;
+            let fd =
+                b.forward_dynamics(x, xd, &cmd.torques, &self.phase.contacts, &mut self.data)?;
             (fd.xdd, fd.multipliers)
         } else {
-            forward_with_hip_force(b, x, xd, &cmd.torques, f, &self.phase.contacts, &mut self.data)?
+            forward_with_hip_force(
+                b,
+                x,
+                xd,
+                &cmd.torques,
+                f,
+                &self.phase.contacts,
+                &mut self.data,
+            )?
         };
         Ok((
             xdd,
@@ -459,16 +486,17 @@ enum PhaseEnd {
 
 /// The result of one step from a section state.
 pub(crate) enum StepEnd {
-    Walked {
-        next: Vec<f64>,
-        report: StepReport,
-    },
+    Walked { next: Vec<f64>, report: StepReport },
     Fell(Fall),
 }
 
 impl Simulator {
     /// The simulator of a gait record on its biped (the reference checked against it).
-    pub fn new(biped: Biped, record: &crate::gait::GaitRecord, settings: SimSettings) -> Result<Self> {
+    pub fn new(
+        biped: Biped,
+        record: &crate::gait::GaitRecord,
+        settings: SimSettings,
+    ) -> Result<Self> {
         settings.validate()?;
         let reference = Reference::new(&biped, record)?;
         Ok(Simulator {
@@ -549,7 +577,13 @@ impl Simulator {
     }
 
     /// Walks `steps` steps from section point `z` (recording the trajectory if `record`).
-    pub fn run_from(&self, z: &[f64], steps: usize, push: Option<Push>, record: bool) -> Result<Run> {
+    pub fn run_from(
+        &self,
+        z: &[f64],
+        steps: usize,
+        push: Option<Push>,
+        record: bool,
+    ) -> Result<Run> {
         let mut run = Run {
             steps: Vec::new(),
             fall: None,
@@ -592,7 +626,13 @@ impl Simulator {
             )],
             GaitKind::Two => vec![
                 (0, PhaseKind::Ds, Point::Toe(0), 0.0, vec![Point::Heel(1)]),
-                (1, PhaseKind::Ss, Point::Heel(1), w, vec![Point::Heel(1), Point::Toe(1)]),
+                (
+                    1,
+                    PhaseKind::Ss,
+                    Point::Heel(1),
+                    w,
+                    vec![Point::Heel(1), Point::Toe(1)],
+                ),
             ],
         }
     }
@@ -701,7 +741,9 @@ impl Simulator {
                     ))
                 }
             };
-            if let Some(check) = impact_check(b, &imp, &after, &leaving, self.settings.force_tolerance) {
+            if let Some(check) =
+                impact_check(b, &imp, &after, &leaving, self.settings.force_tolerance)
+            {
                 return Ok(fall(
                     t,
                     name,
@@ -765,6 +807,80 @@ impl Simulator {
         })
     }
 
+    /// The first phase's dynamics from `(x, ẋ)` for `duration` seconds without events (no
+    /// landing, no unilateral checks), the phase's contacts held where they are: for the
+    /// invariants (energy, drift). Returns the final state, the largest relative change of
+    /// the mechanical energy met and the largest drift before a projection.
+    pub fn flow(&self, x: &[f64], xd: &[f64], duration: f64) -> Result<Flow> {
+        let b = &self.biped;
+        let n = b.n();
+        b.check_state("x", x)?;
+        b.check_state("xd", xd)?;
+        let kind = self.reference.phases[0].kind;
+        let contacts = controller::phase_contacts(kind).to_vec();
+        let anchors = contacts
+            .iter()
+            .flat_map(|&c| b.contact_position(c, x))
+            .collect();
+        let phase = Phase {
+            index: 0,
+            kind,
+            contacts,
+            anchors,
+            t0: 0.0,
+            landing: Point::Sole(1),
+            armed_after: f64::INFINITY,
+            graze: Vec::new(),
+            push: None,
+            limit: f64::INFINITY,
+        };
+        let mut rhs = PhaseRhs {
+            sim: self,
+            phase: &phase,
+            data: b.data(),
+        };
+        let energy =
+            |y: &[f64]| b.kinetic_energy(&y[..n], &y[n..2 * n]) + b.potential_energy(&y[..n]);
+        let mut y = [x.to_vec(), xd.to_vec(), vec![0.0; 3]].concat();
+        let e0 = energy(&y);
+        let mut stepper = Stepper::new(y.len());
+        let mut new = vec![0.0; y.len()];
+        let (mut t, mut h) = (0.0, self.settings.integrator.initial_step());
+        let (mut worst, mut drift) = (0.0f64, 0.0f64);
+        while t < duration - 1e-12 {
+            let hh = h.min(duration - t);
+            let mut h_next = h;
+            if !self.try_step(
+                &mut stepper,
+                &mut rhs,
+                t,
+                &y,
+                hh,
+                &mut new,
+                true,
+                &mut h_next,
+            )? {
+                h = h_next;
+                continue;
+            }
+            drift = drift.max(self.project(&phase, &mut new)?);
+            t += hh;
+            std::mem::swap(&mut y, &mut new);
+            worst = worst.max(((energy(&y) - e0) / e0).abs());
+            h = h_next;
+        }
+        Ok(Flow {
+            x: y[..n].to_vec(),
+            xd: y[n..2 * n].to_vec(),
+            max_energy_change: worst,
+            max_drift: drift,
+            constraint_residual: self
+                .residual(&phase, &y[..n])
+                .iter()
+                .fold(0.0, |m, v| m.max(v.abs())),
+        })
+    }
+
     /// The constraint residuals of a phase at `x`: loops, then contacts minus anchors.
     fn residual(&self, phase: &Phase, x: &[f64]) -> Vec<f64> {
         let b = &self.biped;
@@ -798,7 +914,9 @@ impl Simulator {
             }
             let (j, _) = b.constraint_jacobian(&y[..n], &y[n..2 * n], &phase.contacts);
             let jjt = (&j * j.transpose()).lu();
-            let w = jjt.solve(&DVector::from_vec(r.clone())).ok_or_else(singular)?;
+            let w = jjt
+                .solve(&DVector::from_vec(r.clone()))
+                .ok_or_else(singular)?;
             let dx = j.transpose() * w;
             for i in 0..n {
                 y[i] -= dx[i];
@@ -830,9 +948,19 @@ impl Simulator {
             let r = &e.multipliers[row..row + c.rows()];
             row += c.rows();
             let name = contact_name(c);
-            out.push((tol + r[1] / weight, EventKind::Fail(FallCause::LiftOff { contact: name.clone() })));
+            out.push((
+                tol + r[1] / weight,
+                EventKind::Fail(FallCause::LiftOff {
+                    contact: name.clone(),
+                }),
+            ));
             let (fp, fm) = ((r[0] - mu * r[1]) / weight, (-r[0] - mu * r[1]) / weight);
-            out.push((tol - fp.max(fm), EventKind::Fail(FallCause::Slip { contact: name.clone() })));
+            out.push((
+                tol - fp.max(fm),
+                EventKind::Fail(FallCause::Slip {
+                    contact: name.clone(),
+                }),
+            ));
             if let Contact::Flat(_) = c {
                 let rows = crate::gait::gait1::flat_impulse_rows(b, r);
                 for (v, edge) in [(rows[2], "toe"), (rows[3], "heel")] {
@@ -1008,7 +1136,16 @@ impl Simulator {
             let mut hh = h.min(next_barrier - t);
             let mut h_next = h;
             loop {
-                match self.try_step(&mut stepper, &mut rhs, t, y, hh, &mut new, true, &mut h_next) {
+                match self.try_step(
+                    &mut stepper,
+                    &mut rhs,
+                    t,
+                    y,
+                    hh,
+                    &mut new,
+                    true,
+                    &mut h_next,
+                ) {
                     Ok(true) => break,
                     Ok(false) => {
                         hh = h_next;
@@ -1027,7 +1164,12 @@ impl Simulator {
                 }
             }
             if new.iter().any(|v| !v.is_finite()) {
-                return Ok(dyn_fail(t, Error::NotFinite { what: "state".into() }));
+                return Ok(dyn_fail(
+                    t,
+                    Error::NotFinite {
+                        what: "state".into(),
+                    },
+                ));
             }
             let e1 = match eval(&mut rhs, t + hh, &new) {
                 Ok((_, e)) => e,
@@ -1040,7 +1182,18 @@ impl Simulator {
                 if !(*v1 <= 0.0 && *v0 > 0.0) {
                     continue;
                 }
-                let (te, ye) = match self.locate(&mut stepper, &mut rhs, phase, t, y, hh, i, *v0, *v1, armed) {
+                let (te, ye) = match self.locate(
+                    &mut stepper,
+                    &mut rhs,
+                    phase,
+                    t,
+                    y,
+                    hh,
+                    i,
+                    *v0,
+                    *v1,
+                    armed,
+                ) {
                     Ok(r) => r,
                     Err(e) => return Ok(dyn_fail(t, e)),
                 };

@@ -10,6 +10,9 @@
 //! simulation needs a step it controls, a projection onto the constraints after every
 //! accepted step, and the impact maps in between.
 
+// Index loops over state components mirror the equations (tableaux, Hermite sums).
+#![allow(clippy::needless_range_loop)]
+
 use crate::error::{Error, Result};
 
 /// An ODE right-hand side `ẏ = f(t, y)` that may fail (a singular configuration).
@@ -60,6 +63,39 @@ impl Integrator {
             dt_max: 5e-3,
             dt_min: 1e-9,
         }
+    }
+
+    /// The integrator named `name` (`rk4` or `adaptive`): RK4 with step `dt` (default
+    /// [`Integrator::RK4_DEFAULT_DT`]), or Dormand-Prince with tolerance `tol` (default
+    /// [`Integrator::ADAPTIVE_DEFAULT_TOL`]) and largest step `dt` (default 5e-3 s); the
+    /// front ends' one reading of their flags. Validated.
+    pub fn from_name(name: &str, dt: Option<f64>, tol: Option<f64>) -> Result<Self> {
+        let i = match name {
+            "rk4" => Integrator::Rk4 {
+                dt: dt.unwrap_or(Self::RK4_DEFAULT_DT),
+            },
+            "adaptive" => match Integrator::adaptive() {
+                Integrator::Adaptive {
+                    tol: t0,
+                    dt_max,
+                    dt_min,
+                } => Integrator::Adaptive {
+                    tol: tol.unwrap_or(t0),
+                    dt_max: dt.unwrap_or(dt_max),
+                    dt_min,
+                },
+                other => other,
+            },
+            _ => {
+                return Err(Error::UnknownOption {
+                    what: "integrator".into(),
+                    value: name.into(),
+                    expected: "rk4, adaptive".into(),
+                })
+            }
+        };
+        i.validate()?;
+        Ok(i)
     }
 
     /// `rk4` or `adaptive`.
@@ -268,7 +304,8 @@ mod tests {
         let mut out = [0.0; 2];
         let mut errs = Vec::new();
         for h in [0.1, 0.05] {
-            s.rk4(&mut Oscillator, 0.0, &[1.0, 0.0], h, &mut out).unwrap();
+            s.rk4(&mut Oscillator, 0.0, &[1.0, 0.0], h, &mut out)
+                .unwrap();
             let e4 = (out[0] - exact(h)[0]).abs();
             s.dopri(&mut Oscillator, 0.0, &[1.0, 0.0], h, 1e-6, 2, &mut out)
                 .unwrap();

@@ -24,7 +24,9 @@ pub mod stability;
 use serde::Serialize;
 
 pub use controller::ControllerSettings;
-pub use hybrid::{Fall, FallCause, Push, Run, SimSettings, Simulator, StepReport, Trajectory};
+pub use hybrid::{
+    Fall, FallCause, Flow, Push, Run, SimSettings, Simulator, StepReport, Trajectory,
+};
 pub use integrator::Integrator;
 pub use stability::{PushTest, Stability};
 

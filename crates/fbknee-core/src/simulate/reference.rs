@@ -7,6 +7,9 @@
 //! dynamics of the phase (gait 2's double support with the optimum's rear-toe reaction
 //! polynomial), exactly as the optimiser computed them at the samples.
 
+// Index loops over state components mirror the equations (tableaux, Hermite sums).
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::DMatrix;
 
 use crate::dynamics::{Biped, BipedData, State};
@@ -146,7 +149,10 @@ impl ReferencePhase {
         }
         let tau = tau.max(self.times[0]);
         let k = self.times.partition_point(|&t| t <= tau).clamp(1, last) - 1;
-        self.piece(k, (tau - self.times[k]) / (self.times[k + 1] - self.times[k]))
+        self.piece(
+            k,
+            (tau - self.times[k]) / (self.times[k + 1] - self.times[k]),
+        )
     }
 
     /// The Hermite piece between samples `k` and `k + 1` at `s` in `[0, 1]`.
@@ -177,6 +183,9 @@ impl Reference {
     /// (another model, an edited file) is an `InvalidParameter` naming the worst deviation.
     pub fn new(b: &Biped, record: &GaitRecord) -> Result<Reference> {
         let gait = GaitKind::from_number(record.gait)?;
+        record
+            .check_against(b)
+            .map_err(|m| Error::invalid("result", f64::NAN, m))?;
         let mut actuation = DMatrix::zeros(b.n(), 6);
         b.actuation_into(&mut actuation);
         let kinds: &[PhaseKind] = match gait {
@@ -210,8 +219,14 @@ impl Reference {
             phases.push(ReferencePhase {
                 kind,
                 duration,
-                q: samples.iter().map(|s| phase_coords(b, kind, &s.x)).collect(),
-                qd: samples.iter().map(|s| phase_coords(b, kind, &s.xd)).collect(),
+                q: samples
+                    .iter()
+                    .map(|s| phase_coords(b, kind, &s.x))
+                    .collect(),
+                qd: samples
+                    .iter()
+                    .map(|s| phase_coords(b, kind, &s.xd))
+                    .collect(),
                 times,
             });
             t0 += duration;
@@ -229,7 +244,10 @@ impl Reference {
                 }
                 let x0 = &record.samples[0].x;
                 let l2 = b.layout().legs[1];
-                ([p[10], p[11], p[12]], branch_of(b, x0[l2.thigh] - x0[l2.shin]))
+                (
+                    [p[10], p[11], p[12]],
+                    branch_of(b, x0[l2.thigh] - x0[l2.shin]),
+                )
             }
         };
         let r = Reference {
@@ -258,12 +276,11 @@ impl Reference {
                 let qdd = phase_coords(b, ph.kind, &s.xdd);
                 let st = self.complete(b, ph.kind, &q, &qd, &qdd)?;
                 let tq = self.inverse_dynamics(b, pi, s.t - t0, &st, &mut data)?;
-                let dx = st
-                    .x
-                    .iter()
-                    .zip(&s.x)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0, f64::max);
+                let dx =
+                    st.x.iter()
+                        .zip(&s.x)
+                        .map(|(a, b)| (a - b).abs())
+                        .fold(0.0, f64::max);
                 let dtq = tq
                     .iter()
                     .zip(&s.torques)

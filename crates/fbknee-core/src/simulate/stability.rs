@@ -18,6 +18,9 @@
 //! centred at the first step's mid single support, after which the robot still walks 10
 //! steps, by doubling then bisection, forwards and backwards.
 
+// Index loops over state components mirror the equations (tableaux, Hermite sums).
+#![allow(clippy::needless_range_loop)]
+
 use serde::Serialize;
 
 use super::hybrid::{Push, Simulator};
@@ -126,8 +129,8 @@ impl Simulator {
         Ok(jac)
     }
 
-    /// The fixed point (Newton from the optimum's section point, at most 8 iterations) and
-    /// its multipliers.
+    /// The fixed point (chord Newton from the optimum's section point, at most 8
+    /// iterations) and its multipliers.
     pub fn stability(&self) -> Result<Stability> {
         let z0 = self.optimum_section()?;
         let m = z0.len();
@@ -137,12 +140,14 @@ impl Simulator {
         let optimum_residual = norm(&diff(&pz, &z));
         let mut residual = optimum_residual;
         let mut iterations = 0;
+        // Chord Newton: the Jacobian at the optimum's point, computed again at the end only
+        // if the fixed point lies farther than 1e-6 from it.
         let mut jac = self.poincare_jacobian(&z)?;
+        let newton = nalgebra::DMatrix::from_fn(m, m, |i, j| jac[i][j] - f64::from(i == j)).lu();
         while residual > 1e-9 && iterations < 8 {
             iterations += 1;
-            let a = nalgebra::DMatrix::from_fn(m, m, |i, j| jac[i][j] - f64::from(i == j));
             let f = nalgebra::DVector::from_vec(diff(&pz, &z));
-            let dz = a.lu().solve(&(-f)).ok_or_else(|| Error::Singular {
+            let dz = newton.solve(&(-f)).ok_or_else(|| Error::Singular {
                 what: "Newton matrix dP/dz - I of the Poincaré map".into(),
             })?;
             for i in 0..m {
@@ -150,6 +155,8 @@ impl Simulator {
             }
             pz = self.poincare_or_err(&z)?;
             residual = norm(&diff(&pz, &z));
+        }
+        if norm(&diff(&z, &z0)) > 1e-6 {
             jac = self.poincare_jacobian(&z)?;
         }
         let a = nalgebra::DMatrix::from_fn(m, m, |i, j| jac[i][j]);
@@ -181,23 +188,14 @@ impl Simulator {
     /// Whether the robot walks `1 + steps_after` steps with a push `impulse` in the first.
     pub fn survives_push(&self, impulse: f64, steps_after: usize) -> Result<bool> {
         let z0 = self.optimum_section()?;
-        let run = self.run_from(
-            &z0,
-            1 + steps_after,
-            Some(Push { step: 0, impulse }),
-            false,
-        )?;
+        let run = self.run_from(&z0, 1 + steps_after, Some(Push { step: 0, impulse }), false)?;
         Ok(run.fall.is_none())
     }
 
     /// The push test (`steps_after` steps, resolution `resolution` N s).
     pub fn push_test(&self, steps_after: usize, resolution: f64) -> Result<PushTest> {
         if !(resolution.is_finite() && resolution > 0.0) {
-            return Err(Error::invalid(
-                "resolution",
-                resolution,
-                "must be positive",
-            ));
+            return Err(Error::invalid("resolution", resolution, "must be positive"));
         }
         let mut best = [0.0; 2];
         if self.survives_push(0.0, steps_after)? {
@@ -237,4 +235,3 @@ impl Simulator {
 fn diff(a: &[f64], b: &[f64]) -> Vec<f64> {
     a.iter().zip(b).map(|(x, y)| x - y).collect()
 }
-

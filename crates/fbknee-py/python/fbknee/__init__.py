@@ -24,6 +24,8 @@ the shin's top point K_s. Arrays come back as new 1-D C-contiguous float64 numpy
 - ``sweep``: gait optimisations over every (gait, knee, speed) (Figs. 13 and 18), locally
   (``run_sweep_cases``, the core's threaded sweep) or per series on a ``dask.distributed``
   cluster (pure Python, ``fbknee.sweep``).
+- ``simulate``: the hybrid simulation of a result file's gait under the core's controller
+  (``fbknee simulate``): steps walked, falls, tracking, ``C_W``, Floquet multipliers, push.
 - ``paper_claims``: the claims of SPEC §11 judged on the ``results.json`` of
   ``fbknee reproduce`` (the same rules as its REPORT.md).
 - ``parse_speed``, ``parse_speeds``: speeds as text (``"2.2km/h"``, ``"1.0:4.0:0.2km/h"``),
@@ -62,6 +64,7 @@ from fbknee._fbknee import (
     parse_speeds,
     read_params,
     run_sweep_cases,
+    simulate,
 )
 from fbknee.sweep import sweep, to_array as sweep_to_array
 
@@ -78,6 +81,7 @@ __all__ = [
     "GaitNlp",
     "run_sweep_cases",
     "sweep",
+    "simulate",
     "sweep_to_array",
     "fourbar_report",
     "paper_claims",

@@ -254,6 +254,27 @@ def export_urdf(
     --format urdf``. ``model`` as for ``export_mjcf``, or the model of the result file
     ``result``. Returns the paths written, the URDF first."""
 
+def simulate(
+    result: Union[str, os.PathLike[str]],
+    steps: int = 20,
+    kp: float = 200.0,
+    kd: float = 20.0,
+    computed_torque: bool = False,
+    motor_limits: bool = True,
+    integrator: Literal["rk4", "adaptive"] = "rk4",
+    dt: Optional[float] = None,
+    tol: Optional[float] = None,
+    stability: bool = False,
+    push: bool = False,
+) -> dict[str, Any]:
+    """Simulates the gait of a result file as ``fbknee simulate`` does (docs/SIMULATE.md):
+    ``steps`` steps under feed-forward + PD (``kp`` N m/rad, ``kd`` N m s/rad) or
+    ``computed_torque`` (``kp`` 1/s², ``kd`` 1/s), motor saturation unless
+    ``motor_limits=False``; ``stability`` adds the Floquet multipliers, ``push`` the push
+    test. Returns the dict of the CLI's ``--out`` JSON; ``trajectory`` holds numpy arrays.
+    Raises InvalidParameterError (bad gains, steps, integrator settings),
+    UnknownOptionError (integrator), BadFileError, IoError. Releases the GIL."""
+
 def fourbar_report(
     model: Optional[Model] = None,
     knee: Optional[Literal["crossed", "open"]] = None,
