@@ -253,6 +253,30 @@ pub struct Trajectory {
     pub errors: Vec<[f64; 6]>,
 }
 
+impl Trajectory {
+    /// Appends a sample: `y` holds positions then velocities (`n` each).
+    #[allow(clippy::too_many_arguments)]
+    fn push(
+        &mut self,
+        t: f64,
+        step: usize,
+        phase: &'static str,
+        offset: f64,
+        y: &[f64],
+        n: usize,
+        e: &Eval,
+    ) {
+        self.t.push(t);
+        self.step.push(step);
+        self.phase.push(phase);
+        self.offset.push(offset);
+        self.x.push(y[..n].to_vec());
+        self.xd.push(y[n..2 * n].to_vec());
+        self.torques.push(e.torques);
+        self.errors.push(e.errors);
+    }
+}
+
 /// The outcome of [`Simulator::run`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Run {
@@ -1108,15 +1132,8 @@ impl Simulator {
                 }
             }
             if record && (t - last_record >= self.settings.record_dt || t == phase.t0) {
-                let tr = &mut run.trajectory;
-                tr.t.push(t);
-                tr.step.push(step);
-                tr.phase.push(phase.kind.name());
-                tr.offset.push(offset);
-                tr.x.push(y[..n].to_vec());
-                tr.xd.push(y[n..2 * n].to_vec());
-                tr.torques.push(cur.torques);
-                tr.errors.push(cur.errors);
+                run.trajectory
+                    .push(t, step, phase.kind.name(), offset, &y[..2 * n], n, &cur);
                 last_record = t;
             }
             if t - phase.t0 >= phase.limit - 1e-12 {
@@ -1206,15 +1223,8 @@ impl Simulator {
                     return Ok(dyn_fail(te, e));
                 }
                 if record {
-                    let tr = &mut run.trajectory;
-                    tr.t.push(te);
-                    tr.step.push(step);
-                    tr.phase.push(phase.kind.name());
-                    tr.offset.push(offset);
-                    tr.x.push(ye[..n].to_vec());
-                    tr.xd.push(ye[n..2 * n].to_vec());
-                    tr.torques.push(e1.torques);
-                    tr.errors.push(e1.errors);
+                    run.trajectory
+                        .push(te, step, phase.kind.name(), offset, &ye[..2 * n], n, &e1);
                 }
                 return Ok(match k {
                     EventKind::Fail(c) => fell(te, c),
