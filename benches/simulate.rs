@@ -1,8 +1,8 @@
 //! Criterion bench: the time of one simulated step (one call of the Poincaré map from the
 //! optimum's section point: the whole step's integration, events and impacts) of the
-//! suite's 2.2 km/h optima (tests/data/optima_fc96b3f.json), gait 1 and 2, crossed and
-//! revolute knees, under computed torque with RK4 at the default 2.5e-4 s and with the
-//! adaptive integrator. Run on one thread (`scripts/bench` sets `RAYON_NUM_THREADS=1`; the
+//! suite's 2.2 km/h optima (tests/data/optima_fc96b3f.json) that are feasible in this
+//! model, gait 1 and 2, crossed and revolute knees, under computed torque with RK4 at the
+//! default 2.5e-4 s and with the adaptive integrator. Run on one thread (`scripts/bench` sets `RAYON_NUM_THREADS=1`; the
 //! simulation itself is sequential).
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -36,6 +36,10 @@ fn bench(c: &mut Criterion) {
             .map(|v| v.as_f64().unwrap())
             .collect();
         let record = g.evaluate(&params, true).unwrap().record.unwrap();
+        if record.max_violation > 1e-6 {
+            // An optimum this model no longer admits (the gait-2 crossed row falls at t = 0).
+            continue;
+        }
         for integrator in [Integrator::rk4(), Integrator::adaptive()] {
             let settings = SimSettings {
                 controller: ControllerSettings {
