@@ -14,6 +14,7 @@ pub mod fourbar;
 pub mod model;
 pub mod optimize;
 pub mod reproduce;
+pub mod simulate;
 pub mod sweep;
 
 use std::io::Write;
@@ -60,6 +61,10 @@ pub enum Command {
     /// gait optimised together (C_W at one speed or a weighted mean over several); writes
     /// winner.toml, codesign.json and figures, with Table 1 and the revolute knee compared.
     Codesign(codesign::CodesignArgs),
+    /// Simulate a result file's gait: hybrid dynamics under feed-forward + PD (or computed
+    /// torque) with motor limits, falls and slips reported; optionally the Poincaré map's
+    /// Floquet multipliers and the push test.
+    Simulate(simulate::SimulateArgs),
 }
 
 impl Command {
@@ -76,6 +81,7 @@ impl Command {
             Command::Reproduce(args) => args.run(out),
             Command::Export(args) => args.run(out),
             Command::Codesign(args) => args.run(out),
+            Command::Simulate(args) => args.run(out),
         }
     }
 }

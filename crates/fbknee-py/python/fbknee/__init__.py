@@ -26,6 +26,8 @@ the shin's top point K_s. Arrays come back as new 1-D C-contiguous float64 numpy
   cluster (pure Python, ``fbknee.sweep``).
 - ``codesign``: the four-bar's lengths optimised together with the gait of every speed
   (``fbknee codesign``); ``read_codesign`` reads its ``codesign.json`` back.
+- ``simulate``: the hybrid simulation of a result file's gait under the core's controller
+  (``fbknee simulate``): steps walked, falls, tracking, ``C_W``, Floquet multipliers, push.
 - ``paper_claims``: the claims of SPEC §11 judged on the ``results.json`` of
   ``fbknee reproduce`` (the same rules as its REPORT.md).
 - ``parse_speed``, ``parse_speeds``: speeds as text (``"2.2km/h"``, ``"1.0:4.0:0.2km/h"``),
@@ -66,6 +68,7 @@ from fbknee._fbknee import (
     read_codesign,
     read_params,
     run_sweep_cases,
+    simulate,
 )
 from fbknee.sweep import sweep, to_array as sweep_to_array
 
@@ -84,6 +87,7 @@ __all__ = [
     "GaitNlp",
     "run_sweep_cases",
     "sweep",
+    "simulate",
     "sweep_to_array",
     "fourbar_report",
     "paper_claims",
