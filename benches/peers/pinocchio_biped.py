@@ -38,12 +38,32 @@ the gradient of the six joint variables of SPEC §5 (ankle `q_foot - q_shin`, hi
 LU (numpy). The torques are independent of how the constraint rows are written; the
 multipliers' signs follow the rows (Pinocchio's 3D loop rows are "point 1 - point 2"
 velocities, as fbknee's `A + d v(q_ad) - X_d`).
+
+Two builds, one interface (`PinBiped`):
+
+- `PinBiped(model_dict)`, the **dict build** above: the tree written here from the SPEC's
+  geometry. `compare` and `build` default to it; `timing` and the gait-sample pytest use it.
+- `PinBiped.from_urdf(model)`, the **URDF build** (issue 21 item 5): `fbknee.export_urdf`
+  into a temporary directory (or an existing file, `urdf=`), `pin.buildModelFromUrdf`, and
+  the loops of `<stem>.loops.json` as the same CONTACT_3D constraints. The URDF's root is
+  already planar (`root_x`, `root_z` prismatic, `root_q` revolute about `-y`, docs/EXPORT.md),
+  so no root joint is added; its plane is `x-z` (a point `(x, y)` is `(x, 0, y)`) and its
+  hinges turn about `-y`, so the planar rows kept are x, z of the points and, for the foot,
+  minus the angular y row. `T` is read from the joint names (every joint's position is a
+  relative angle, `q_child - q_parent`). Only three things come from the model dict, because
+  a URDF does not hold them: gravity, the knee's motor place (`D_Gamma`) and the stance
+  contact's point (the sole, `ankle_height` below the ankle). `compare(..., source="urdf")`,
+  `compare_builds` and `report` (the peer table of `run.py`, both builds) run it; `tests/python/test_peers_pinocchio.py` checks it
+  against the dict build and fbknee.
 """
 
 from __future__ import annotations
 
+import json
 import statistics
+import tempfile
 import time
+from pathlib import Path
 from typing import Any, Callable, Optional
 
 import numpy as np
@@ -63,6 +83,22 @@ def _se3(x: float, y: float) -> pin.SE3:
 def _inertia(mass: float, cx: float, cy: float, izz: float) -> pin.Inertia:
     # Planar motion about z only: Ixx, Iyy never enter; give them izz (any value works).
     return pin.Inertia(mass, np.array([cx, cy, 0.0]), np.diag([izz, izz, izz]))
+
+
+ROOT = ("x_hip", "y_hip", "q_trunk")
+# URDF joint name (leg suffix stripped) -> (child coordinate, parent coordinate or None):
+# its position is child - parent (docs/EXPORT.md's table). Leg suffix goes on both, except
+# on the root's coordinates.
+URDF_JOINTS = {
+    "root_x": ("x_hip", None), "root_z": ("y_hip", None), "root_q": ("q_trunk", None),
+    "hip": ("q_thigh", "q_trunk"), "ankle": ("q_foot", "q_shin"),
+    "thigh_bar_b": ("q_bc", "q_thigh"), "bar_b_shin": ("q_shin", "q_bc"),
+    "shin_bar_d": ("q_ad", "q_shin"), "knee": ("q_shin", "q_thigh"),
+}
+
+
+def _parent_joint(frame: pin.Frame) -> int:
+    return frame.parentJoint if hasattr(frame, "parentJoint") else frame.parent
 
 
 class PinBiped:
@@ -160,21 +196,27 @@ class PinBiped:
                 self.loop_ends.append((jd, _se3(0.0, d), jth, _se3(*xd)))
         assert m.nq == m.nv == self.n, (m.nq, self.n)
         # rows are in joint order; Pinocchio's q index of joint j is idx_q
-        self.T = np.zeros((self.n, self.n))
+        T = np.zeros((self.n, self.n))
         for j in range(1, m.njoints):
-            self.T[m.joints[j].idx_q] = rows[j - 1]
+            T[m.joints[j].idx_q] = rows[j - 1]
+        self._finish(m, T, self.loop_ends, self.joint_ids["foot1"],
+                     _se3(0.0, -foot["ankle_height"]), plane=(0, 1), angular=(5, 1.0))
+
+    def _finish(self, m: pin.Model, T: np.ndarray, loop_ends, foot_joint: int,
+                sole: pin.SE3, plane: tuple[int, int], angular: tuple[int, float]) -> None:
+        """Constraints, row selection and `D_Gamma`, shared by both builds. `plane`: the
+        two translational rows of the model's plane; `angular`: the rotational row about
+        the plane's normal and its sign relative to fbknee's counter-clockwise angle."""
+        self.T = T
         self.model = m
         self.data = m.createData()
-
-        # Constraints: the two knee loops (3D points, planar rows x, y) then the stance
-        # foot's flat contact (6D, rows x, y, angular z).
+        # Constraints: the two knee loops (3D points, planar rows) then the stance
+        # foot's flat contact (6D, planar rows and the in-plane rotation).
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         cms = [pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, m, j1, p1, j2, p2, lwa)
-               for (j1, p1, j2, p2) in self.loop_ends]
-        cms.append(pin.RigidConstraintModel(pin.ContactType.CONTACT_6D, m,
-                                            self.joint_ids["foot1"],
-                                            _se3(0.0, -foot["ankle_height"]), 0,
-                                            pin.SE3.Identity(), lwa))
+               for (j1, p1, j2, p2) in loop_ends]
+        cms.append(pin.RigidConstraintModel(pin.ContactType.CONTACT_6D, m, foot_joint, sole,
+                                            0, pin.SE3.Identity(), lwa))
         self.constraint_models = pin.StdVec_RigidConstraintModel()
         for cm in cms:
             self.constraint_models.append(cm)
@@ -182,12 +224,71 @@ class PinBiped:
         for cm in cms:
             self.constraint_datas.append(cm.createData())
         sel = []
-        for k in range(len(self.loop_ends)):
-            sel += [3 * k, 3 * k + 1]
-        o = 3 * len(self.loop_ends)
+        for k in range(len(loop_ends)):
+            sel += [3 * k + plane[0], 3 * k + plane[1]]
+        o = 3 * len(loop_ends)
         self.loop_rows = np.array(sel, dtype=int)
-        self.contact_rows = np.array([o, o + 1, o + 5], dtype=int)
-        self.D = self._actuation(kn.get("motor", "shin_b"))
+        self.loop_signs = np.ones(len(sel))
+        self.contact_rows = np.array([o + plane[0], o + plane[1], o + angular[0]], dtype=int)
+        self.contact_signs = np.array([1.0, 1.0, angular[1]])
+        self.D = self._actuation(self.spec["knee"].get("motor", "shin_b"))
+
+    # ---------------------------------------------------------------- URDF build
+
+    @classmethod
+    def from_urdf(cls, model: Any = None, urdf: Optional[str | Path] = None) -> "PinBiped":
+        """The biped from fbknee's URDF export. `model`: an `fbknee.Model` (or its dict),
+        the built-in crossed one if None. `urdf`: an exported file to load (its
+        `<stem>.loops.json` beside it); if None, `fbknee.export_urdf(..., model=model)`
+        writes one into a temporary directory."""
+        if model is None:
+            model = fbknee.Model.default()
+        if isinstance(model, dict):
+            model = fbknee.Model.from_dict(model)
+        self = cls.__new__(cls)
+        self.spec = model.to_dict()
+        self.kind = self.spec["knee"]["kind"]
+        self.four_bar = self.kind in ("crossed", "open")
+        self.coords = COORDS4 if self.four_bar else COORDS_REV
+        self.n = len(self.coords)
+        self.ix = ix = {c: i for i, c in enumerate(self.coords)}
+        if urdf is None:
+            with tempfile.TemporaryDirectory() as d:
+                path, loops_path = fbknee.export_urdf(Path(d) / "biped.urdf", model=model)
+                m = pin.buildModelFromUrdf(path)
+                loops = json.loads(Path(loops_path).read_text())["loops"]
+        else:
+            path = Path(urdf)
+            m = pin.buildModelFromUrdf(str(path))
+            loops = json.loads(path.with_suffix(".loops.json").read_text())["loops"]
+        assert m.nq == m.nv == self.n, (m.nq, self.n)
+        m.gravity = pin.Motion(np.array([0.0, 0.0, -self.spec["gravity"]]), np.zeros(3))
+        T = np.zeros((self.n, self.n))
+        for j in range(1, m.njoints):
+            child, parent = URDF_JOINTS[m.names[j].rstrip("12")]
+            s = m.names[j][-1] if m.names[j][-1] in "12" else ""
+            T[m.joints[j].idx_q, ix[child + (s if child not in ROOT else "")]] += 1.0
+            if parent is not None:
+                T[m.joints[j].idx_q, ix[parent + (s if parent not in ROOT else "")]] -= 1.0
+
+        def anchor(link: str, point) -> tuple[int, pin.SE3]:
+            f = m.frames[m.getFrameId(link, pin.FrameType.BODY)]
+            p = pin.SE3(np.eye(3), np.asarray(point, dtype=np.float64))
+            return _parent_joint(f), f.placement * p
+
+        self.loop_ends = [(*anchor(lp["link1"], lp["point1"]),
+                           *anchor(lp["link2"], lp["point2"])) for lp in loops]
+        self.joint_ids = {}
+        for s in "12":
+            for body in ("thigh", "shin", "foot"):
+                self.joint_ids[body + s] = _parent_joint(
+                    m.frames[m.getFrameId(body + s, pin.FrameType.BODY)])
+        fj, fp = anchor("foot1", [0.0, 0.0, -self.spec["foot"]["ankle_height"]])
+        assert fj == self.joint_ids["foot1"]
+        self.urdf_links = {f.name: i for i, f in enumerate(m.frames)
+                           if f.type == pin.FrameType.BODY}
+        self._finish(m, T, self.loop_ends, fj, fp, plane=(0, 2), angular=(4, -1.0))
+        return self
 
     def _actuation(self, motor: str) -> np.ndarray:
         """`D_Gamma` (n x 6): column i is the gradient of joint variable i (SPEC §5)."""
@@ -233,8 +334,7 @@ class PinBiped:
         tau, J = self.pinocchio_terms(x, xd, xdd)
         T = self.T
         rhs = T.T @ tau
-        jl = J[self.loop_rows] @ T
-        jc = J[self.contact_rows] @ T
+        jl, jc = self._rows(J)
         z = np.linalg.solve(np.hstack([self.D, jl.T, jc.T]), rhs)
         nl = len(self.loop_rows)
         return {"torques": z[:6], "loop_forces": z[6:6 + nl], "reaction": z[6 + nl:]}
@@ -252,14 +352,41 @@ class PinBiped:
         return self.T.T @ pin.nonLinearEffects(self.model, self.data, q, v)
 
     def points(self, x) -> dict[str, np.ndarray]:
+        """Named points in the plane. Dict build: its OP frames. URDF build: the link
+        origins under fbknee's point names (hip, ankle, and B, A, the thigh's bar point
+        of a four-bar knee, or K_s = K_t of a revolute one) and both ends of each loop."""
         pin.framesForwardKinematics(self.model, self.data, self.T @ np.asarray(x))
-        return {f.name: self.data.oMf[i].translation[:2].copy()
-                for i, f in enumerate(self.model.frames) if f.type == pin.FrameType.OP_FRAME}
+        if not hasattr(self, "urdf_links"):
+            return {f.name: self.data.oMf[i].translation[:2].copy()
+                    for i, f in enumerate(self.model.frames)
+                    if f.type == pin.FrameType.OP_FRAME}
+        xz = lambda p: np.array([p[0], p[2]])  # noqa: E731
+        o = lambda link: xz(self.data.oMf[self.urdf_links[link]].translation)  # noqa: E731
+        out = {"hip": o("trunk")}
+        x_b, x_d = ("C", "D") if self.kind == "crossed" else ("D", "C")
+        for k, s in enumerate("12"):
+            out["ankle" + s] = o("foot" + s)
+            if self.four_bar:
+                out["B" + s] = o("shin" + s)
+                out["A" + s] = o("bar_d" + s)
+                out[x_b + s] = o("bar_b" + s)
+                j1, p1, j2, p2 = self.loop_ends[k]
+                out[x_d + s] = xz((self.data.oMi[j2] * p2).translation)
+                out["bar_d_end" + s] = xz((self.data.oMi[j1] * p1).translation)
+            else:
+                out["K_s" + s] = out["K_t" + s] = o("shin" + s)
+        return out
 
     def jacobians(self, x) -> tuple[np.ndarray, np.ndarray]:
         """`(J_loop, J_flat1)` in fbknee's coordinates."""
         _, J = self.pinocchio_terms(np.asarray(x), np.zeros(self.n), np.zeros(self.n))
-        return J[self.loop_rows] @ self.T, J[self.contact_rows] @ self.T
+        return self._rows(J)
+
+    def _rows(self, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The planar rows of Pinocchio's constraint Jacobian, in fbknee's coordinates and
+        signs: `(J_loop, J_flat1)`."""
+        return ((self.loop_signs[:, None] * J[self.loop_rows]) @ self.T,
+                (self.contact_signs[:, None] * J[self.contact_rows]) @ self.T)
 
 
 def random_state(biped: fbknee.Biped, rng: np.random.Generator):
@@ -276,10 +403,21 @@ def random_state(biped: fbknee.Biped, rng: np.random.Generator):
     return biped.complete_single_support(q, qd, qdd)
 
 
-def compare(knee: str, samples: int = 20, seed: int = 1) -> dict[str, float]:
+def build(b: fbknee.Biped, source: str = "dict") -> PinBiped:
+    """The Pinocchio biped of `b`'s model: `source` "dict" (PinBiped) or "urdf"
+    (PinBiped.from_urdf, through fbknee.export_urdf)."""
+    if source == "dict":
+        return PinBiped(b.model.to_dict())
+    if source == "urdf":
+        return PinBiped.from_urdf(b.model)
+    raise ValueError(f"unknown build {source!r}")
+
+
+def compare(knee: str, samples: int = 20, seed: int = 1,
+            source: str = "dict") -> dict[str, float]:
     """Worst absolute differences against fbknee over random completed states."""
     b = fbknee.Biped.default(knee=knee)
-    pb = PinBiped(b.model.to_dict())
+    pb = build(b, source)
     rng = np.random.default_rng(seed)
     worst = {"torques": 0.0, "torques_rel": 0.0, "loop_forces": 0.0, "reaction": 0.0,
              "mass_matrix": 0.0, "bias": 0.0, "points": 0.0, "loop_jacobian": 0.0,
@@ -321,6 +459,25 @@ def compare(knee: str, samples: int = 20, seed: int = 1) -> dict[str, float]:
     return worst
 
 
+def compare_builds(knee: str, samples: int = 20, seed: int = 1) -> dict[str, float]:
+    """Worst torque differences (N·m) between the URDF build, the dict build and fbknee
+    on the same random completed states."""
+    b = fbknee.Biped.default(knee=knee)
+    pd, pu = build(b, "dict"), build(b, "urdf")
+    rng = np.random.default_rng(seed)
+    w = {"urdf_vs_dict": 0.0, "urdf_vs_fbknee": 0.0, "dict_vs_fbknee": 0.0,
+         "max_torque": 0.0}
+    for _ in range(samples):
+        x, xd, xdd = random_state(b, rng)
+        ours = b.inverse_dynamics_single_support(x, xd, xdd)["torques"]
+        td = pd.inverse_dynamics_single_support(x, xd, xdd)["torques"]
+        tu = pu.inverse_dynamics_single_support(x, xd, xdd)["torques"]
+        for k, d in (("urdf_vs_dict", tu - td), ("urdf_vs_fbknee", tu - ours),
+                     ("dict_vs_fbknee", td - ours), ("max_torque", ours)):
+            w[k] = max(w[k], float(np.max(np.abs(d))))
+    return w
+
+
 def _median_time(fn: Callable[[], Any], calls: int) -> float:
     ts = []
     for _ in range(calls):
@@ -358,33 +515,53 @@ def timing(knee: str, calls: int = 1000, seed: int = 2) -> dict[str, float]:
     }
 
 
-def report(calls: int = 1000, log: Callable[[str], None] = print) -> list[str]:
+def report(calls: int = 1000, log: Callable[[str], None] = print,
+           builds: tuple[str, ...] = ("dict", "urdf")) -> list[str]:
     lines = [
         "Pinocchio model built from `fbknee.Model.default(knee).to_dict()` "
-        "(`benches/peers/pinocchio_biped.py`): planar floating base PX-PY-RZ(trunk), "
+        "(`benches/peers/pinocchio_biped.py`, build `dict`): planar floating base "
+        "PX-PY-RZ(trunk), "
         "revolute-z joints with relative angles, the knee loops as CONTACT_3D "
-        "`RigidConstraintModel`s, the stance foot as a CONTACT_6D one (planar rows kept). "
+        "`RigidConstraintModel`s, the stance foot as a CONTACT_6D one (planar rows kept); "
+        "and (build `urdf`) from `fbknee.export_urdf`'s file by `pin.buildModelFromUrdf`, "
+        "the loops of its `.loops.json` as the same CONTACT_3D constraints. "
         "Pinocchio computes `rnea` and the constraint Jacobian; we map them to fbknee's "
         "coordinates (`q = T x`, forces `T^T tau`) and solve "
         "`[D_Gamma | J_loop^T | J_c^T] z = T^T tau` with numpy. 20 random completed "
         "single-support states (`Biped.complete_single_support`) per knee; worst absolute "
         "differences against fbknee:",
         "",
-        "| knee | torques (N·m) | largest torque | loop forces | reaction | A(x) | h(x, ẋ) "
-        "| points | J_loop | J_flat1 | loop closure in Pinocchio |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| knee | build | torques (N·m) | largest torque | loop forces | reaction | A(x) "
+        "| h(x, ẋ) | points | J_loop | J_flat1 | loop closure in Pinocchio |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for knee in ("revolute", "crossed", "open"):
-        w = compare(knee)
-        log(f"  pinocchio {knee}: {w}")
-        lines.append(
-            f"| {knee} | {w['torques']:.1e} | {w['max_torque']:.0f} | "
-            f"{w['loop_forces']:.1e} | {w['reaction']:.1e} | {w['mass_matrix']:.1e} | "
-            f"{w['bias']:.1e} | {w['points']:.1e} | {w['loop_jacobian']:.1e} | "
-            f"{w['contact_jacobian']:.1e} | {w['loop_closure']:.1e} |")
+        for source in builds:
+            w = compare(knee, source=source)
+            log(f"  pinocchio {knee} ({source}): {w}")
+            lines.append(
+                f"| {knee} | {source} | {w['torques']:.1e} | {w['max_torque']:.0f} | "
+                f"{w['loop_forces']:.1e} | {w['reaction']:.1e} | {w['mass_matrix']:.1e} | "
+                f"{w['bias']:.1e} | {w['points']:.1e} | {w['loop_jacobian']:.1e} | "
+                f"{w['contact_jacobian']:.1e} | {w['loop_closure']:.1e} |")
+    if {"dict", "urdf"} <= set(builds):
+        lines += [
+            "",
+            "The two builds against each other on the same 20 states per knee (worst "
+            "torque difference, N·m):",
+            "",
+            "| knee | URDF build vs dict build | URDF build vs fbknee | dict build vs fbknee |",
+            "|---|---:|---:|---:|",
+        ]
+        for knee in ("revolute", "crossed", "open"):
+            w = compare_builds(knee)
+            log(f"  pinocchio builds {knee}: {w}")
+            lines.append(f"| {knee} | {w['urdf_vs_dict']:.1e} | {w['urdf_vs_fbknee']:.1e} | "
+                         f"{w['dict_vs_fbknee']:.1e} |")
     lines += [
         "",
-        f"Time per sample, median over {calls} calls from Python (µs): Pinocchio's part = "
+        f"Time per sample (dict build), median over {calls} calls from Python (µs): "
+        "Pinocchio's part = "
         "`rnea` + `computeJointJacobians` + each constraint's `calc` + "
         "`getConstraintsJacobian`; Pinocchio pipeline "
         "= that plus our mapping and numpy solve; fbknee = the whole "

@@ -268,6 +268,10 @@ def main(argv=None) -> int:
                     help="also polish the peers' gait-2 end points with our SQP and run "
                          "our multistart (printed; the notes of RESULTS.md quote them)")
     ap.add_argument("--pin-calls", type=int, default=1000)
+    ap.add_argument("--pin-builds", nargs="*", default=["dict", "urdf"],
+                    choices=["dict", "urdf"],
+                    help="Pinocchio models to compare: built from the model dict, and/or "
+                         "loaded from fbknee.export_urdf's URDF (both by default; cheap)")
     ap.add_argument("--no-write", action="store_true", help="print only, keep RESULTS.md")
     ap.add_argument("--heel-strike", choices=["impact", "at_rest"], default="impact",
                     help="gait 2's heel-strike rows for every solver (docs/MODEL.md); "
@@ -311,7 +315,8 @@ def main(argv=None) -> int:
         except ImportError as e:
             pin_lines = [f"Pinocchio comparison skipped: {e}"]
         else:
-            pin_lines = pinocchio_biped.report(calls=a.pin_calls, log=log)
+            pin_lines = pinocchio_biped.report(calls=a.pin_calls, log=log,
+                                               builds=tuple(a.pin_builds))
         log("\n".join(pin_lines))
 
     if a.extras:
