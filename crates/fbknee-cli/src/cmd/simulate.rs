@@ -210,12 +210,12 @@ fn print_summary(out: &mut dyn Write, r: &SimulationReport, elapsed: f64) -> any
         lines.push((
             "stability".into(),
             format!(
-                "{} (spectral radius {:.4}; {} trivial; fixed point {} from the optimum's, \
+                "{} (spectral radius {:.4}; {} trivial; fixed point {:.2e} from the optimum's, \
                  residual {:.2e} after {} Newton steps)",
                 if s.stable { "stable" } else { "unstable" },
                 s.spectral_radius,
                 s.trivial,
-                format!("{:.2e}", s.distance_from_optimum),
+                s.distance_from_optimum,
                 s.residual,
                 s.newton_iterations
             ),
