@@ -6,13 +6,13 @@ use std::path::PathBuf;
 use fbknee_core::codesign::{
     codesign_threads, read_report, write_outputs, CodesignSettings, CodesignSpec,
 };
-use fbknee_core::gait::GaitKind;
 use fbknee_core::speed::parse_speeds;
 use fbknee_core::{Error, MotorPlace};
 use pyo3::prelude::*;
 
 use crate::gait::resolve_model;
 use crate::model::PyModel;
+use crate::sweep::{count, gait_kind};
 use crate::util::{run_interruptible, FloatArg, IntArg};
 
 /// Speeds as Python gives them: a string (`"1.5,2.2,2.9km/h"`, `"1.5:2.9:0.7"`, the CLI's
@@ -81,17 +81,7 @@ fn codesign<'py>(
     jobs: Option<IntArg>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let err = crate::errors::to_pyerr;
-    let g = gait.get("gait").map_err(err)?;
-    let kind = u8::try_from(g)
-        .ok()
-        .and_then(|n| GaitKind::from_number(n).ok())
-        .ok_or_else(|| {
-            err(Error::UnknownOption {
-                what: "gait".into(),
-                value: g.to_string(),
-                expected: "1, 2".into(),
-            })
-        })?;
+    let kind = gait_kind(gait.get("gait").map_err(err)?).map_err(err)?;
     let mut m = resolve_model(model.as_deref(), knee.as_deref()).map_err(err)?;
     if !m.knee.kind.is_four_bar() {
         return Err(err(Error::invalid(
@@ -116,14 +106,8 @@ fn codesign<'py>(
         .map(|w| w.get("weights").map_err(err))
         .collect::<PyResult<_>>()?;
     let count = |x: Option<IntArg>, what: &str| -> PyResult<Option<usize>> {
-        x.map(|n| {
-            let v = n.get(what).map_err(err)?;
-            usize::try_from(v)
-                .ok()
-                .filter(|&v| v >= 1)
-                .ok_or_else(|| err(Error::invalid(what, v as f64, "must be at least 1")))
-        })
-        .transpose()
+        x.map(|n| count(what, n.get(what).map_err(err)?).map_err(err))
+            .transpose()
     };
     let samples = count(samples, "samples")?;
     let jobs = count(jobs, "jobs")?

@@ -24,7 +24,7 @@ use crate::util::{run_interruptible, FloatArg, IntArg};
 const MAX_JOBS: usize = 1024;
 
 /// A count argument that must be at least 1 (InvalidParameterError otherwise).
-fn count(what: &str, n: i64) -> fbknee_core::Result<usize> {
+pub(crate) fn count(what: &str, n: i64) -> fbknee_core::Result<usize> {
     usize::try_from(n)
         .ok()
         .filter(|&n| n >= 1)
@@ -32,7 +32,7 @@ fn count(what: &str, n: i64) -> fbknee_core::Result<usize> {
 }
 
 /// A gait number as a gait kind (UnknownOptionError for anything but 1 and 2).
-fn gait_kind(n: i64) -> fbknee_core::Result<GaitKind> {
+pub(crate) fn gait_kind(n: i64) -> fbknee_core::Result<GaitKind> {
     u8::try_from(n)
         .ok()
         .and_then(|n| GaitKind::from_number(n).ok())

@@ -873,8 +873,7 @@ fn codesign_motor(
         Err(e) => return Err(Error::invalid("codesign", f64::NAN, e.to_string())),
     };
     finish(
-        spec, &prob, &x, &start_opt, weights, rules, starts_out, best_start, rejected, t0,
-        interrupt,
+        spec, &prob, &x, &start_opt, rules, starts_out, best_start, rejected, t0, interrupt,
     )
 }
 
@@ -895,7 +894,6 @@ fn finish(
     prob: &CodesignProblem,
     x: &[f64],
     start_opt: &[crate::gait::search::SearchResult],
-    weights: &[f64],
     rules: LinkageRules,
     starts: Vec<CodesignStart>,
     best_start: usize,
@@ -906,7 +904,6 @@ fn finish(
     let lengths = prob.lengths(x);
     let model = prob.model(x);
     let wn = prob.weights().to_vec();
-    let _ = weights;
     let mut speeds = Vec::new();
     let local = spec.settings.search.optimize.clone();
     for (s, v) in spec.speeds_kmh.iter().enumerate() {
