@@ -49,10 +49,18 @@ fn todays_optima_evaluate_to_the_f64_kernels_values() {
             "{kind:?} {knee}: C_W {} vs {want_c}",
             e.criterion
         );
-        assert_eq!(e.constraints.len(), want_g.len(), "{kind:?} {knee}");
-        let names = gait.constraint_names(&params).unwrap();
+        // Rows added since fc96b3f (gait 2's `ds.rear_knee_end_side`, the double support's
+        // end flexion on the heel strike's side of theta*) are not in the fixture.
+        let added = ["ds.rear_knee_end_side"];
+        let all_names = gait.constraint_names(&params).unwrap();
+        let (names, got): (Vec<_>, Vec<f64>) = all_names
+            .into_iter()
+            .zip(e.constraints.iter().copied())
+            .filter(|(n, _)| !added.contains(&n.name.as_str()))
+            .unzip();
+        assert_eq!(got.len(), want_g.len(), "{kind:?} {knee}");
         let mut worst = 0.0_f64;
-        for (i, (a, b)) in e.constraints.iter().zip(&want_g).enumerate() {
+        for (i, (a, b)) in got.iter().zip(&want_g).enumerate() {
             let err = (a - b).abs() / b.abs().max(1.0);
             worst = worst.max(err);
             assert!(

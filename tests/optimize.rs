@@ -26,7 +26,14 @@ fn run_model(
 ) -> fbknee_core::gait::optimize::OptimizeResult {
     let knee = model.knee.kind;
     let g = Gait::new(model, kind, kmh_to_mps(2.2)).unwrap();
-    let r = optimize(&g, None, &OptimizeSettings::default()).unwrap();
+    // at the samples only: a restart from a refined optimum first leaves it (the points
+    // between the samples are not in the restart's NLP), so the restart checks below are
+    // the SQP's; `refinement_holds_between_the_samples` checks the refinement
+    let unrefined = OptimizeSettings {
+        refine: false,
+        ..OptimizeSettings::default()
+    };
+    let r = optimize(&g, None, &unrefined).unwrap();
     println!(
         "gait {} {knee}: {:?} C_W = {:.3} iterations {} max violation {:.2e} d = {:.4} T = {:.4} ({:.2} s)",
         kind.number(),
@@ -40,7 +47,7 @@ fn run_model(
     );
     if converges {
         assert_eq!(r.status, Status::Converged, "{kind:?} {knee}");
-        let again = optimize_chart(&g, &r.chart, &OptimizeSettings::default()).unwrap();
+        let again = optimize_chart(&g, &r.chart, &unrefined).unwrap();
         assert_eq!(again.status, Status::Converged, "{kind:?} {knee} restarted");
         assert!(
             again.iterations <= 2 && (again.criterion - r.criterion).abs() <= 1e-6 * r.criterion,
@@ -58,7 +65,7 @@ fn run_model(
                 max_iterations: 20,
                 ..OptimizeSettings::default().sqp
             },
-            ..OptimizeSettings::default()
+            ..unrefined.clone()
         };
         let again = optimize_chart(&g, &r.chart, &settings).unwrap();
         assert!(
@@ -297,13 +304,17 @@ fn gait2_at_rest_first_keeps_the_at_rest_optimum_judged_on_the_impact_rows() {
     // a landing at rest there, so the at-rest optimum is kept, unchanged, and every number
     // of the record is the impact rows'.
     let impact = crossed_gait2_on_spec_rows();
-    let settings = OptimizeSettings::default();
+    // (at the samples only: the refinement's re-solve is a run of its own)
+    let settings = OptimizeSettings {
+        refine: false,
+        ..OptimizeSettings::default()
+    };
     assert!(settings.at_rest_first);
     let r = optimize(&impact, None, &settings).unwrap();
     assert_eq!(r.at_rest_first, Some(AtRestFirst::Certified));
     assert!(r.success && r.feasible, "{:?}", r.status);
     let rest = impact.with_heel_strike(HeelStrike::AtRest).unwrap();
-    let direct = optimize(&rest, None, &OptimizeSettings::default()).unwrap();
+    let direct = optimize(&rest, None, &settings).unwrap();
     assert_eq!(direct.at_rest_first, None);
     assert_eq!(r.chart, direct.chart);
     assert_eq!(r.iterations, direct.iterations);
@@ -497,4 +508,56 @@ fn an_interrupt_stops_every_start_with_its_best_point() {
     let full = optimize_interruptible(&g, None, &s, Some(&Interrupt::new())).unwrap();
     assert_eq!(full.status, Status::Converged);
     assert_eq!(full.chart, optimize(&g, None, &s).unwrap().chart);
+}
+
+/// The refinement between the samples (OptimizeSettings::refine, the default): where the
+/// samples-only optimum violates the grid 4 times finer, the returned optimum holds there,
+/// at a C_W within 0.5 % of the samples-only one; its record is the plain gait's (rows at
+/// the samples only), proves its physics and re-evaluates to itself.
+#[test]
+fn refinement_holds_between_the_samples() {
+    for (kind, knee) in [
+        (GaitKind::One, KneeKind::Crossed),
+        (GaitKind::One, KneeKind::Revolute),
+        (GaitKind::Two, KneeKind::Revolute),
+    ] {
+        let g = Gait::new(&Model::with_knee(knee), kind, kmh_to_mps(2.2)).unwrap();
+        let plain = OptimizeSettings {
+            refine: false,
+            ..OptimizeSettings::default()
+        };
+        let a = optimize(&g, None, &plain).unwrap();
+        assert!(
+            a.feasible && a.record.max_violation_fine > 1e-6,
+            "{kind:?} {knee}: nothing to refine"
+        );
+        assert!(a.refinement.is_none());
+        let r = optimize(&g, None, &OptimizeSettings::default()).unwrap();
+        let f = r.refinement.as_ref().expect("refined");
+        println!("{kind:?} {knee}: {f:?}");
+        assert!(
+            f.holds && r.feasible && r.physical,
+            "{kind:?} {knee}: {f:?}"
+        );
+        assert!(r.record.max_violation_fine <= 1e-6);
+        assert_eq!(f.criterion_before.to_bits(), a.criterion.to_bits());
+        assert_eq!(f.criterion_after.to_bits(), r.criterion.to_bits());
+        assert!(f.rounds >= 1 && f.points_added[0] + f.points_added[1] >= 1 && f.rows_added > 0);
+        // at most 0.5 % dearer (a re-solve from a start that had not converged may end
+        // lower: gait 2 revolute's one start, 172.9 -> 158.5)
+        assert!(
+            r.criterion <= (1.0 + 5e-3) * a.criterion,
+            "{kind:?} {knee}: {} vs {}",
+            r.criterion,
+            a.criterion
+        );
+        // the record is the plain gait's at the returned chart
+        assert_eq!(r.record.constraints.len(), a.record.constraints.len());
+        let p = fbknee_core::gait::problem::GaitProblem::new(g.clone()).unwrap();
+        let again = p.evaluate_chart(&r.chart, true).unwrap();
+        assert_eq!(again.criterion.to_bits(), r.criterion.to_bits());
+        assert_eq!(again.constraints, r.record.constraints);
+        // and the multistart's account is the original run's
+        assert_eq!(r.starts, a.starts);
+    }
 }

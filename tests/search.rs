@@ -41,8 +41,12 @@ fn check_table(r: &SearchResult) {
     assert_eq!(c.starts_run, r.starts.len());
     assert_eq!(
         c.starts_run,
-        c.starts_finished + c.starts_cut + c.starts_failed
+        c.starts_finished + c.starts_cut + c.starts_failed + c.starts_unphysical
     );
+    // every basin proves its physics (unless no start did)
+    if c.starts_finished > 0 {
+        assert!(r.basins.iter().all(|b| b.physical), "an unphysical basin");
+    }
     assert_eq!(c.distinct_optima, r.basins.len());
     let reached: usize = r.basins.iter().map(|b| b.reached).sum();
     assert_eq!(
@@ -66,9 +70,33 @@ fn check_table(r: &SearchResult) {
     // the built-in start is never cut
     assert_ne!(r.starts[0].outcome, StartOutcome::Cut);
     let best = &r.basins[0];
-    assert_eq!(best.criterion.to_bits(), r.best.criterion.to_bits());
     assert_eq!(best.best_start, r.best_start);
-    assert_eq!(best.chart, r.best.chart);
+    match best.refined_criterion {
+        // refined between the samples: the result is that refined optimum
+        Some(c) => {
+            assert_eq!(c.to_bits(), r.best.criterion.to_bits());
+            let f = r
+                .best
+                .refinement
+                .as_ref()
+                .expect("the refinement's account");
+            assert_eq!(f.criterion_before.to_bits(), best.criterion.to_bits());
+            assert_eq!(f.criterion_after.to_bits(), c.to_bits());
+        }
+        None => {
+            assert_eq!(best.criterion.to_bits(), r.best.criterion.to_bits());
+            assert_eq!(best.chart, r.best.chart);
+        }
+    }
+    // the result proves its physics, and holds between the samples when it is feasible
+    assert!(r.best.record.is_physical());
+    if r.best.feasible {
+        assert!(
+            r.best.record.max_violation_fine <= 1e-6,
+            "{:?}",
+            r.best.refinement
+        );
+    }
     assert_eq!(c.best_reached, best.reached);
     assert_eq!(c.best_reached_once, best.reached == 1);
     // no finished feasible start is below the best
@@ -78,7 +106,8 @@ fn check_table(r: &SearchResult) {
             .iter()
             .filter(|s| s.outcome == StartOutcome::Finished)
         {
-            assert!(!s.feasible || s.criterion >= r.best.criterion, "{s:?}");
+            // (against the best basin's samples-only C_W: refinement raises the result's)
+            assert!(!s.feasible || s.criterion >= best.criterion, "{s:?}");
         }
     }
     // the table prints a header and one line per basin
@@ -128,7 +157,16 @@ fn basin_table_adds_up_with_the_cut_on() {
 /// run whole as `optimize` runs it).
 fn no_worse_than_one_start(knee: KneeKind) {
     let g = gait1(knee);
-    let one = optimize(&g, None, &OptimizeSettings::default()).unwrap();
+    let refined = optimize(&g, None, &OptimizeSettings::default()).unwrap();
+    let one = optimize(
+        &g,
+        None,
+        &OptimizeSettings {
+            refine: false,
+            ..OptimizeSettings::default()
+        },
+    )
+    .unwrap();
     let r = search(&g, &small(), &[]).unwrap();
     check_table(&r);
     println!(
@@ -141,11 +179,18 @@ fn no_worse_than_one_start(knee: KneeKind) {
     assert!(r.best.feasible);
     // start 0 is the one default start, bit for bit
     assert_eq!(r.starts[0].criterion.to_bits(), one.criterion.to_bits());
+    // at the samples (the basins), and both refined between them
     assert!(
-        r.best.criterion <= one.criterion,
+        r.basins[0].criterion <= one.criterion,
         "{knee}: search {} vs one start {}",
-        r.best.criterion,
+        r.basins[0].criterion,
         one.criterion
+    );
+    assert!(
+        r.best.criterion <= refined.criterion * (1.0 + 1e-6),
+        "{knee}: refined search {} vs refined start {}",
+        r.best.criterion,
+        refined.criterion
     );
 }
 

@@ -460,7 +460,7 @@ fn the_pass_reaches_the_open_knees_lower_basins_whatever_the_threads() {
             .find(|r| r.knee == k && r.speed_kmh == v && r.round == 0)
             .unwrap()
     };
-    for (v, own_cw, shared_cw) in [(1.5, 25.3, 23.7), (2.2, 77.3, 67.4)] {
+    for (v, own_cw, shared_cw) in [(1.5, 25.36, 23.69), (2.2, 77.3, 67.37)] {
         let r = row(one, KneeKind::Open, v);
         assert!(r.feasible && r.round >= 1, "{r:?}");
         assert_eq!(r.origin, format!("from revolute {v} km/h"));
@@ -553,7 +553,7 @@ fn the_backward_pass_lifts_a_row_planted_in_a_poor_basin() {
 
 #[test]
 fn the_search_as_each_cases_own_run() {
-    // Gait 1, open knee, 3.5 km/h: one run ends at 353.59, the search at 340.89 from the
+    // Gait 1, open knee, 3.5 km/h: one run ends at 353.59, the search at 340.98 (340.89 at the samples only) from the
     // crossed knee's optimum with the flexion motor (a sibling start, docs/SEARCH.md);
     // the row names the winning start.
     let s = SweepSpec {
@@ -566,7 +566,7 @@ fn the_search_as_each_cases_own_run() {
     show(&rows);
     let r = &rows[0];
     assert!(r.feasible && r.origin.starts_with("own, search: "), "{r:?}");
-    assert!((r.criterion - 340.89).abs() < 0.05, "{}", r.criterion);
+    assert!((r.criterion - 340.98).abs() < 0.05, "{}", r.criterion);
     assert!(
         r.origin.contains("optimum of crossed / flexion"),
         "{}",

@@ -43,9 +43,14 @@ def test_gait1_converges_below_the_start(gait, result):
     start = gait.evaluate(gait.initial_guess())["criterion"]
     assert result.criterion < start
     assert result.iterations > 0 and result.evaluations > 0 and result.elapsed_s > 0
-    # one finite-difference pass at the start and at every accepted iterate, none at a
-    # rejected trial point
-    assert result.derivative_evaluations == result.iterations + 1
+    # one derivative pass at the start and at every accepted iterate, none at a rejected
+    # trial point (and so in each round of the refinement between the samples)
+    f = result.refinement
+    assert f is not None and f["holds"] and f["rounds"] >= 1
+    assert result.derivative_evaluations == result.iterations + 1 + f["iterations"] + f["rounds"]
+    assert result.physical and result.physics["physical"]
+    assert result.physics["max_position_jump"] <= 1e-9
+    assert result.physics["energy_residual_relative"] <= 1e-6
     assert "converged" in repr(result)
     # converged in the main run: no restart, one log record per pass, the last at the count
     assert result.restart_iteration is None
@@ -90,7 +95,10 @@ def test_evaluate_chart_reproduces_the_result_and_keeps_a_knee_past_the_fold(gai
 def test_starts_log_and_worst_constraints(result):
     (s,) = result.starts
     assert s["start"] == 0 and s["status"] == "converged"
-    assert s["criterion"] == pytest.approx(result.criterion, rel=1e-9)
+    # the start's own optimum, at the samples; the result is it refined between them
+    assert s["criterion"] == result.refinement["criterion_before"]
+    assert result.criterion == result.refinement["criterion_after"]
+    assert s["criterion"] == pytest.approx(result.criterion, rel=5e-3)
     assert s["iterations"] == result.iterations
     log = result.log
     assert log[0]["iteration"] == 0 and log[0]["objective"] == pytest.approx(1.0)
@@ -227,17 +235,23 @@ def test_the_default_search_reports_its_basins(searched, result):
     assert c["best_reached_once"] == (c["best_reached"] == 1)
     assert c["flexion_names"] == ["theta1(T)", "theta2(T)"] and not c["interrupted"]
     best = searched.basins[0]
-    assert best["criterion"] == searched.criterion and best["best_start"] == c["best_start"]
-    np.testing.assert_array_equal(best["chart"], searched.chart)
+    assert best["best_start"] == c["best_start"] and best["physical"]
+    # the leading basin refined between the samples is the result
+    assert best["refined_criterion"] == searched.criterion
+    assert best["criterion"] == searched.refinement["criterion_before"]
+    assert all(b["refined_criterion"] is None for b in searched.basins[1:]
+               if b["criterion"] >= searched.criterion)
     assert best["chart"].dtype == np.float64 and best["params"].shape == (16,)
     assert best["t_ds"] is None and set(best["branches"]) <= {"extended", "flexed"}
     assert sum(b["reached"] for b in searched.basins) == c["starts_finished"]
     starts = searched.search_starts
     assert starts[0]["origin"] == "built-in" and starts[0]["pool_source"] is None
-    # start 0 is the one-start run, bit for bit, and the search never ends above it
-    assert starts[0]["criterion"] == result.criterion
-    assert searched.criterion <= result.criterion
-    assert {s["outcome"] for s in starts} <= {"finished", "cut", "failed"}
+    # start 0 is the one-start run, bit for bit (at the samples), and the search never ends
+    # above it
+    assert starts[0]["criterion"] == result.refinement["criterion_before"]
+    assert best["criterion"] <= starts[0]["criterion"]
+    assert searched.criterion <= result.criterion * (1 + 1e-9)
+    assert {s["outcome"] for s in starts} <= {"finished", "cut", "failed", "unphysical"}
 
 
 def test_a_pool_of_results_and_files(tmp_path, searched):

@@ -110,6 +110,22 @@ pub fn write_summary(out: &mut dyn Write, lines: &[(String, String)]) -> anyhow:
     Ok(())
 }
 
+/// The record's physics on one line, and each failed test after it (docs/MODEL.md,
+/// "Physical answers").
+pub fn physics_text(r: &fbknee_core::gait::GaitRecord) -> String {
+    match &r.physics {
+        Some(p) => {
+            let mut t = p.summary_line(r.criterion);
+            for f in &p.failures {
+                t.push_str("\n                ");
+                t.push_str(f);
+            }
+            t
+        }
+        None => "not proven (a record without its physics: written before it existed)".into(),
+    }
+}
+
 /// One line on gait 2's heel strike as a cone of landing velocities (docs/MODEL.md).
 pub fn heel_strike_text(c: &fbknee_core::gait::HeelStrikeCone) -> String {
     let v = c.heel_velocity[0].hypot(c.heel_velocity[1]);

@@ -1526,10 +1526,13 @@ fn sweep_shares_basins_unless_told_not_to() {
     assert_eq!(rounds, [0, 0, 1]);
     let csv = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
     assert!(
-        csv.lines().next().unwrap().ends_with(",origin,round"),
+        csv.lines()
+            .next()
+            .unwrap()
+            .ends_with(",origin,round,physical,max_violation_fine"),
         "{csv}"
     );
-    assert!(csv.contains(",from revolute 1.5 km/h,1\n"), "{csv}");
+    assert!(csv.contains(",from revolute 1.5 km/h,1,true,"), "{csv}");
     // Resumed: nothing runs, nothing is written.
     let before = std::fs::read(dir.join("results.jsonl")).unwrap();
     let o = run(args(path_str(&dir), &["--resume"]));
@@ -1816,7 +1819,8 @@ fn animate_bounds_its_frames_and_builds_only_the_frame_asked_for() {
             args.extend(["--frame", k]);
         }
         let o = fbknee(&args);
-        assert_clean_error(&o, 2, &["span 1e6 s", "100000"]);
+        // refused on reading: a sample time outside the step (the record's own duration)
+        assert_clean_error(&o, 2, &["samples[", "outside the step"]);
         assert!(!out.exists());
     }
     // Sample times out of order are refused on reading.
@@ -2333,7 +2337,9 @@ fn ctrl_c_stops_an_optimisation_and_writes_its_best_point() {
         stderr(&o)
     );
     assert!(
-        stdout(&o).contains("status:         interrupted"),
+        stdout(&o)
+            .lines()
+            .any(|l| l.starts_with("status:") && l[7..].trim_start().starts_with("interrupted")),
         "{}",
         stdout(&o)
     );
@@ -2737,9 +2743,22 @@ fn optimize_searches_by_default_and_reports_its_basins() {
     assert!(!basins.is_empty());
     // the best basin is the result, and the file's parameters are its
     let best = &basins[0];
-    assert_eq!(num(&best["criterion"]), num(&v["result"]["criterion"]));
-    assert_eq!(best["params"], v["params"]);
-    assert_eq!(best["chart"], v["result"]["chart"]);
+    if best["refined_criterion"].is_null() {
+        assert_eq!(num(&best["criterion"]), num(&v["result"]["criterion"]));
+        assert_eq!(best["params"], v["params"]);
+        assert_eq!(best["chart"], v["result"]["chart"]);
+    } else {
+        // refined between the samples: the result is the refined optimum
+        assert_eq!(
+            num(&best["refined_criterion"]),
+            num(&v["result"]["criterion"])
+        );
+        assert_eq!(
+            num(&v["result"]["refinement"]["criterion_before"]),
+            num(&best["criterion"])
+        );
+        assert_eq!(v["result"]["record"]["physics"]["physical"], true);
+    }
     assert_eq!(best["best_start"], s["best_start"]);
     for b in basins {
         for key in [
@@ -2762,16 +2781,17 @@ fn optimize_searches_by_default_and_reports_its_basins() {
     assert_eq!(starts[0]["origin_text"], "built-in");
     assert!(starts.iter().all(|st| st["outcome"].is_string()));
     assert_eq!(s["interrupted"], false);
-    // the search never ends above its start 0 ...
+    // the search never ends above its start 0 (both at the samples only) ...
     let start0 = num(&starts[0]["criterion"]);
-    assert!(num(&v["result"]["criterion"]) <= start0);
-    // ... which is `--local`'s run, bit for bit
+    assert!(num(&best["criterion"]) <= start0);
+    // ... which is `--local --no-refine`'s run, bit for bit
     let local = dir.join("l.json");
     let o = fbknee(&[
         "optimize",
         "--gait",
         "1",
         "--local",
+        "--no-refine",
         "--out",
         path_str(&local),
     ]);
@@ -2816,10 +2836,20 @@ fn optimize_searches_by_default_and_reports_its_basins() {
         .collect();
     assert_eq!(from_pool.len(), 1, "{}", p["search"]["starts"]);
     assert_eq!(from_pool[0]["origin"]["pool_chart"], 1);
-    // nothing finished ends above the best
+    // nothing finished ends above its basin, and the result is the leading basin's
+    // (refined between the samples where the search refined it)
+    let basins = p["search"]["basins"].as_array().unwrap();
     if from_pool[0]["outcome"] == "finished" && from_pool[0]["feasible"] == true {
-        assert!(num(&p["result"]["criterion"]) <= num(&from_pool[0]["criterion"]));
+        let b = &basins[from_pool[0]["basin"].as_u64().unwrap() as usize];
+        assert!(num(&b["criterion"]) <= num(&from_pool[0]["criterion"]));
     }
+    let lead = &basins[0];
+    let lead_cw = if lead["refined_criterion"].is_null() {
+        num(&lead["criterion"])
+    } else {
+        num(&lead["refined_criterion"])
+    };
+    assert_eq!(num(&p["result"]["criterion"]), lead_cw);
 }
 
 #[test]

@@ -229,6 +229,16 @@ pub struct SweepRow {
     /// written before the pass read as 0).
     #[serde(default)]
     pub round: usize,
+    /// The kept point's record proves its physics (continuity at every phase boundary,
+    /// the step's energy balance; [`OptimizeResult::physical`]). Rows written before the
+    /// proof existed read as false.
+    #[serde(default)]
+    pub physical: bool,
+    /// Largest constraint value on the grid 4 times finer (between the samples; `None`
+    /// where unknown: a failed case, a row written before it was kept, or a step that
+    /// cannot be assembled on that grid).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_violation_fine: Option<f64>,
 }
 
 /// The origin of a case's own run.
@@ -272,6 +282,8 @@ impl SweepRow {
                 .then(|| "the SQP could not evaluate (or differentiate) its start point".into()),
             origin: own_origin(),
             round: 0,
+            physical: r.physical,
+            max_violation_fine: Some(rec.max_violation_fine).filter(|v| v.is_finite()),
         }
     }
 
@@ -299,6 +311,8 @@ impl SweepRow {
             error: Some(error.to_string()),
             origin: own_origin(),
             round: 0,
+            physical: false,
+            max_violation_fine: None,
         }
     }
 }
@@ -1309,7 +1323,8 @@ pub fn summary_csv(rows: &[SweepRow]) -> String {
     };
     let mut s = String::from(
         "gait,knee,speed_kmh,status,success,feasible,criterion,criterion_ds,criterion_ss,\
-         step_length,duration,duration_ds,max_violation,iterations,warm,elapsed_s,origin,round\n",
+         step_length,duration,duration_ds,max_violation,iterations,warm,elapsed_s,origin,round,\
+         physical,max_violation_fine\n",
     );
     for r in rows {
         let fields = [
@@ -1331,6 +1346,8 @@ pub fn summary_csv(rows: &[SweepRow]) -> String {
             num(r.elapsed_s),
             csv_text(&r.origin),
             r.round.to_string(),
+            r.physical.to_string(),
+            num(r.max_violation_fine.unwrap_or(f64::NAN)),
         ];
         s.push_str(&fields.join(","));
         s.push('\n');

@@ -149,7 +149,22 @@ pub fn record_dict<'py>(py: Python<'py>, r: &GaitRecord) -> PyResult<Bound<'py, 
     }
     d.set_item("params", PyArray1::from_slice(py, &r.params))?;
     d.set_item("param_names", r.param_names.clone())?;
+    d.set_item("physical", r.is_physical())?;
+    match &r.physics {
+        Some(p) => d.set_item("physics", physics_dict(py, p)?)?,
+        None => d.set_item("physics", py.None())?,
+    }
     Ok(d)
+}
+
+/// A record's physics ([`fbknee_core::gait::physics::StepPhysics`]) as a dict: the result
+/// file's `record.physics` read by Python's `json` (the same keys and numbers, one source).
+pub fn physics_dict<'py>(
+    py: Python<'py>,
+    p: &fbknee_core::gait::physics::StepPhysics,
+) -> PyResult<Bound<'py, PyAny>> {
+    let text = serde_json::to_string(p).map_err(|e| to_pyerr(json_error("physics", e)))?;
+    py.import("json")?.call_method1("loads", (text,))
 }
 
 /// A failure to write `what` as JSON, as a core error.

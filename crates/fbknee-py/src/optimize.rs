@@ -112,6 +112,7 @@ fn basin_dict<'py>(py: Python<'py>, b: &Basin) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("criterion", b.criterion)?;
     d.set_item("feasible", b.feasible)?;
+    d.set_item("physical", b.physical)?;
     d.set_item("max_violation", b.max_violation)?;
     d.set_item("status", b.status.name())?;
     d.set_item(
@@ -125,6 +126,7 @@ fn basin_dict<'py>(py: Python<'py>, b: &Basin) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("best_start", b.best_start)?;
     d.set_item("chart", PyArray1::from_slice(py, &b.chart))?;
     d.set_item("params", PyArray1::from_slice(py, &b.params))?;
+    d.set_item("refined_criterion", b.refined_criterion)?;
     Ok(d)
 }
 
@@ -143,10 +145,49 @@ impl PyOptimizeResult {
         self.inner.success
     }
 
-    /// Every constraint within the feasibility tolerance (1e-6) at the returned point.
+    /// Every constraint within the feasibility tolerance (1e-6) at the returned point, and
+    /// its physics proven (`physical`).
     #[getter]
     fn feasible(&self) -> bool {
         self.inner.feasible
+    }
+
+    /// What the refinement between the samples did (None: off, or the 4x finer grid held
+    /// already): a dict with `rounds`, `points_added` (single, double support),
+    /// `rows_added`, `iterations` (of the re-solves), `criterion_before`, `max_violation_fine_before`, `criterion_after`,
+    /// `max_violation_fine_after`, `holds` (the finer grid holds at the returned point),
+    /// `points_ss`, `points_ds` (fractions of each phase).
+    #[getter]
+    fn refinement<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let Some(f) = &self.inner.refinement else {
+            return Ok(None);
+        };
+        // the result file's `refinement`, read by Python's json: one source for both
+        let text = serde_json::to_string(f)
+            .map_err(|e| to_pyerr(crate::gait::json_error("refinement", e)))?;
+        Ok(Some(py.import("json")?.call_method1("loads", (text,))?))
+    }
+
+    /// The returned point's record proves its physics: the state continuous at every phase
+    /// boundary, the step's energy balanced (`physics`; docs/MODEL.md).
+    #[getter]
+    fn physical(&self) -> bool {
+        self.inner.physical
+    }
+
+    /// The returned point's physics as a dict (`boundaries`, `max_position_jump`,
+    /// `max_velocity_jump`, `energy_start`, `energy_end`, `work`, `positive_work`,
+    /// `impact_losses`, `energy_residual`, `closure_gap`, `energy_residual_relative`, `phases`,
+    /// `grid_factor`, `criterion_fine`, `physical`, `failures`): the result file's
+    /// `record.physics`.
+    #[getter]
+    fn physics<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        self.inner
+            .record
+            .physics
+            .as_ref()
+            .map(|p| crate::gait::physics_dict(py, p))
+            .transpose()
     }
 
     /// `C_W` at the returned point ((N m)² s / m).
@@ -292,7 +333,8 @@ impl PyOptimizeResult {
     }
 
     /// The search's certificate (None for `search=False`): a dict with `starts_run`,
-    /// `starts_finished`, `starts_cut`, `starts_failed`, `starts_skipped`,
+    /// `starts_finished`, `starts_cut`, `starts_failed`, `starts_unphysical` (ran to a
+    /// point that does not prove its physics: in no basin), `starts_skipped`,
     /// `design_screened`, `distinct_optima`, `best_reached`, `best_reached_once` (the
     /// warning: only one start reached the best), `best_start` (the index of the start
     /// this result is the run of), `interrupted`, `evaluations`, `elapsed_s` (the whole
@@ -309,6 +351,7 @@ impl PyOptimizeResult {
         d.set_item("starts_finished", c.starts_finished)?;
         d.set_item("starts_cut", c.starts_cut)?;
         d.set_item("starts_failed", c.starts_failed)?;
+        d.set_item("starts_unphysical", c.starts_unphysical)?;
         d.set_item("starts_skipped", c.starts_skipped)?;
         d.set_item("design_screened", c.design_screened)?;
         d.set_item("distinct_optima", c.distinct_optima)?;
@@ -345,7 +388,7 @@ impl PyOptimizeResult {
     /// Every start of the search, in order (None for `search=False`): dicts with `index`,
     /// `origin` (text: `"built-in"`, `"knees 0.000 ext/0.211 flex"`, `"pool 0"`, ...),
     /// `pool_source` (the file or object of a pool start, else None), `outcome`
-    /// (`"finished"`, `"cut"`, `"failed"`), `criterion`, `max_violation`, `feasible`,
+    /// (`"finished"`, `"cut"`, `"failed"`, `"unphysical"`), `criterion`, `max_violation`, `feasible`,
     /// `iterations`, `basin` (index into `basins`, or None) and `error`.
     #[getter]
     fn search_starts<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyList>>> {
@@ -451,7 +494,10 @@ enum PoolArg {
 ///   landing, else continue on the impact rows from it (see
 ///   `OptimizeResult.at_rest_first`); False: the SQP on the impact rows from the start;
 /// - `derivatives`: `"exact"` (forward-mode automatic differentiation through the model,
-///   the default) or `"fd"` (central finite differences, for comparison).
+///   the default) or `"fd"` (central finite differences, for comparison);
+/// - `refine`: where the optimum violates a row between the samples (on the 4x finer
+///   grid), add those points as rows and re-solve until that grid holds (default True;
+///   `OptimizeResult.refinement` says what was done; the CLI's `--no-refine` is False).
 ///
 /// Returns an `OptimizeResult` whatever the outcome (see its `status`). Raises the typed
 /// errors for bad input (UnknownOptionError, InvalidParameterError, DimensionError,
@@ -477,12 +523,13 @@ enum PoolArg {
         search = true,
         pool = None,
         samples = None,
-        siblings = true
+        siblings = true,
+        refine = true
     ),
     text_signature = "(gait=2, knee=None, speed_kmh=None, model=None, start=None, \
                       starts=None, max_iterations=300, verbose=False, screening=None, \
                       at_rest_first=True, derivatives='exact', search=True, pool=None, \
-                      samples=None, siblings=True)"
+                      samples=None, siblings=True, refine=True)"
 )]
 #[allow(clippy::too_many_arguments)]
 fn optimize(
@@ -502,6 +549,7 @@ fn optimize(
     pool: Option<&Bound<'_, PyAny>>,
     samples: Option<IntArg>,
     siblings: bool,
+    refine: bool,
 ) -> PyResult<PyOptimizeResult> {
     let derivatives: DerivativeMethod = derivatives.parse().map_err(to_pyerr)?;
     let gait = int_arg(&gait, "gait")?;
@@ -551,6 +599,7 @@ fn optimize(
         at_least_one("max_iterations", max_iterations).map_err(to_pyerr)?;
     settings.sqp.verbose = verbose;
     settings.at_rest_first = at_rest_first;
+    settings.refine = refine;
     settings.derivatives = derivatives;
     if let Some(t) = screening {
         settings = settings.with_screening(t).map_err(to_pyerr)?;

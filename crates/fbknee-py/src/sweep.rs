@@ -21,7 +21,7 @@ use crate::optimize::starts_count;
 use crate::util::{run_interruptible, FloatArg, IntArg};
 
 /// Most threads `jobs` may ask for (as the CLI's `--jobs`).
-const MAX_JOBS: usize = 1024;
+pub(crate) const MAX_JOBS: usize = fbknee_core::model::MAX_JOBS;
 
 /// A count argument that must be at least 1 (InvalidParameterError otherwise).
 pub(crate) fn count(what: &str, n: i64) -> fbknee_core::Result<usize> {
@@ -62,6 +62,11 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
     d.set_item("warm", r.warm)?;
     d.set_item("origin", &r.origin)?;
     d.set_item("round", r.round)?;
+    d.set_item("physical", r.physical)?;
+    d.set_item(
+        "max_violation_fine",
+        r.max_violation_fine.unwrap_or(f64::NAN),
+    )?;
     d.set_item("error", r.error.as_deref())?;
     d.set_item("params", PyArray1::from_slice(py, &r.params))?;
     Ok(d)
@@ -99,7 +104,8 @@ fn row_dict<'py>(py: Python<'py>, r: &SweepRow) -> PyResult<Bound<'py, PyDict>> 
 /// feasible, criterion, criterion_ds, criterion_ss, step_length, duration, duration_ds,
 /// max_violation, iterations, warm, origin (`"own"`, `"from 2.4 km/h"`, `"from revolute
 /// 2.2 km/h"`: the start that won), round (the sharing round that found it, 0: the
-/// case's own run), error (None, or why the case could not start) and params (a new
+/// case's own run), physical (the record proves its physics), max_violation_fine (on
+/// the 4x finer grid), error (None, or why the case could not start) and params (a new
 /// float64 array); with `journal`, the rows of the journal's earlier cases too. Raises
 /// UnknownOptionError / InvalidParameterError for bad input (unknown gait or knee, empty
 /// or repeated lists, speeds <= 0). Ctrl-C stops every

@@ -1413,7 +1413,7 @@ mod tests {
         v["model"] = serde_json::to_value(Model::default()).unwrap();
         let mismatched = dir.join("mismatched.json");
         std::fs::write(&mismatched, v.to_string()).unwrap();
-        assert!(is_input(read_result(&mismatched).unwrap_err()).contains("coordinates"));
+        assert!(is_input(read_result(&mismatched).unwrap_err()).contains("knee"));
         // Output types.
         assert!(OutputKind::from_path(Path::new("a.pdf"), false).is_err());
         assert!(OutputKind::from_path(Path::new("a.png"), false).is_err());

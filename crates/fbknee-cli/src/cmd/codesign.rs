@@ -95,7 +95,7 @@ pub struct CodesignArgs {
     #[arg(long)]
     pub quick: bool,
 
-    /// Points of the design over the length box [default: 12; --quick 4].
+    /// Points of the design over the length box [default: 12; --quick 4; at most 10000].
     #[arg(long)]
     pub design_points: Option<usize>,
 

@@ -386,6 +386,7 @@ fn write_report(
             Some(e) => format!("the step cannot be assembled on a grid 4x finer: {e}"),
         },
     ));
+    lines.push(("physics".to_string(), output::physics_text(r)));
     if let Some(c) = &r.heel_strike_cone {
         lines.push(("heel strike".to_string(), output::heel_strike_text(c)));
     }

@@ -302,7 +302,7 @@ impl std::error::Error for Interrupted {}
 
 /// Most threads `--jobs` may ask for (a pool is never larger than its work anyway, see
 /// [`fbknee_core::sweep::useful_threads`]).
-pub const MAX_JOBS: usize = 1024;
+pub const MAX_JOBS: usize = fbknee_core::model::MAX_JOBS;
 
 /// The thread count of a `--jobs` flag: 1 to [`MAX_JOBS`], by default the number of
 /// cores; anything else is an [`InputError`].

@@ -81,6 +81,13 @@ pub struct OptimizeArgs {
     #[arg(long)]
     pub no_at_rest_first: bool,
 
+    /// Impose the constraints at the samples only: without it, where the optimum violates
+    /// a row between the samples (on the 4x finer grid), those points are added as rows and
+    /// the SQP re-solved until the finer grid holds (the summary's `between samples` line;
+    /// docs/MODEL.md).
+    #[arg(long)]
+    pub no_refine: bool,
+
     /// How the SQP's derivatives are computed: `exact` (forward-mode automatic
     /// differentiation through the model) or `fd` (central finite differences, for
     /// comparison).
@@ -317,6 +324,7 @@ impl OptimizeArgs {
         settings.sqp.max_iterations = self.max_iterations;
         settings.sqp.verbose = self.verbose;
         settings.at_rest_first = !self.no_at_rest_first;
+        settings.refine = !self.no_refine;
         settings.derivatives = self.derivatives;
         let stop = super::ctrl_c();
         let (r, found) = if self.local {
@@ -501,18 +509,49 @@ fn failure_message(n: u8, knee: &str, r: &OptimizeResult, path: &std::path::Path
     }
 }
 
+/// The summary's line on the refinement between the samples (`--no-refine` turns it off).
+fn refinement_text(r: &OptimizeResult) -> String {
+    let tol = fbknee_core::gait::FEASIBILITY_TOLERANCE;
+    match &r.refinement {
+        None if r.record.max_violation_fine <= tol => {
+            "the 4x finer grid holds (no refinement needed)".to_string()
+        }
+        None => "not refined (--no-refine, or an infeasible point)".to_string(),
+        Some(f) => format!(
+            "{} in {} round{}: {} + {} points between the samples ({} rows), 4x grid \
+             {:.2e} -> {:.2e}, C_W {:.4} -> {:.4} ({:+.3}%)",
+            if f.holds {
+                "refined, the 4x finer grid holds"
+            } else {
+                "refined, the 4x finer grid still FAILS"
+            },
+            f.rounds,
+            if f.rounds == 1 { "" } else { "s" },
+            f.points_added[0],
+            f.points_added[1],
+            f.rows_added,
+            f.max_violation_fine_before,
+            f.max_violation_fine_after,
+            f.criterion_before,
+            f.criterion_after,
+            100.0 * (f.criterion_after - f.criterion_before) / f.criterion_before.abs().max(1e-300)
+        ),
+    }
+}
+
 /// How many basins the summary lists (the result file has them all).
 const SUMMARY_BASINS: usize = 5;
 
 /// The summary's line on the search: what ran and how often the best was reached.
 fn certificate_text(c: &Certificate) -> String {
     format!(
-        "{} starts ({} finished, {} cut, {} failed; {} skipped, {} design points screened), \
-         {} distinct optima; the best reached by {} start{}",
+        "{} starts ({} finished, {} cut, {} failed, {} unphysical; {} skipped, {} design \
+         points screened), {} distinct optima; the best reached by {} start{}",
         c.starts_run,
         c.starts_finished,
         c.starts_cut,
         c.starts_failed,
+        c.starts_unphysical,
         c.starts_skipped,
         c.design_screened,
         c.distinct_optima,
@@ -532,6 +571,8 @@ fn basin_rows(f: &SearchResult, k: usize) -> Vec<Vec<String>> {
             vec![
                 i.to_string(),
                 cell(Some(b.criterion), 3),
+                b.refined_criterion
+                    .map_or_else(|| "-".to_string(), |c| cell(Some(c), 3)),
                 if b.feasible { "yes" } else { "NO" }.to_string(),
                 format!("{:.2e}", b.max_violation),
                 b.status.to_string(),
@@ -611,6 +652,8 @@ fn write_summary(
                 ),
             },
         ),
+        ("physics".to_string(), crate::output::physics_text(rec)),
+        ("between samples".to_string(), refinement_text(r)),
         ("time".to_string(), {
             let t = &r.time;
             let whole = match found {
@@ -694,6 +737,7 @@ fn write_summary(
             &[
                 "#",
                 "C_W",
+                "refined",
                 "feasible",
                 "max violation",
                 "status",
@@ -808,6 +852,7 @@ mod tests {
             knee: None,
             heel_strike: None,
             no_at_rest_first: false,
+            no_refine: false,
             derivatives: fbknee_core::gait::problem::DerivativeMethod::Exact,
             model: ModelFlag { model: None },
             speed: None,

@@ -501,6 +501,40 @@ impl Report<'_> {
             let _ = writeln!(s, "| {v} | {} |", cells.join(" | "));
         }
 
+        // Every row's proof of its physics and its check between the samples.
+        let rows: Vec<&SweepRow> = self.results.runs.iter().map(|r| &r.row).collect();
+        let physical = rows.iter().filter(|r| r.physical).count();
+        let fine = rows
+            .iter()
+            .filter(|r| r.max_violation_fine.is_some_and(|v| v <= 1e-6))
+            .count();
+        let _ = writeln!(s, "\n## Physics of every row\n");
+        let _ = writeln!(
+            s,
+            "{physical} of {} rows prove their physics (the state continuous at every phase \
+             boundary, the step's energy balanced: docs/MODEL.md, \"Physical answers\"); {fine} \
+             hold their constraints on the grid 4 times finer than the samples (to 1e-6). An \
+             unphysical row is not feasible: it counts among the failed cases below and no \
+             claim rests on it.",
+            rows.len()
+        );
+        for rr in self
+            .results
+            .runs
+            .iter()
+            .filter(|r| !r.row.physical && r.row.error.is_none())
+        {
+            let r = &rr.row;
+            let _ = writeln!(
+                s,
+                "- not physical: {}: gait {} {} {} km/h (C_W {})",
+                rr.run,
+                r.gait.number(),
+                r.knee,
+                r.speed_kmh,
+                fmt_cw(Some(r.criterion))
+            );
+        }
         let _ = writeln!(s, "\n## Failed cases\n");
         let failed = self.results.failed();
         if failed.is_empty() {

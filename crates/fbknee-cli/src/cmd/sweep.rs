@@ -138,6 +138,10 @@ pub struct SweepArgs {
     #[arg(long)]
     pub no_at_rest_first: bool,
 
+    /// Impose the constraints at the samples only (as `optimize --no-refine`).
+    #[arg(long)]
+    pub no_refine: bool,
+
     /// How the SQP's derivatives are computed: `exact` (forward-mode automatic
     /// differentiation through the model) or `fd` (central finite differences, for
     /// comparison).
@@ -196,6 +200,7 @@ impl SweepArgs {
         };
         settings.sqp.max_iterations = self.max_iterations;
         settings.at_rest_first = !self.no_at_rest_first;
+        settings.refine = !self.no_refine;
         settings.derivatives = self.derivatives;
         let spec = SweepSpec {
             gaits: self.gait.clone(),

@@ -131,9 +131,20 @@ impl CodesignSettings {
         if self.probe_iterations == 0 {
             return Err(Error::invalid("probe_iterations", 0.0, "at least 1"));
         }
+        if self.design_points > MAX_DESIGN_POINTS {
+            return Err(Error::invalid(
+                "design_points",
+                self.design_points as f64,
+                format!("at most {MAX_DESIGN_POINTS} (each is a linkage evaluated at every speed)"),
+            ));
+        }
         Ok(())
     }
 }
+
+/// Most design points of a co-design's length box (and of the search's screened design,
+/// [`crate::gait::search::MAX_DESIGN_POINTS`]).
+pub const MAX_DESIGN_POINTS: usize = crate::gait::search::MAX_DESIGN_POINTS;
 
 /// What to co-design.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -912,13 +923,24 @@ fn finish(
         let p = prob.templates()[s].for_model(&model)?;
         let mut e = p.evaluate_chart(&z, true)?;
         let mut chart = z.clone();
-        // A local polish at the winner's linkage (it only ever replaces a worse point).
+        // A local polish at the winner's linkage, refined between the samples (it only
+        // ever replaces a worse point: infeasible, unphysical, failing the finer grid or
+        // dearer).
         if let Ok(r) = optimize_chart_interruptible(&g, &z, &local, interrupt) {
-            let feas_e = e
-                .record
-                .as_ref()
-                .is_some_and(|r| r.max_violation <= FEASIBILITY_TOLERANCE);
-            if r.feasible && (!feas_e || r.criterion < e.criterion) {
+            let tol = FEASIBILITY_TOLERANCE;
+            let grade = |feasible: bool, fine: f64| match (feasible, fine <= tol) {
+                (true, true) => 2,
+                (true, false) => 1,
+                _ => 0,
+            };
+            let ge = e.record.as_ref().map_or(0, |r| {
+                grade(
+                    r.max_violation <= tol && r.is_physical(),
+                    r.max_violation_fine,
+                )
+            });
+            let gr = grade(r.feasible, r.record.max_violation_fine);
+            if gr > ge || (gr == ge && gr > 0 && r.criterion < e.criterion) {
                 chart = r.chart.clone();
                 e = p.evaluate_chart(&chart, true)?;
             }
@@ -956,7 +978,7 @@ fn finish(
     let start_criterion = speeds.iter().map(|s| s.weight * s.start_criterion).sum();
     let feasible = speeds
         .iter()
-        .all(|s| s.max_violation <= FEASIBILITY_TOLERANCE)
+        .all(|s| s.max_violation <= FEASIBILITY_TOLERANCE && s.record.is_physical())
         && linkage.ok();
     Ok(CodesignResult {
         motor: model.knee.motor,

@@ -10,7 +10,7 @@
 //! kinematics (flexions: the smaller non-negative one, SPEC §9).
 
 use super::spline::{simpson_weights, CubicSpline};
-use super::{relabel, ss_coords, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecord};
+use super::{relabel, ss_coords, At, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecord};
 use crate::dynamics::chain::Trig;
 use crate::dynamics::{Biped, Contact, State};
 use crate::error::{Error, Result};
@@ -92,10 +92,10 @@ pub(crate) fn single_support_phase<T: Real>(
     let weight = b.total_mass() * c(m.gravity);
     let mu = c(m.run.friction);
     let clearance = c(m.run.clearance);
+    let edge = gait.clearance_edge();
     let mut integral = T::zero();
     let mut last = None;
-    for (k, wk) in w.iter().enumerate() {
-        let t = t0 + dur * c(k as f64) / c(n as f64);
+    let point = |t: T| -> [[T; 6]; 3] {
         let z = T::zero();
         let (mut q, mut qd, mut qdd) = ([z; 6], [z; 6], [z; 6]);
         let basis = splines[0].basis(t);
@@ -105,48 +105,59 @@ pub(crate) fn single_support_phase<T: Real>(
             qd[i] = e[1];
             qdd[i] = e[2];
         }
+        [q, qd, qdd]
+    };
+    // The samples (quadrature, record), then the points between them that the gait's
+    // refinement adds ([`super::Refinement`]): the same rows, no quadrature weight.
+    let extra = &gait.settings().between_ss;
+    let points = (0..=n)
+        .map(|k| (At::Sample(k), t0 + dur * c(k as f64) / c(n as f64)))
+        .chain(
+            extra
+                .iter()
+                .map(|&u| (At::Between(u * n as f64), t0 + dur * c(u))),
+        );
+    for (at, t) in points {
+        let [q, qd, qdd] = point(t);
         let s = b.complete_single_support(&q, &qd, &qdd)?;
         let fr = b.inverse_dynamics_single_support(&s.x, &s.xd, &s.xdd, &mut ctx.data)?;
         let speeds = ctx.joint_speeds(&s.xd);
-        let mut sq = T::zero();
-        for g in &fr.torques {
-            sq += *g * *g;
-        }
-        integral += *wk * sq;
-        ctx.weights.push(*wk);
-        ctx.torques.extend_from_slice(&fr.torques);
         let [fx, fy, mc] = fr.reaction;
         let sink = &mut ctx.sink;
         sink.push((fx - mu * fy) / weight, "ss", t, || {
-            format!("ss.friction+[{k}]")
+            format!("ss.friction+[{at}]")
         });
         sink.push((-fx - mu * fy) / weight, "ss", t, || {
-            format!("ss.friction-[{k}]")
+            format!("ss.friction-[{at}]")
         });
         // CoP inside the foot, multiplied by fy (>= 0 by the friction pair).
         sink.push(
             (mc - c(f.length - f.heel_to_ankle) * fy) / (weight * c(f.length)),
             "ss",
             t,
-            || format!("ss.zmp_toe[{k}]"),
+            || format!("ss.zmp_toe[{at}]"),
         );
         sink.push(
             (c(-f.heel_to_ankle) * fy - mc) / (weight * c(f.length)),
             "ss",
             t,
-            || format!("ss.zmp_heel[{k}]"),
+            || format!("ss.zmp_heel[{at}]"),
         );
-        if k > 0 && k < n {
+        if at.interior(n) {
+            // the clearance over [edge, 1 - edge] of the phase, the ground outside it
+            let u = at.position() / n as f64;
+            let inside = u >= edge * (1.0 - 1e-12) && u <= 1.0 - edge * (1.0 - 1e-12);
+            let height = if inside { clearance } else { T::zero() };
             let lp = b.leg_points(1);
             let (hy, ty) = (lp.heel.position(&s.x).y, lp.toe.position(&s.x).y);
-            sink.push(clearance - hy, "ss", t, || {
-                format!("ss.clearance_heel2[{k}]")
-            });
-            sink.push(clearance - ty, "ss", t, || {
-                format!("ss.clearance_toe2[{k}]")
-            });
+            sink.push(height - hy, "ss", t, || format!("ss.clearance_heel2[{at}]"));
+            sink.push(height - ty, "ss", t, || format!("ss.clearance_toe2[{at}]"));
         }
-        ctx.joint_constraints("ss", t, k, &s.x, &fr.torques, &speeds)?;
+        ctx.joint_constraints("ss", t, at, &s.x, &fr.torques, &speeds)?;
+        let At::Sample(k) = at else {
+            continue;
+        };
+        integral += ctx.quadrature(w[k], &fr.torques);
         ctx.record(
             t,
             "ss",
@@ -354,11 +365,24 @@ pub(crate) fn evaluate_kernel<T: Real>(
 }
 
 /// Evaluates a gait-1 configuration (`params`: its public parameters, for the record).
+/// The record carries the check on the finer grid and the step's physics
+/// ([`super::physics`]).
 pub fn evaluate_config(
     gait: &Gait,
     cfg: &Gait1Config,
     params: Vec<f64>,
     record: bool,
+) -> Result<GaitEvaluation> {
+    evaluate_config_checked(gait, cfg, params, record, true)
+}
+
+/// [`evaluate_config`], the record's finer-grid check and physics only when `check`.
+fn evaluate_config_checked(
+    gait: &Gait,
+    cfg: &Gait1Config,
+    params: Vec<f64>,
+    record: bool,
+    check: bool,
 ) -> Result<GaitEvaluation> {
     let b = gait.biped();
     let d = cfg.d;
@@ -369,9 +393,8 @@ pub fn evaluate_config(
     let residuals = ctx.residuals(d);
     let record = if record {
         let max_violation = super::max_value(&constraints);
-        let (max_violation_fine, fine_grid_error) =
-            super::fine_grid(evaluate_config(&gait.refined(4)?, cfg, Vec::new(), false));
-        Some(GaitRecord {
+
+        let mut r = GaitRecord {
             gait: 1,
             knee: b.knee().kind().to_string(),
             speed: gait.settings().speed,
@@ -395,10 +418,17 @@ pub fn evaluate_config(
             constraints: constraints.clone(),
             constraint_info: ctx.sink.info.take().unwrap_or_default(),
             max_violation,
-            max_violation_fine,
-            fine_grid_error,
+            max_violation_fine: f64::NAN,
+            fine_grid_error: None,
             heel_strike_cone: None,
-        })
+            physics: None,
+        };
+        if check {
+            super::check_record(gait, &mut r, |g| {
+                evaluate_config_checked(g, cfg, Vec::new(), true, false)
+            })?;
+        }
+        Some(r)
     } else {
         None
     };

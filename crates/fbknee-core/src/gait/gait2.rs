@@ -13,7 +13,7 @@
 use super::gait1::{flat_impulse_constraints, flat_impulse_rows, single_support_phase};
 use super::spline::{simpson_weights, CubicSpline};
 use super::{
-    ds_coords, relabel, ss_coords, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecord,
+    ds_coords, relabel, ss_coords, At, Ctx, Gait, GaitEvaluation, GaitImpact, GaitRecord,
     HeelStrikeCone,
 };
 use crate::dynamics::chain::Trig;
@@ -126,8 +126,17 @@ fn double_support_phase<T: Real>(
     let weight = b.total_mass() * c(m.gravity);
     let mu = c(m.run.friction);
     let mut integral = T::zero();
-    for (k, wk) in w.iter().enumerate() {
-        let t = dur * c(k as f64) / c(n as f64);
+    // The samples (quadrature, record), then the points between them that the gait's
+    // refinement adds ([`super::Refinement`]): the same rows, no quadrature weight.
+    let extra = &gait.settings().between_ds;
+    let points = (0..=n)
+        .map(|k| (At::Sample(k), dur * c(k as f64) / c(n as f64)))
+        .chain(
+            extra
+                .iter()
+                .map(|&u| (At::Between(u * n as f64), dur * c(u))),
+        );
+    for (at, t) in points {
         let z = T::zero();
         let (mut q, mut qd, mut qdd) = ([z; 5], [z; 5], [z; 5]);
         let basis = splines[0].basis(t);
@@ -141,35 +150,28 @@ fn double_support_phase<T: Real>(
         let r2x = rx[0] + rx[1] * t + rx[2] * t * t;
         let fr = b.inverse_dynamics_double_support(&s.x, &s.xd, &s.xdd, r2x, &mut ctx.data)?;
         let speeds = ctx.joint_speeds(&s.xd);
-        let mut sq = T::zero();
-        for g in &fr.torques {
-            sq += *g * *g;
-        }
-        integral += *wk * sq;
-        ctx.weights.push(*wk);
-        ctx.torques.extend_from_slice(&fr.torques);
         let lay = *b.layout();
         let toe1 = b.leg_points(0).toe.position(&s.x).y;
         let heel2 = b.leg_points(1).heel.position(&s.x).y;
         let sink = &mut ctx.sink;
         for (tag, r) in [("heel1", fr.front_heel), ("toe2", fr.rear_toe)] {
             sink.push((r[0] - mu * r[1]) / weight, "ds", t, || {
-                format!("ds.friction_{tag}+[{k}]")
+                format!("ds.friction_{tag}+[{at}]")
             });
             sink.push((-r[0] - mu * r[1]) / weight, "ds", t, || {
-                format!("ds.friction_{tag}-[{k}]")
+                format!("ds.friction_{tag}-[{at}]")
             });
         }
-        if k < n {
-            sink.push(-toe1, "ds", t, || format!("ds.toe1_above_ground[{k}]"));
+        if !at.is_last(n) {
+            sink.push(-toe1, "ds", t, || format!("ds.toe1_above_ground[{at}]"));
             sink.push(-s.x[lay.legs[0].foot], "ds", t, || {
-                format!("ds.foot1_angle_nonneg[{k}]")
+                format!("ds.foot1_angle_nonneg[{at}]")
             });
         }
-        if k > 0 {
-            sink.push(-heel2, "ds", t, || format!("ds.heel2_above_ground[{k}]"));
+        if !at.is_first() {
+            sink.push(-heel2, "ds", t, || format!("ds.heel2_above_ground[{at}]"));
             sink.push(s.x[lay.legs[1].foot], "ds", t, || {
-                format!("ds.foot2_angle_nonpos[{k}]")
+                format!("ds.foot2_angle_nonpos[{at}]")
             });
         }
         // The rear knee stays on its side of the fold (maximum reach) with a margin.
@@ -183,9 +185,13 @@ fn double_support_phase<T: Real>(
         };
         ctx.sink
             .push(c(side) * (ts - th2) + c(FOLD_MARGIN), "ds", t, || {
-                format!("ds.rear_knee_fold[{k}]")
+                format!("ds.rear_knee_fold[{at}]")
             });
-        ctx.joint_constraints("ds", t, k, &s.x, &fr.torques, &speeds)?;
+        ctx.joint_constraints("ds", t, at, &s.x, &fr.torques, &speeds)?;
+        let At::Sample(k) = at else {
+            continue;
+        };
+        integral += ctx.quadrature(w[k], &fr.torques);
         let reaction = [
             fr.front_heel[0],
             fr.front_heel[1],
@@ -216,8 +222,16 @@ pub struct Gait2Config<T: Real = f64> {
     pub mid: [T; 6],
     /// Single-support end velocities.
     pub ss_vn: [T; 6],
-    /// The rear leg's flexion branch in double support (`None`: the side its knee starts on).
+    /// The rear leg's flexion branch in double support (`None`: the side its knee starts
+    /// on). It must be the side of the rear knee at the heel strike (the state that starts
+    /// the double support): [`GaitProblem`](super::problem::GaitProblem)'s chart takes it
+    /// from there, never from the double support's end.
     pub branch: Option<FlexionBranch>,
+    /// The chart's rear-knee flexion at the end of double support (`None`: from the
+    /// public parameters). It must lie on `branch`'s side of the fold: the row
+    /// `ds.rear_knee_end_side` says so (on the other side the chart's value would name the
+    /// mirror pose of the one the branch assembles).
+    pub theta_rear: Option<T>,
 }
 
 fn arr<const N: usize>(s: &[f64]) -> [f64; N] {
@@ -243,6 +257,7 @@ impl Gait2Config {
             mid: arr(&p[13..19]),
             ss_vn: arr(&p[24..30]),
             branch: None,
+            theta_rear: None,
         })
     }
 
@@ -393,6 +408,26 @@ fn step<T: Real>(gait: &Gait, cfg: &Gait2Config<T>, ctx: &mut Ctx<T>) -> Result<
     ];
     let ds_vn = &cfg.ds_vn;
     let pre_toe = b.complete_double_support(&ds_end, ds_vn, &[T::zero(); 5], d, branch)?;
+    // The rear knee's end flexion on the side of its branch (the side it started on at the
+    // heel strike): a chart value on the other side would name the mirror pose.
+    {
+        let l2 = b.layout().legs[1];
+        let theta_rear = cfg
+            .theta_rear
+            .unwrap_or(pre_toe.x[l2.thigh] - pre_toe.x[l2.shin]);
+        let side = if branch == FlexionBranch::Extended {
+            -1.0
+        } else {
+            1.0
+        };
+        let ts = b.leg().theta_star();
+        ctx.sink.push(
+            k(side) * (ts - theta_rear) + k(FOLD_MARGIN),
+            "ds",
+            t_ds,
+            || "ds.rear_knee_end_side".into(),
+        );
+    }
     let integral_ds = double_support_phase(
         ctx, t_ds, d, branch, &ds_start, &ds_v0, &ds_end, ds_vn, cfg.rx,
     )?;
@@ -490,11 +525,24 @@ pub(crate) fn evaluate_kernel<T: Real>(
 }
 
 /// Evaluates a gait-2 configuration (`params`: its public parameters, for the record).
+/// The record carries the check on the finer grid and the step's physics
+/// ([`super::physics`]).
 pub fn evaluate_config(
     gait: &Gait,
     cfg: &Gait2Config,
     params: Vec<f64>,
     record: bool,
+) -> Result<GaitEvaluation> {
+    evaluate_config_checked(gait, cfg, params, record, true)
+}
+
+/// [`evaluate_config`], the record's finer-grid check and physics only when `check`.
+fn evaluate_config_checked(
+    gait: &Gait,
+    cfg: &Gait2Config,
+    params: Vec<f64>,
+    record: bool,
+    check: bool,
 ) -> Result<GaitEvaluation> {
     let b = gait.biped();
     let (t_ds, d) = (cfg.t_ds, cfg.d);
@@ -516,12 +564,11 @@ pub fn evaluate_config(
     let residuals = ctx.residuals(d);
     let record = if record {
         let max_violation = super::max_value(&constraints);
-        let (max_violation_fine, fine_grid_error) =
-            super::fine_grid(evaluate_config(&gait.refined(4)?, cfg, Vec::new(), false));
+
         // (the same KKT matrix as the impact above, so it solves wherever that did; a
         // record without a cone rather than a failed evaluation otherwise)
         let heel_strike_cone = heel_strike_cone(b, &pre_heel, &mut ctx.data).ok();
-        Some(GaitRecord {
+        let mut r = GaitRecord {
             gait: 2,
             knee: b.knee().kind().to_string(),
             speed: gait.settings().speed,
@@ -554,10 +601,17 @@ pub fn evaluate_config(
             constraints: constraints.clone(),
             constraint_info: ctx.sink.info.take().unwrap_or_default(),
             max_violation,
-            max_violation_fine,
-            fine_grid_error,
+            max_violation_fine: f64::NAN,
+            fine_grid_error: None,
             heel_strike_cone,
-        })
+            physics: None,
+        };
+        if check {
+            super::check_record(gait, &mut r, |g| {
+                evaluate_config_checked(g, cfg, Vec::new(), true, false)
+            })?;
+        }
+        Some(r)
     } else {
         None
     };
@@ -580,7 +634,10 @@ pub fn evaluate_config(
 /// other solution, the foot turned by about -2.4 rad, made `C_W` jump by eight orders of
 /// magnitude across `q_foot2 = 0`, a cliff that stalled the SQP on the gait-2 optima
 /// whose rear foot stays flat). Returns `[q_foot2, q_shin1, q_thigh1, q_trunk]` (the
-/// public double-support end parameters).
+/// public double-support end parameters). The rear leg's length, so the pose, depends on
+/// `theta_rear` only, not on its side of the fold: the branch the double support is
+/// assembled on is the heel strike's ([`Gait2Config::branch`]), and the row
+/// `ds.rear_knee_end_side` keeps `theta_rear` on that side.
 pub fn ds_end_from_chart<T: Real>(
     b: &Biped<T>,
     q_shin1: T,
@@ -588,20 +645,7 @@ pub fn ds_end_from_chart<T: Real>(
     q_trunk: T,
     theta_rear: T,
     step: T,
-    branch: FlexionBranch,
 ) -> Result<[T; 4]> {
-    let (ts, _) = b.leg().max_reach();
-    let on_side = match branch {
-        FlexionBranch::Extended => theta_rear.re() <= ts,
-        _ => theta_rear.re() >= ts,
-    };
-    if !on_side {
-        return Err(Error::invalid(
-            "theta_rear",
-            theta_rear.re(),
-            format!("is on the other side of the fold ({ts} rad) than the {branch:?} branch"),
-        ));
-    }
     let f = &b.model().foot;
     let leg = b.leg();
     let (w1, _, _) = leg.hip_to_ankle(theta1)?;

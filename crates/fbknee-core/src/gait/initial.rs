@@ -143,7 +143,7 @@ fn heuristic(gait: &Gait) -> Result<Vec<f64>> {
                 crate::kinematics::leg::FlexionBranch::SmallestNonNegative,
             )?;
             let theta_rear = b.flexions(&x0)[1] + 0.1;
-            let ds = ds_end_from_chart(gait.biped(), qs1, qt1 - qs1, 0.0, theta_rear, d, branch)?;
+            let ds = ds_end_from_chart(gait.biped(), qs1, qt1 - qs1, 0.0, theta_rear, d)?;
             // ds = [q_foot2, q_shin1, q_thigh1, q_trunk]
             let x_ds = b
                 .complete_double_support(

@@ -12,6 +12,7 @@ pub mod gait2;
 pub mod initial;
 pub mod optimize;
 pub mod paper;
+pub mod physics;
 pub mod problem;
 pub mod search;
 pub mod siblings;
@@ -222,6 +223,11 @@ pub struct GaitRecord {
     /// `None` for gait 1, or if its impact system could not be solved).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub heel_strike_cone: Option<HeelStrikeCone>,
+    /// What the record proves of its physics: continuity at every phase boundary and the
+    /// step's energy balance ([`physics::StepPhysics`]). `None` only in files written before
+    /// it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physics: Option<physics::StepPhysics>,
 }
 
 impl GaitRecord {
@@ -272,6 +278,66 @@ pub struct GaitSettings {
     pub samples_ss: usize,
     /// Intervals per double-support phase (even).
     pub samples_ds: usize,
+    /// Points between the single-support samples (fractions of the phase in (0, 1)) where
+    /// the per-sample constraint rows are imposed too: added by the refinement between
+    /// the samples ([`optimize::Refinement`]); none by default.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub between_ss: Vec<f64>,
+    /// The same for the double support (gait 2).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub between_ds: Vec<f64>,
+    /// The swing foot keeps the model's clearance over the single support's fraction
+    /// `[edge, 1 - edge]` and the ground (clearance 0) before and after it (`None`: `edge`
+    /// is one interval, `1 / samples_ss`, SPEC §10's interior samples). A finer grid
+    /// ([`Gait::refined`]) keeps its gait's edge: the clearance is a margin of the step's
+    /// interior, the ground is never to be crossed (docs/MODEL.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clearance_edge: Option<f64>,
+}
+
+/// Where a per-sample constraint row applies: at sample `k`, or between samples (the
+/// position in sample units, e.g. `12.25`), as its name shows (`ss.friction+[12]`,
+/// `ss.friction+[12.250]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum At {
+    /// Sample `k`.
+    Sample(usize),
+    /// Between samples, at this position in sample units.
+    Between(f64),
+}
+
+impl At {
+    /// Neither the phase's first nor its last sample.
+    pub fn interior(self, n: usize) -> bool {
+        !self.is_first() && !self.is_last(n)
+    }
+
+    /// The phase's first sample.
+    pub fn is_first(self) -> bool {
+        self == At::Sample(0)
+    }
+
+    /// The phase's last sample (of `n` intervals).
+    pub fn is_last(self, n: usize) -> bool {
+        self == At::Sample(n)
+    }
+
+    /// The position in sample units.
+    pub fn position(self) -> f64 {
+        match self {
+            At::Sample(k) => k as f64,
+            At::Between(x) => x,
+        }
+    }
+}
+
+impl std::fmt::Display for At {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            At::Sample(k) => write!(f, "{k}"),
+            At::Between(x) => write!(f, "{x:.3}"),
+        }
+    }
 }
 
 /// A gait problem: model, kind, speed. Evaluate parameter vectors with [`Gait::evaluate`].
@@ -348,6 +414,9 @@ impl Gait {
                 speed,
                 samples_ss: model.run.samples_single_support,
                 samples_ds: model.run.samples_double_support,
+                between_ss: Vec::new(),
+                between_ds: Vec::new(),
+                clearance_edge: None,
             },
         })
     }
@@ -385,7 +454,37 @@ impl Gait {
             .with_samples(self.settings.samples_ss, self.settings.samples_ds)
     }
 
-    /// The same gait on a grid `factor` times finer.
+    /// The same gait with the per-sample constraint rows imposed at these points between
+    /// the samples too (fractions of the single and double support in (0, 1), sorted and
+    /// without repeats; at most [`MAX_SAMPLES`] each).
+    pub fn with_points_between(mut self, ss: &[f64], ds: &[f64]) -> Result<Self> {
+        let clean = |v: &[f64], what: &str| -> Result<Vec<f64>> {
+            if v.len() > MAX_SAMPLES {
+                return Err(Error::invalid(
+                    what,
+                    v.len() as f64,
+                    format!("at most {MAX_SAMPLES} points"),
+                ));
+            }
+            if let Some(&u) = v.iter().find(|u| !(**u > 0.0 && **u < 1.0)) {
+                return Err(Error::invalid(
+                    what,
+                    u,
+                    "a point between the samples is in (0, 1)",
+                ));
+            }
+            let mut w = v.to_vec();
+            w.sort_by(f64::total_cmp);
+            w.dedup();
+            Ok(w)
+        };
+        self.settings.between_ss = clean(ss, "between_ss")?;
+        self.settings.between_ds = clean(ds, "between_ds")?;
+        Ok(self)
+    }
+
+    /// The same gait on a grid `factor` times finer (no points between the samples: the
+    /// finer grid is the check of the samples' rows).
     pub fn refined(&self, factor: usize) -> Result<Gait> {
         let (ss, ds) = (
             self.settings.samples_ss.saturating_mul(factor),
@@ -401,7 +500,18 @@ impl Gait {
         let mut g = self.clone();
         g.settings.samples_ss = ss;
         g.settings.samples_ds = ds;
+        g.settings.between_ss.clear();
+        g.settings.between_ds.clear();
+        g.settings.clearance_edge = Some(self.clearance_edge());
         Ok(g)
+    }
+
+    /// The fraction of the single support at each end where the swing foot need only stay
+    /// above the ground, not at the model's clearance ([`GaitSettings::clearance_edge`]).
+    pub fn clearance_edge(&self) -> f64 {
+        self.settings
+            .clearance_edge
+            .unwrap_or(1.0 / self.settings.samples_ss as f64)
     }
 
     /// The settings.
@@ -473,6 +583,18 @@ impl<'a, T: Real> Ctx<'a, T> {
         }
     }
 
+    /// A sample's share of `∫ Σ Γ² dt` (its quadrature weight `w` times `Σ Γ²`), with its
+    /// weight and torques kept for the residuals.
+    pub fn quadrature(&mut self, w: T, torques: &[T; 6]) -> T {
+        let mut sq = T::zero();
+        for g in torques {
+            sq += *g * *g;
+        }
+        self.weights.push(w);
+        self.torques.extend_from_slice(torques);
+        w * sq
+    }
+
     /// The least-squares residuals `sqrt(w_k / d) Gamma` of the samples so far.
     pub fn residuals(&self, d: T) -> Vec<T> {
         let mut r = Vec::with_capacity(self.torques.len());
@@ -504,7 +626,7 @@ impl<'a, T: Real> Ctx<'a, T> {
         &mut self,
         phase: &'static str,
         t: T,
-        k: usize,
+        k: At,
         x: &[T],
         torques: &[T; 6],
         speeds: &[T; 6],
@@ -606,12 +728,59 @@ pub(crate) fn max_value(v: &[f64]) -> f64 {
 }
 
 /// The record's check between the samples: the largest constraint value of `gait`'s
-/// configuration on a grid four times finer, or `+inf` and the reason when it cannot be
-/// assembled there.
-pub(crate) fn fine_grid(fine: Result<GaitEvaluation>) -> (f64, Option<String>) {
+/// configuration on a grid [`physics::CHECK_FACTOR`] times finer (evaluated with its
+/// record, no check of its own), or `+inf` and the reason when it cannot be assembled
+/// there; and that finer record, for the energy balance.
+pub(crate) fn fine_grid(fine: Result<GaitEvaluation>) -> (f64, Option<String>, Option<GaitRecord>) {
     match fine {
-        Ok(f) => (max_value(&f.constraints), None),
-        Err(e) => (f64::INFINITY, Some(e.to_string())),
+        Ok(f) => (max_value(&f.constraints), None, f.record),
+        Err(e) => (f64::INFINITY, Some(e.to_string()), None),
+    }
+}
+
+/// Completes a record with its checks (when `check`): the largest constraint value on the
+/// grid [`physics::CHECK_FACTOR`] times finer (`max_violation_fine`, or `+inf` and the
+/// reason where the step cannot be assembled there) and its physics. `eval` evaluates the
+/// record's configuration, with its record and without checks, on a given gait.
+pub(crate) fn check_record(
+    gait: &Gait,
+    r: &mut GaitRecord,
+    eval: impl Fn(&Gait) -> Result<GaitEvaluation>,
+) -> Result<()> {
+    let (max_violation_fine, fine_grid_error, fine) =
+        fine_grid(eval(&gait.refined(physics::CHECK_FACTOR)?));
+    r.max_violation_fine = max_violation_fine;
+    r.fine_grid_error = fine_grid_error;
+    r.physics = Some(step_physics(gait.biped(), r, fine.as_ref(), || {
+        let g = gait.refined(physics::ENERGY_REFINE_FACTOR).ok()?;
+        eval(&g).ok()?.record
+    }));
+    Ok(())
+}
+
+/// The physics of `record` ([`physics::StepPhysics::of`]) with its work on `fine` (the
+/// [`physics::CHECK_FACTOR`] grid's record), integrated again on `finer()` (the
+/// [`physics::ENERGY_REFINE_FACTOR`] grid's) where only the balance fails.
+pub(crate) fn step_physics(
+    b: &Biped,
+    record: &GaitRecord,
+    fine: Option<&GaitRecord>,
+    finer: impl FnOnce() -> Option<GaitRecord>,
+) -> physics::StepPhysics {
+    let p = physics::StepPhysics::of(b, record, fine.map(|f| (f, physics::CHECK_FACTOR)));
+    if fine.is_some() && p.only_energy_fails() {
+        if let Some(f) = finer() {
+            return physics::StepPhysics::of(b, record, Some((&f, physics::ENERGY_REFINE_FACTOR)));
+        }
+    }
+    p
+}
+
+impl GaitRecord {
+    /// Whether the record proves its physics ([`physics::StepPhysics::physical`]; a record
+    /// without the proof, from an old file, does not).
+    pub fn is_physical(&self) -> bool {
+        self.physics.as_ref().is_some_and(|p| p.physical)
     }
 }
 

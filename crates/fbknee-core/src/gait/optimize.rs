@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::problem::{DerivativeMethod, GaitProblem};
-use super::{initial::initial_guess, Gait, GaitKind, GaitRecord};
+use super::{initial::initial_guess, Gait, GaitEvaluation, GaitKind, GaitRecord};
 use crate::interrupt::Interrupt;
 use crate::model::HeelStrike;
 use nalgebra::DMatrix;
@@ -62,6 +62,46 @@ pub struct OptimizeSettings {
     /// used finite differences) read as `fd`.
     #[serde(default = "fd_derivatives")]
     pub derivatives: DerivativeMethod,
+    /// Feasible between the samples too: where the optimum violates a row on the grid
+    /// [`super::physics::CHECK_FACTOR`] times finer (the record's `max_violation_fine`),
+    /// those points are added as rows ([`Gait::with_points_between`]) and the SQP
+    /// re-solved from the optimum, until the finer grid holds to the feasibility tolerance
+    /// (at most [`REFINE_ROUNDS`] rounds, the best kept; [`OptimizeResult::refinement`] reports them).
+    /// Default true; settings files without the field (written before it existed) read
+    /// as false.
+    #[serde(default)]
+    pub refine: bool,
+}
+
+/// Most rounds of [`OptimizeSettings::refine`].
+pub const REFINE_ROUNDS: usize = 6;
+
+/// What the refinement between the samples did ([`OptimizeSettings::refine`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Refinement {
+    /// Rounds run (each: points added, the SQP re-solved).
+    pub rounds: usize,
+    /// Points between the samples added, single and double support.
+    pub points_added: [usize; 2],
+    /// Rows those points added to the NLP.
+    pub rows_added: usize,
+    /// SQP iterations of the rounds' re-solves (the result's `iterations` are the original
+    /// run's; its `evaluations` and `derivative_evaluations` include the rounds').
+    pub iterations: usize,
+    /// `C_W` and the finer grid's largest violation before.
+    pub criterion_before: f64,
+    /// The finer grid's largest violation before.
+    pub max_violation_fine_before: f64,
+    /// `C_W` after (the returned point's).
+    pub criterion_after: f64,
+    /// The finer grid's largest violation after.
+    pub max_violation_fine_after: f64,
+    /// The finer grid holds to the feasibility tolerance at the returned point.
+    pub holds: bool,
+    /// The points (fractions of each phase) that were added: single support, then double.
+    pub points_ss: Vec<f64>,
+    /// Double support's points.
+    pub points_ds: Vec<f64>,
 }
 
 fn fd_derivatives() -> DerivativeMethod {
@@ -125,6 +165,7 @@ impl Default for OptimizeSettings {
             screening_gait1: default_screening_gait1(),
             at_rest_first: true,
             derivatives: DerivativeMethod::Exact,
+            refine: true,
         }
     }
 }
@@ -142,6 +183,11 @@ pub struct StartSummary {
     pub max_violation: f64,
     /// SQP iterations.
     pub iterations: usize,
+    /// Whether its returned point proved its physics ([`super::physics`]); checked only
+    /// where it could have been kept (feasible and better than the starts before it),
+    /// `None` elsewhere.
+    #[serde(default)]
+    pub physical: Option<bool>,
 }
 
 /// The outcome of [`optimize`].
@@ -151,8 +197,12 @@ pub struct OptimizeResult {
     pub status: Status,
     /// Converged and every constraint within tolerance.
     pub success: bool,
-    /// Every constraint within tolerance.
+    /// Every constraint within tolerance, and the record proves its physics (`physical`):
+    /// an unphysical point is never a feasible answer.
     pub feasible: bool,
+    /// The record's continuity at every phase boundary and energy balance hold
+    /// ([`GaitRecord::is_physical`]).
+    pub physical: bool,
     /// `C_W` of the kept point.
     pub criterion: f64,
     /// Public parameters of the kept point.
@@ -203,6 +253,10 @@ pub struct OptimizeResult {
     /// at-rest runs'. `Continued`: everything is the continuation's, `evaluations`,
     /// `derivative_evaluations` and `elapsed_s` include the at-rest runs. None otherwise.
     pub at_rest_first: Option<AtRestFirst>,
+    /// What the refinement between the samples did ([`OptimizeSettings::refine`]); `None`
+    /// when it was off, or had nothing to do (the finer grid already held).
+    #[serde(default)]
+    pub refinement: Option<Refinement>,
 }
 
 fn xorshift(state: &mut u64) -> f64 {
@@ -424,7 +478,8 @@ pub fn optimize_interruptible(
         None => initial_guess(gait)?,
     };
     let z0 = prob.chart_from_params(&p0)?;
-    run_gait(gait, prob, &z0, &sqp, settings, t0)
+    let r = run_gait(gait, prob, &z0, &sqp, settings, t0)?;
+    refine_between_samples(gait, r, settings, interrupt)
 }
 
 /// Optimises a gait from a start in the joint-space chart (an
@@ -450,7 +505,175 @@ pub fn optimize_chart_interruptible(
     let prob = GaitProblem::new(gait.clone())?
         .with_interrupt(interrupt.cloned())
         .with_derivatives(settings.derivatives);
-    run_gait(gait, prob, start_chart, &sqp, settings, t0)
+    let r = run_gait(gait, prob, start_chart, &sqp, settings, t0)?;
+    refine_between_samples(gait, r, settings, interrupt)
+}
+
+/// The points between the samples where the finer grid's rows at `chart` exceed `tol`, as
+/// fractions of their phase: `(single support, double support)`.
+fn violated_between(gait: &Gait, chart: &[f64], tol: f64) -> Result<(Vec<f64>, Vec<f64>)> {
+    let fine = GaitProblem::new(gait.refined(super::physics::CHECK_FACTOR)?)?;
+    let rec = fine
+        .evaluate_chart(chart, true)?
+        .record
+        .ok_or_else(|| Error::invalid("record", 0.0, "missing"))?;
+    let (mut ss, mut ds) = (Vec::new(), Vec::new());
+    let t_ds = rec.duration_ds;
+    for (info, &v) in rec.constraint_info.iter().zip(&rec.constraints) {
+        if v <= tol {
+            continue;
+        }
+        let u = match info.phase {
+            "ss" if rec.duration_ss > 0.0 => (info.time - t_ds) / rec.duration_ss,
+            "ds" if t_ds > 0.0 => info.time / t_ds,
+            _ => continue,
+        };
+        // only points between the samples: the samples' own rows are the NLP's already
+        let (list, n) = if info.phase == "ss" {
+            (&mut ss, gait.settings().samples_ss)
+        } else {
+            (&mut ds, gait.settings().samples_ds)
+        };
+        let k = u * n as f64;
+        if u > 0.0 && u < 1.0 && (k - k.round()).abs() > 1e-9 {
+            list.push(u);
+        }
+    }
+    Ok((ss, ds))
+}
+
+/// [`OptimizeSettings::refine`]: `r` re-solved with the rows of the points between the
+/// samples where it violates the finer grid, until that grid holds (or the rounds run
+/// out, or a round does not improve it). The returned result's record is the plain
+/// gait's (its rows at the samples; the added points only constrained the re-solve), so
+/// it reads and re-evaluates as any other result; `refinement` says what was done.
+pub(crate) fn refine_between_samples(
+    gait: &Gait,
+    r: OptimizeResult,
+    settings: &OptimizeSettings,
+    interrupt: Option<&Interrupt>,
+) -> Result<OptimizeResult> {
+    let tol = settings.feasibility_tolerance;
+    if !settings.refine
+        || r.status == Status::Interrupted
+        || !r.feasible
+        || r.record.max_violation_fine <= tol
+        || interrupt.is_some_and(|i| i.is_requested())
+    {
+        return Ok(r);
+    }
+    let t0 = std::time::Instant::now();
+    let plain = GaitProblem::new(gait.clone())?.with_derivatives(settings.derivatives);
+    let one = OptimizeSettings {
+        starts: 1,
+        refine: false,
+        ..settings.clone()
+    };
+    let sqp = sqp_settings(gait, &one)?;
+    let mut info = Refinement {
+        rounds: 0,
+        points_added: [0, 0],
+        rows_added: 0,
+        iterations: 0,
+        criterion_before: r.criterion,
+        max_violation_fine_before: r.record.max_violation_fine,
+        criterion_after: r.criterion,
+        max_violation_fine_after: r.record.max_violation_fine,
+        holds: false,
+        points_ss: Vec::new(),
+        points_ds: Vec::new(),
+    };
+    let (mut evaluations, mut derivative_evaluations) = (0, 0);
+    let (elapsed0, ev0, dev0) = (r.elapsed_s, r.evaluations, r.derivative_evaluations);
+    let mut best = r;
+    let rows0 = best.record.constraints.len();
+    let (mut pts_ss, mut pts_ds) = (Vec::<f64>::new(), Vec::<f64>::new());
+    // Each round adds the points the latest re-solve violates (the points accumulate) and
+    // re-solves from it. A round's optimum replaces the original only where its SQP
+    // converged, it is feasible and physical at the samples (the plain gait's rows) and the
+    // finer grid holds there; a round that does not converge ends the refinement (the
+    // original stands, `holds` false). A converged round that still misses goes on to the
+    // next round from its point.
+    let mut cur_chart = best.chart.clone();
+    let iterations0 = best.iterations;
+    let mut cur_iterations = best.iterations;
+    let mut cur_time = best.time;
+    for _ in 0..REFINE_ROUNDS {
+        let Ok((ss, ds)) = violated_between(gait, &cur_chart, tol) else {
+            break;
+        };
+        if ss.is_empty() && ds.is_empty() {
+            break;
+        }
+        pts_ss.extend(ss);
+        pts_ds.extend(ds);
+        let g = gait.clone().with_points_between(&pts_ss, &pts_ds)?;
+        let prob = GaitProblem::new(g.clone())?
+            .with_interrupt(interrupt.cloned())
+            .with_derivatives(settings.derivatives);
+        info.rounds += 1;
+        let Ok(next) = run_gait(&g, prob, &cur_chart, &sqp, &one, t0) else {
+            break;
+        };
+        evaluations += next.evaluations;
+        derivative_evaluations += next.derivative_evaluations;
+        cur_iterations += next.iterations;
+        cur_time = cur_time.plus(&next.time);
+        info.rows_added = next.record.constraints.len().saturating_sub(rows0);
+        // judged on the plain gait: its rows at the samples, its finer grid, its physics
+        let Ok(e) = plain.evaluate_chart(&next.chart, true) else {
+            break;
+        };
+        let Some(record) = e.record else {
+            break;
+        };
+        let physical = record.is_physical();
+        let feasible = record.max_violation <= tol && e.criterion.is_finite() && physical;
+        if !feasible || next.status != Status::Converged {
+            break;
+        }
+        cur_chart = next.chart.clone();
+        // the multistart's account (starts, kept start, log) stays the original run's;
+        // the point, its status and record are the re-solve's
+        let candidate = OptimizeResult {
+            status: next.status,
+            success: next.status == Status::Converged,
+            feasible,
+            physical,
+            criterion: e.criterion,
+            params: e.params,
+            params_reproduce: next.params_reproduce,
+            chart: next.chart,
+            record,
+            time: cur_time,
+            ..best.clone()
+        };
+        if candidate.record.max_violation_fine <= tol {
+            best = candidate;
+            break;
+        }
+        if interrupt.is_some_and(|i| i.is_requested()) {
+            break;
+        }
+    }
+    pts_ss.sort_by(f64::total_cmp);
+    pts_ss.dedup();
+    pts_ds.sort_by(f64::total_cmp);
+    pts_ds.dedup();
+    info.points_added = [pts_ss.len(), pts_ds.len()];
+    info.points_ss = pts_ss;
+    info.points_ds = pts_ds;
+    info.criterion_after = best.criterion;
+    info.max_violation_fine_after = best.record.max_violation_fine;
+    info.holds = best.record.max_violation_fine <= tol;
+    // the rounds' own account: their SQP iterations, kept or not (as their evaluations)
+    info.iterations = cur_iterations - iterations0;
+    best.iterations = iterations0;
+    best.evaluations = ev0 + evaluations;
+    best.derivative_evaluations = dev0 + derivative_evaluations;
+    best.elapsed_s = elapsed0 + t0.elapsed().as_secs_f64();
+    best.refinement = Some(info);
+    Ok(best)
 }
 
 /// The SQP settings for `gait` (gait-1 screening applied), validated with the start count.
@@ -540,44 +763,65 @@ fn run_starts(
             .map(run_start)
             .collect()
     };
-    // Starts are compared, summarised and judged feasible at the point each returns.
-    let mut best: Option<(f64, f64, bool, StartRun)> = None;
+    // Starts are compared, summarised and judged feasible at the point each returns; a
+    // feasible point that would be kept must also prove its physics (continuity at every
+    // phase boundary, the step's energy balance: `super::physics`), or it counts as
+    // infeasible.
+    let mut best: Option<(f64, f64, bool, StartRun, Option<GaitEvaluation>)> = None;
     for (k, run) in solutions.into_iter().enumerate() {
         let run = run?;
         let sol = &run.0;
         evaluations += sol.evaluations;
         derivative_evaluations += sol.derivative_evaluations;
         time = time.plus(&sol.time);
-        let (_, f, viol) = returned_point(sol);
-        let feasible = viol <= settings.feasibility_tolerance && f.is_finite();
-        starts.push(StartSummary {
-            start: k,
-            status: sol.status,
-            criterion: f * prob.criterion_scale(),
-            max_violation: viol,
-            iterations: sol.iterations,
-        });
-        let better = match &best {
+        let (y, f, viol) = returned_point(sol);
+        let mut feasible = viol <= settings.feasibility_tolerance && f.is_finite();
+        let beats = |feasible: bool, best: &Option<(f64, f64, bool, StartRun, _)>| match best {
             None => true,
-            Some((bf, bviol, bfeas, _)) => match (feasible, *bfeas) {
+            Some((bf, bviol, bfeas, _, _)) => match (feasible, *bfeas) {
                 (true, false) => true,
                 (false, true) => false,
                 (true, true) => f < *bf,
                 (false, false) => viol < *bviol,
             },
         };
-        if better {
+        let mut physical = None;
+        let mut eval = None;
+        if feasible && beats(true, &best) {
+            let e = prob.evaluate_chart(&prob.from_scaled(y), true).ok();
+            let ok = e
+                .as_ref()
+                .and_then(|e| e.record.as_ref())
+                .is_some_and(GaitRecord::is_physical);
+            physical = Some(ok);
+            feasible = ok;
+            eval = e.filter(|_| ok);
+        }
+        starts.push(StartSummary {
+            start: k,
+            status: sol.status,
+            criterion: f * prob.criterion_scale(),
+            max_violation: viol,
+            iterations: sol.iterations,
+            physical,
+        });
+        if beats(feasible, &best) {
             kept_start = k;
-            best = Some((f, viol, feasible, run));
+            best = Some((f, viol, feasible, run, eval));
         }
     }
-    let (_, _, feasible, (sol, restart_iteration)) =
+    let (_, _, feasible, (sol, restart_iteration), kept_eval) =
         best.ok_or_else(|| Error::invalid("starts", 0.0, "no start ran"))?;
     let chart = prob.from_scaled(returned_point(&sol).0);
-    let eval = prob.evaluate_chart(&chart, true)?;
+    let eval = match kept_eval {
+        Some(e) => e,
+        None => prob.evaluate_chart(&chart, true)?,
+    };
     let record = eval
         .record
         .ok_or_else(|| Error::invalid("record", 0.0, "missing"))?;
+    let physical = record.is_physical();
+    let feasible = feasible && physical;
     // Public parameters mean the smaller non-negative knee flexion (SPEC §9): a knee just
     // beyond the flexion of maximum reach is read back on the other side.
     let params_reproduce = gait.evaluate(&eval.params, false).is_ok_and(|e| {
@@ -587,6 +831,7 @@ fn run_starts(
         status: sol.status,
         success: feasible && sol.status == Status::Converged,
         feasible,
+        physical,
         criterion: eval.criterion,
         params: eval.params,
         params_reproduce,
@@ -603,6 +848,7 @@ fn run_starts(
         time,
         elapsed_s: t0.elapsed().as_secs_f64(),
         at_rest_first: None,
+        refinement: None,
     })
 }
 
@@ -667,8 +913,10 @@ fn judge_on_spec_rows(
     let Some(record) = eval.record else {
         return (at_rest, false);
     };
-    let feasible =
-        record.max_violation <= settings.feasibility_tolerance && eval.criterion.is_finite();
+    let physical = record.is_physical();
+    let feasible = record.max_violation <= settings.feasibility_tolerance
+        && eval.criterion.is_finite()
+        && physical;
     let only_at_rest = record
         .heel_strike_cone
         .as_ref()
@@ -679,6 +927,7 @@ fn judge_on_spec_rows(
     let kept = OptimizeResult {
         success: at_rest.status == Status::Converged,
         feasible,
+        physical,
         criterion: eval.criterion,
         params: eval.params,
         record,

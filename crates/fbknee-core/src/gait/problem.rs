@@ -211,13 +211,19 @@ impl GaitProblemView {
 
     fn config2<T: Real>(&self, b: &Biped<T>, z: &[T]) -> Result<Gait2Config<T>> {
         let (ss_end, d) = heel_from_chart(b, z[19], z[20], z[21], z[22], z[23])?;
+        // The double support starts from the relabelled heel-strike state: its rear leg is
+        // the stance leg at the heel strike, whose knee flexion is theta1(T) (z[20]). The
+        // rear leg stays on that side of the fold (maximum reach) through the double
+        // support (SPEC §9; `ds.rear_knee_end_side` keeps the end flexion z[0] there): the
+        // branch comes from the start, never from the end, so the first double-support
+        // sample is the heel strike's pose and not its mirror.
         let (ts, _) = b.leg().max_reach();
-        let branch = if z[0].re() >= ts {
+        let branch = if z[20].re() >= ts {
             FlexionBranch::Flexed
         } else {
             FlexionBranch::Extended
         };
-        let ds_end = ds_end_from_chart(b, z[1], z[2], z[3], z[0], d, branch)?;
+        let ds_end = ds_end_from_chart(b, z[1], z[2], z[3], z[0], d)?;
         Ok(Gait2Config {
             ss_end,
             d,
@@ -228,6 +234,7 @@ impl GaitProblemView {
             mid: arr(&z[13..19]),
             ss_vn: arr(&z[24..30]),
             branch: Some(branch),
+            theta_rear: Some(z[0]),
         })
     }
 }

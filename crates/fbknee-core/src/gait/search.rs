@@ -16,7 +16,9 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::optimize::{optimize_chart_interruptible, OptimizeResult, OptimizeSettings};
+use super::optimize::{
+    optimize_chart_interruptible, refine_between_samples, OptimizeResult, OptimizeSettings,
+};
 use super::problem::GaitProblem;
 use super::siblings::sibling_optima;
 use super::{initial::initial_guess, Gait, GaitKind};
@@ -157,6 +159,13 @@ impl SearchSettings {
                 ));
             }
         }
+        if self.design_points > MAX_DESIGN_POINTS {
+            return Err(Error::invalid(
+                "design_points",
+                self.design_points as f64,
+                format!("at most {MAX_DESIGN_POINTS}"),
+            ));
+        }
         if self.design_keep > self.design_points {
             return Err(Error::invalid(
                 "design_keep",
@@ -290,6 +299,10 @@ pub enum StartOutcome {
     Cut,
     /// Its SQP refused the start or failed with an error (see [`SearchStart::error`]).
     Failed,
+    /// Ran to its end at a point that does not prove its physics (a jump at a phase
+    /// boundary or an unbalanced energy, [`super::physics`]): not an answer, so in no
+    /// basin (unless no start proves it, when the basins are these).
+    Unphysical,
 }
 
 impl StartOutcome {
@@ -299,6 +312,7 @@ impl StartOutcome {
             StartOutcome::Finished => "finished",
             StartOutcome::Cut => "cut",
             StartOutcome::Failed => "failed",
+            StartOutcome::Unphysical => "unphysical",
         }
     }
 }
@@ -339,8 +353,11 @@ pub struct SearchStart {
 pub struct Basin {
     /// `C_W` of the best member.
     pub criterion: f64,
-    /// Every constraint within tolerance there.
+    /// Every constraint within tolerance there, and its physics proven.
     pub feasible: bool,
+    /// Its record proves its physics ([`OptimizeResult::physical`]; false only when no
+    /// start of the search did).
+    pub physical: bool,
     /// Largest constraint value there.
     pub max_violation: f64,
     /// SQP status of the best member.
@@ -363,6 +380,10 @@ pub struct Basin {
     pub chart: Vec<f64>,
     /// The best member's public parameters.
     pub params: Vec<f64>,
+    /// `C_W` of its optimum refined between the samples, where the search refined it (the
+    /// leading basins, [`OptimizeSettings::refine`]); the other fields are the samples-only
+    /// optimum's.
+    pub refined_criterion: Option<f64>,
 }
 
 /// What the search tried and how much its best can be trusted.
@@ -376,6 +397,9 @@ pub struct Certificate {
     pub starts_cut: usize,
     /// Starts whose SQP failed with an error.
     pub starts_failed: usize,
+    /// Starts that ran to their end at a point that does not prove its physics
+    /// ([`StartOutcome::Unphysical`]): refused as basins.
+    pub starts_unphysical: usize,
     /// Structured starts or pool entries that could not be built in this chart (a step
     /// out of reach, say), or that repeat an earlier start exactly; they never ran.
     pub starts_skipped: usize,
@@ -508,6 +532,32 @@ fn step_end_indices(prob: &GaitProblem) -> Vec<usize> {
         .collect()
 }
 
+/// Gait 2: the double support's rear knee is the heel strike's stance knee and stays on
+/// its side of `theta*` (the chart's branch rule, [`GaitProblem`]): a start that moves
+/// `theta1(T)` across `theta*` moves `theta_rear(T_DS)` to the same leg length on that
+/// side too, so that it does not begin against `ds.rear_knee_end_side`.
+fn rear_knee_with_heel_strike(
+    gait: &Gait,
+    prob: &GaitProblem,
+    z: &mut [f64],
+    lo: &[f64],
+    hi: &[f64],
+) {
+    let names = prob.chart_names();
+    let (Some(r), Some(s)) = (
+        names.iter().position(|n| *n == "theta_rear(T_DS)"),
+        names.iter().position(|n| *n == "theta1(T)"),
+    ) else {
+        return;
+    };
+    let ts = gait.leg().max_reach().0;
+    if KneeSide::of(z[r], ts) != KneeSide::of(z[s], ts) {
+        if let Some(t) = other_side(gait, z[r], lo[r], hi[r]) {
+            z[r] = t;
+        }
+    }
+}
+
 /// The flexion of the same leg length as `theta` on the other side of `theta*`, within
 /// `[lo, hi]`; None if that side has no room there (a revolute knee, `theta* = 0`, with
 /// the lower bound 0).
@@ -577,6 +627,14 @@ fn better(a: (bool, f64, f64), b: (bool, f64, f64)) -> bool {
 fn key(r: &OptimizeResult) -> (bool, f64, f64) {
     (r.feasible, r.criterion, r.record.max_violation)
 }
+
+/// Most points of the search's screened design (each is one gait evaluation; a co-design's
+/// each a linkage at every speed): the bound of every front end.
+pub const MAX_DESIGN_POINTS: usize = 10_000;
+
+/// Most basins whose optima the search refines between the samples
+/// ([`OptimizeSettings::refine`]).
+const REFINED_BASINS: usize = 3;
 
 /// Runs each start in `items` through `f`, in parallel unless `sequential`, in order.
 fn map_starts<T: Sync, U: Send>(
@@ -689,6 +747,7 @@ pub fn search_interruptible(
                 .iter()
                 .map(|&t| KneeSide::of(t, theta_star))
                 .collect();
+            rear_knee_with_heel_strike(gait, &prob, &mut z, &lo, &hi);
             starts.push((StartOrigin::Flexions { values, sides }, z));
         }
     }
@@ -753,7 +812,11 @@ pub fn search_interruptible(
         starts.push((StartOrigin::PoolChart(k), z));
     }
     if settings.siblings && !stopped() {
-        for sib in sibling_optima(gait, &settings.optimize, interrupt)? {
+        let unrefined = OptimizeSettings {
+            refine: false,
+            ..settings.optimize.clone()
+        };
+        for sib in sibling_optima(gait, &unrefined, interrupt)? {
             evaluations += sib.evaluations;
             let z: Vec<f64> = (0..n).map(|j| sib.chart[j].clamp(lo[j], hi[j])).collect();
             starts.push((StartOrigin::Sibling(sib.name), z));
@@ -775,9 +838,10 @@ pub fn search_interruptible(
     }
     let starts = unique;
 
-    // Probe, cut, continue.
+    // Probe, cut, continue (the refinement between the samples waits for the best basin).
     let full = OptimizeSettings {
         starts: 1,
+        refine: false,
         ..settings.optimize.clone()
     };
     let (probe_iterations, cut_margin, builtin_starts) = match gait.kind() {
@@ -877,6 +941,7 @@ pub fn search_interruptible(
         .collect();
     let mut summary: Vec<SearchStart> = Vec::new();
     let mut finished: Vec<(usize, OptimizeResult)> = Vec::new();
+    let mut unphysical: Vec<(usize, OptimizeResult)> = Vec::new();
     for (k, (run, (origin, _))) in runs.into_iter().zip(starts).enumerate() {
         let probe_vals = run.probe.as_ref().map_or((f64::NAN, f64::NAN), |p| {
             (p.criterion, p.record.max_violation)
@@ -911,6 +976,8 @@ pub fn search_interruptible(
         if let Some(r) = end {
             s.outcome = if run.cut {
                 StartOutcome::Cut
+            } else if !r.physical {
+                StartOutcome::Unphysical
             } else {
                 StartOutcome::Finished
             };
@@ -918,11 +985,18 @@ pub fn search_interruptible(
             s.max_violation = r.record.max_violation;
             s.feasible = r.feasible;
             s.status = Some(r.status);
-            if !run.cut {
-                finished.push((k, r));
+            match s.outcome {
+                StartOutcome::Finished => finished.push((k, r)),
+                StartOutcome::Unphysical => unphysical.push((k, r)),
+                _ => {}
             }
         }
         summary.push(s);
+    }
+    if finished.is_empty() {
+        // no start proves its physics: the unphysical ones are all there is to report
+        // (none is feasible, so none is an answer)
+        finished = unphysical;
     }
     if finished.is_empty() {
         let why = summary
@@ -976,6 +1050,7 @@ pub fn search_interruptible(
             Basin {
                 criterion: r.criterion,
                 feasible: r.feasible,
+                physical: r.physical,
                 max_violation: r.record.max_violation,
                 status: r.status,
                 branches: sides(r),
@@ -986,6 +1061,7 @@ pub fn search_interruptible(
                 best_start: finished[b].0,
                 chart: r.chart.clone(),
                 params: r.params.clone(),
+                refined_criterion: None,
             }
         })
         .collect();
@@ -1001,23 +1077,60 @@ pub fn search_interruptible(
             std::cmp::Ordering::Equal
         }
     });
+    // Feasible between the samples too (OptimizeSettings::refine): the best basin's optimum
+    // refined; while it then costs more than the next basin's optimum did before its own
+    // refinement, that one is refined too (at most REFINED_BASINS), and the best refined
+    // one (the finer grid holding first, then C_W) leads the table.
+    let take = |k: usize| -> Result<OptimizeResult> {
+        finished
+            .iter()
+            .find(|(j, _)| *j == k)
+            .map(|(_, r)| r.clone())
+            .ok_or_else(|| Error::invalid("search", k as f64, "best start missing"))
+    };
+    let tol = settings.optimize.feasibility_tolerance;
+    let mut best = take(basins[0].best_start)?;
+    if settings.optimize.refine && best.feasible && !stopped() {
+        let holds = |r: &OptimizeResult| r.feasible && r.record.max_violation_fine <= tol;
+        best = refine_between_samples(gait, best, &settings.optimize, interrupt)?;
+        basins[0].refined_criterion = Some(best.criterion);
+        let mut lead = 0;
+        for bi in 1..basins.len().min(REFINED_BASINS) {
+            let b = &basins[bi];
+            if !b.feasible || (holds(&best) && b.criterion >= best.criterion) || stopped() {
+                break;
+            }
+            let r =
+                refine_between_samples(gait, take(b.best_start)?, &settings.optimize, interrupt)?;
+            basins[bi].refined_criterion = Some(r.criterion);
+            let wins = match (holds(&r), holds(&best)) {
+                (true, false) => true,
+                (false, true) => false,
+                _ => r.feasible && r.criterion < best.criterion,
+            };
+            if wins {
+                best = r;
+                lead = bi;
+            }
+        }
+        if lead > 0 {
+            let b = basins.remove(lead);
+            basins.insert(0, b);
+        }
+    }
     for (bi, b) in basins.iter().enumerate() {
         for &m in &b.members {
             summary[m].basin = Some(bi);
         }
     }
     let best_start = basins[0].best_start;
-    let best = finished
-        .into_iter()
-        .find(|(k, _)| *k == best_start)
-        .map(|(_, r)| r)
-        .ok_or_else(|| Error::invalid("search", best_start as f64, "best start missing"))?;
     let count = |o: StartOutcome| summary.iter().filter(|s| s.outcome == o).count();
     let certificate = Certificate {
         starts_run: summary.len(),
         starts_finished: count(StartOutcome::Finished),
         starts_cut: count(StartOutcome::Cut),
         starts_failed: count(StartOutcome::Failed),
+        starts_unphysical: count(StartOutcome::Unphysical),
         starts_skipped: skipped,
         design_screened: settings.design_points,
         distinct_optima: basins.len(),

@@ -30,8 +30,11 @@ pub const MAX_JOINT_DEG: f64 = 360.0;
 /// gait's check on a grid four times finer (`GaitEvaluation::fine_max_violation`) must
 /// still fit [`crate::gait::MAX_SAMPLES`].
 pub const MAX_SAMPLES: usize = crate::gait::MAX_SAMPLES / FINE_GRID_FACTOR;
-/// How many times finer the gaits' check grid is (gait1.rs, gait2.rs: `refined(4)`).
-const FINE_GRID_FACTOR: usize = 4;
+/// How many times finer the gaits' check grid is ([`crate::gait::physics::CHECK_FACTOR`]).
+const FINE_GRID_FACTOR: usize = crate::gait::physics::CHECK_FACTOR;
+/// Most worker threads a `--jobs`/`jobs=` may ask for (every command and Python function
+/// that takes one).
+pub const MAX_JOBS: usize = 1024;
 
 /// Checks sample counts per phase (`ss` single support, `ds` double support) against the
 /// model's rules: `ss` a positive multiple of 4, `ds` a positive even number, both at most

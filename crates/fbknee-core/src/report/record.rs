@@ -226,32 +226,112 @@ pub struct GaitResult {
 }
 
 impl GaitRecord {
-    /// Checks a record read back against the model it claims: at least two samples, a
-    /// finite non-negative step length, every sample's state of the model's size, times
-    /// finite and in order, states finite. The message says what is wrong.
+    /// Checks a record read back against the model it claims, field by field (the message
+    /// names the field's path): gait 1 or 2 and its knee the model's; a finite positive
+    /// speed; a finite positive step length, the step's duration that length over the
+    /// speed; at least two samples, each of a known phase with `x`, `xd` and `xdd` of the
+    /// model's size and finite, times finite, in order and within the step; the impacts of
+    /// the gait (one for gait 1, two for gait 2) with states of the model's size.
     pub fn check_against(&self, biped: &Biped) -> std::result::Result<(), String> {
         let n = biped.n();
+        let model_knee = biped.model().knee.kind;
+        if self.gait != 1 && self.gait != 2 {
+            return Err(format!("gait = {}: a gait is 1 or 2", self.gait));
+        }
+        if self.knee != model_knee.name() {
+            return Err(format!(
+                "knee = {:?}: the file's model has a {} knee",
+                crate::error::Cut(&self.knee),
+                model_knee.name()
+            ));
+        }
+        if !(self.speed.is_finite() && self.speed > 0.0) {
+            return Err(format!("speed = {}: not a walking speed", self.speed));
+        }
+        biped
+            .model()
+            .check_speed_kmh("speed", self.speed * 3.6)
+            .map_err(|e| e.to_string())?;
+        if !(self.step_length.is_finite() && self.step_length > 0.0) {
+            return Err(format!("step_length {} is not a length", self.step_length));
+        }
+        let dur = self.step_length / self.speed;
+        if !(self.duration.is_finite() && (self.duration - dur).abs() <= 1e-9 * dur.max(1.0)) {
+            return Err(format!(
+                "duration = {}: a step of {} m at {} m/s lasts {dur} s",
+                self.duration, self.step_length, self.speed
+            ));
+        }
         if self.samples.len() < 2 {
             return Err("the record has fewer than two samples".into());
         }
-        if !(self.step_length.is_finite() && self.step_length >= 0.0) {
-            return Err(format!("step_length {} is not a length", self.step_length));
-        }
         let mut last_t = f64::NEG_INFINITY;
         for (i, s) in self.samples.iter().enumerate() {
-            if s.x.len() != n {
+            for (field, v) in [("x", &s.x), ("xd", &s.xd), ("xdd", &s.xdd)] {
+                if v.len() != n {
+                    return Err(format!(
+                        "samples[{i}].{field} has {} values, the model's {} knee has {n} coordinates",
+                        v.len(),
+                        model_knee
+                    ));
+                }
+                if let Some(j) = v.iter().position(|x| !x.is_finite()) {
+                    return Err(format!("samples[{i}].{field}[{j}] is not finite"));
+                }
+            }
+            if !s.t.is_finite() || s.t < last_t {
                 return Err(format!(
-                    "samples[{i}].x has {} coordinates, the model's {} knee has {n}",
-                    s.x.len(),
-                    biped.model().knee.kind
+                    "samples[{i}].t = {}: times must be finite and in order",
+                    s.t
                 ));
             }
-            if !s.t.is_finite() || s.t < last_t || s.x.iter().any(|v| !v.is_finite()) {
+            if s.t < -1e-9 * dur || s.t > dur * (1.0 + 1e-9) {
                 return Err(format!(
-                    "samples[{i}]: times must be finite and in order, and x finite"
+                    "samples[{i}].t = {}: outside the step [0, {dur}] s",
+                    s.t
+                ));
+            }
+            if self.gait == 1 && s.phase != "ss" {
+                return Err(format!(
+                    "samples[{i}].phase = {:?}: gait 1 has single support only",
+                    s.phase
                 ));
             }
             last_t = s.t;
+        }
+        let (t0, t1) = (self.samples[0].t, last_t);
+        if t0.abs() > 1e-9 * dur || (t1 - dur).abs() > 1e-9 * dur.max(1.0) {
+            return Err(format!(
+                "samples: times from {t0} to {t1} s, the step lasts from 0 to {dur} s"
+            ));
+        }
+        if self.gait == 2 && !self.samples.iter().any(|s| s.phase == "ds") {
+            return Err("gait 2's record has no double-support sample".into());
+        }
+        let want = if self.gait == 1 { 1 } else { 2 };
+        if self.impacts.len() != want {
+            return Err(format!(
+                "impacts: {} of them, gait {} has {want}",
+                self.impacts.len(),
+                self.gait
+            ));
+        }
+        for (i, imp) in self.impacts.iter().enumerate() {
+            for (field, v) in [
+                ("x", &imp.x),
+                ("xd_minus", &imp.xd_minus),
+                ("impact.xd_plus", &imp.impact.xd_plus),
+            ] {
+                if v.len() != n {
+                    return Err(format!(
+                        "impacts[{i}].{field} has {} values, the model has {n} coordinates",
+                        v.len()
+                    ));
+                }
+                if let Some(j) = v.iter().position(|x| !x.is_finite()) {
+                    return Err(format!("impacts[{i}].{field}[{j}] is not finite"));
+                }
+            }
         }
         Ok(())
     }

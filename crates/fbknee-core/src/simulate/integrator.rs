@@ -106,32 +106,46 @@ impl Integrator {
         }
     }
 
-    /// Checks the parameters (positive, finite, `dt_min <= dt_max`, `dt <= 0.1 s`).
+    /// Checks the parameters: finite, `MIN_DT <= dt <= 0.1 s` (RK4), `0 < tol <= 1`,
+    /// `MIN_DT_ADAPTIVE <= dt_min <= dt_max <= 0.1 s` (adaptive). Smaller steps would never
+    /// end a simulated second (`t + dt == t` below about 1e-16 t).
     pub fn validate(&self) -> Result<()> {
-        let pos = |name: &str, v: f64, hi: f64| {
-            if v.is_finite() && v > 0.0 && v <= hi {
+        let within = |name: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && v >= lo && v <= hi && v > 0.0 {
                 Ok(())
             } else {
                 Err(Error::invalid(
                     name,
                     v,
-                    format!("must be positive, finite and at most {hi}"),
+                    format!(
+                        "must be finite, at least {} and at most {} s",
+                        crate::error::Num(lo),
+                        crate::error::Num(hi)
+                    ),
                 ))
             }
         };
         match *self {
-            Integrator::Rk4 { dt } => pos("dt", dt, 0.1),
+            Integrator::Rk4 { dt } => within("dt", dt, Self::MIN_DT, 0.1),
             Integrator::Adaptive {
                 tol,
                 dt_max,
                 dt_min,
             } => {
-                pos("tol", tol, 1.0)?;
-                pos("dt_max", dt_max, 0.1)?;
-                pos("dt_min", dt_min, dt_max)
+                if !(tol.is_finite() && tol > 0.0 && tol <= 1.0) {
+                    return Err(Error::invalid("tol", tol, "must be in (0, 1]"));
+                }
+                within("dt_max", dt_max, Self::MIN_DT_ADAPTIVE, 0.1)?;
+                within("dt_min", dt_min, Self::MIN_DT_ADAPTIVE, dt_max)
             }
         }
     }
+
+    /// The least fixed step (s): 20 steps of a walk at 1e-6 s are 12 million RK4 steps.
+    pub const MIN_DT: f64 = 1e-6;
+
+    /// The least step (s) the adaptive integrator may take.
+    pub const MIN_DT_ADAPTIVE: f64 = 1e-10;
 
     /// The first step to try.
     pub fn initial_step(&self) -> f64 {

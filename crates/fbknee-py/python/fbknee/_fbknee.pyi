@@ -121,6 +121,48 @@ class _HeelStrikeCone(TypedDict):
     largest_gap_deg: float
     only_at_rest: bool
 
+class _BoundaryJump(TypedDict):
+    name: str
+    t: float
+    position: float
+    velocity: float
+
+class _PhaseEnergy(TypedDict):
+    phase: _Phase
+    work: float
+    energy_change: float
+
+class _StepPhysics(TypedDict):
+    boundaries: list[_BoundaryJump]
+    max_position_jump: float
+    max_velocity_jump: float
+    energy_start: float
+    energy_end: float
+    work: float
+    positive_work: float
+    impact_losses: float
+    energy_residual: float
+    closure_gap: float
+    energy_residual_relative: float
+    phases: list[_PhaseEnergy]
+    grid_factor: int
+    criterion_fine: Optional[float]
+    physical: bool
+    failures: list[str]
+
+class _Refinement(TypedDict):
+    rounds: int
+    points_added: list[int]
+    rows_added: int
+    iterations: int
+    criterion_before: float
+    max_violation_fine_before: float
+    criterion_after: float
+    max_violation_fine_after: float
+    holds: bool
+    points_ss: list[float]
+    points_ds: list[float]
+
 class _GaitEvaluation(TypedDict):
     gait: _GaitNumber
     knee: _KneeKind
@@ -153,6 +195,8 @@ class _GaitEvaluation(TypedDict):
     heel_strike_cone: NotRequired[_HeelStrikeCone]  # gait 2 only
     params: NDArray[np.float64]
     param_names: list[str]
+    physical: bool
+    physics: Optional[_StepPhysics]
 
 class _StartSummary(TypedDict):
     start: int
@@ -521,6 +565,7 @@ class _Certificate(TypedDict):
     starts_finished: int
     starts_cut: int
     starts_failed: int
+    starts_unphysical: int
     starts_skipped: int
     design_screened: int
     distinct_optima: int
@@ -536,6 +581,7 @@ class _Certificate(TypedDict):
 class _Basin(TypedDict):
     criterion: float
     feasible: bool
+    physical: bool
     max_violation: float
     status: _Status
     branches: list[Literal["extended", "flexed"]]
@@ -546,12 +592,13 @@ class _Basin(TypedDict):
     best_start: int
     chart: NDArray[np.float64]
     params: NDArray[np.float64]
+    refined_criterion: Optional[float]
 
 class _SearchStart(TypedDict):
     index: int
     origin: str
     pool_source: Optional[str]
-    outcome: Literal["finished", "cut", "failed"]
+    outcome: Literal["finished", "cut", "failed", "unphysical"]
     criterion: float
     max_violation: float
     feasible: bool
@@ -566,6 +613,12 @@ class OptimizeResult:
     def success(self) -> bool: ...
     @property
     def feasible(self) -> bool: ...
+    @property
+    def physical(self) -> bool: ...
+    @property
+    def physics(self) -> Optional[_StepPhysics]: ...
+    @property
+    def refinement(self) -> Optional[_Refinement]: ...
     @property
     def criterion(self) -> float: ...
     @property
@@ -624,6 +677,7 @@ def optimize(
     pool: Optional[Sequence[Union[str, os.PathLike[str], OptimizeResult]]] = None,
     samples: Optional[int] = None,
     siblings: bool = True,
+    refine: bool = True,
 ) -> OptimizeResult: ...
 def read_params(
     path: Union[str, os.PathLike[str]], gait: Gait
@@ -645,6 +699,8 @@ class _SweepRow(TypedDict):
     max_violation: float
     iterations: int
     warm: bool
+    physical: bool
+    max_violation_fine: float
     error: Optional[str]
     params: NDArray[np.float64]
 

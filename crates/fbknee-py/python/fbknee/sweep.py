@@ -41,6 +41,8 @@ _ROW_DTYPE = np.dtype(
         ("warm", np.bool_),
         ("origin", "U96"),
         ("round", np.int64),
+        ("physical", np.bool_),
+        ("max_violation_fine", np.float64),
     ]
 )
 
