@@ -460,3 +460,24 @@ def test_the_time_split_adds_up(result):
     # one start, no threads: the parts are the SQP runs' wall time, within the whole run's
     assert sum(t.values()) <= result.elapsed_s * 1.05 + 1e-3
     assert t["derivatives"] > 0.0 and t["qp"] > 0.0
+
+
+def test_every_result_proves_its_physics_and_holds_between_the_samples(result):
+    # the record's invariants, the same in the result and its record dict
+    p = result.physics
+    assert result.physical and p["physical"] and p["failures"] == []
+    assert len(p["boundaries"]) == 2  # gait 1: the impact, the next step
+    assert max(b["position"] for b in p["boundaries"]) <= 1e-9
+    assert max(b["velocity"] for b in p["boundaries"]) <= 1e-9
+    assert abs(p["energy_residual"]) <= 1e-6 * p["positive_work"]
+    assert p["energy_residual"] == pytest.approx(p["impact_losses"] - p["work"], abs=1e-12)
+    assert abs(p["closure_gap"]) <= 1e-9 and p["grid_factor"] == 4
+    assert p["criterion_fine"] == pytest.approx(result.criterion, rel=1e-3)
+    # refined between the samples: the 4x grid holds; without it, it does not
+    f = result.refinement
+    assert f["holds"] and f["max_violation_fine_after"] <= 1e-6 < f["max_violation_fine_before"]
+    plain = fbknee.optimize(gait=1, knee="crossed", search=False, refine=False)
+    assert plain.refinement is None and plain.physical
+    assert plain.criterion == f["criterion_before"]
+    with pytest.raises(TypeError):
+        fbknee.optimize(gait=1, search=False, refine="no")

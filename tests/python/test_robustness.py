@@ -158,16 +158,21 @@ def test_impact_refuses_contradictory_contacts(after, leaving):
 @pytest.mark.parametrize(
     "kwargs, error",
     [
-        (dict(gaits=[1.5]), fbknee.UnknownOptionError),
-        (dict(gaits=[True]), fbknee.UnknownOptionError),
+        # a value of the wrong type is a TypeError (booleans are not numbers, issue 28)
+        (dict(gaits=[1.5]), TypeError),
+        (dict(gaits=[True]), TypeError),
+        (dict(gaits=["1"]), TypeError),
+        (dict(gaits=[3]), fbknee.UnknownOptionError),
         (dict(speeds_kmh=np.array([[2.2]])), fbknee.InvalidParameterError),
         (dict(knees=[3]), fbknee.UnknownOptionError),
+        (dict(share_basins="no"), TypeError),
     ],
-    ids=["float-gait", "bool-gait", "2-D-speeds", "int-knee"],
+    ids=["float-gait", "bool-gait", "str-gait", "unknown-gait", "2-D-speeds", "int-knee",
+         "str-flag"],
 )
 def test_sweep_refuses_what_it_would_have_coerced(kwargs, error):
     with pytest.raises(error):
-        fbknee.sweep(**kwargs)
+        fbknee.sweep(**{"speeds_kmh": [2.2], **kwargs})
 
 
 def test_sweep_takes_single_values_and_any_case():

@@ -59,8 +59,11 @@ def test_simulate_matches_the_cli(result_file, tmp_path):
 def test_bad_input_raises_typed_errors(result_file):
     with pytest.raises(fbknee.InvalidParameterError):
         fbknee.simulate(result_file, steps=1, kp=float("nan"))
-    with pytest.raises(fbknee.InvalidParameterError):
+    with pytest.raises(fbknee.InvalidParameterError, match="steps.*-3"):
         fbknee.simulate(result_file, steps=-3)
+    # a step that would never end a simulated second (t + dt == t), issue 28
+    with pytest.raises(fbknee.InvalidParameterError, match="dt"):
+        fbknee.simulate(result_file, steps=1, dt=1e-300)
     with pytest.raises(fbknee.UnknownOptionError):
         fbknee.simulate(result_file, steps=1, integrator="euler")
     with pytest.raises(fbknee.FbkneeError):

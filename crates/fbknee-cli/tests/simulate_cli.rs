@@ -100,6 +100,9 @@ fn bad_input_exits_2_before_any_work() {
         (vec!["--kp", "nan"], "kp"),
         (vec!["--kd", "-1"], "kd"),
         (vec!["--dt", "0"], "dt"),
+        // a step that never ends a simulated second (t + dt == t), issue 28
+        (vec!["--dt", "1e-300", "--steps", "1"], "at least 1e-6"),
+        (vec!["--dt", "1e-20", "--steps", "1"], "dt"),
         (vec!["--integrator", "euler"], "euler"),
         (vec!["--steps", "0"], "steps"),
         (vec!["--out", dir.to_str().unwrap()], "folder"),
@@ -118,6 +121,33 @@ fn bad_input_exits_2_before_any_work() {
         dir.join("missing.json").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2));
+    // A record whose velocities are shorter than its states (issue 28: a panic before):
+    // refused on reading, naming the field.
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&result).unwrap()).unwrap();
+    let xd = v["record"]["samples"][3]["xd"].as_array_mut().unwrap();
+    xd.truncate(2);
+    let short = dir.join("short.json");
+    std::fs::write(&short, v.to_string()).unwrap();
+    let xml = dir.join("x.xml");
+    for cmd in [
+        vec!["simulate", "--result"],
+        vec!["export", "--format", "mjcf", "--result"],
+    ] {
+        let mut a = cmd.clone();
+        a.push(short.to_str().unwrap());
+        if cmd[0] == "export" {
+            a.extend(["--out", xml.to_str().unwrap()]);
+        }
+        let o = fbknee(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
+        assert!(err.contains("samples[3].xd"), "{a:?}: {err}");
+        assert!(
+            !err.contains("panicked") && !err.contains("internal error"),
+            "{err}"
+        );
+    }
     // A file that is not a result.
     let params = dir.join("params.json");
     let o = fbknee(&["simulate", "--result", params.to_str().unwrap()]);

@@ -60,6 +60,13 @@ fn simulate<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let integrator = integrator.to_string();
     let steps = steps.get("steps").map_err(crate::errors::to_pyerr)?;
+    if steps < 0 {
+        return Err(crate::errors::to_pyerr(fbknee_core::Error::invalid(
+            "steps",
+            steps as f64,
+            "at least 1 step",
+        )));
+    }
     let text = detach(py, move || {
         let mut request = SimRequest {
             // A negative count is refused by the core as 0 is.

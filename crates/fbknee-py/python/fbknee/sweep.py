@@ -74,10 +74,24 @@ def _gait_numbers(gaits):
         gaits = [gaits]
     out = []
     for g in gaits:
-        if isinstance(g, (bool, np.bool_)) or not isinstance(g, (int, np.integer)):
+        # a boolean or a string is of the wrong type (as everywhere in the package); an
+        # integer that is no gait an unknown option
+        if isinstance(g, (bool, np.bool_, str, float, np.floating)) or not isinstance(
+            g, (int, np.integer)
+        ):
+            raise TypeError(f"gaits: expected gait numbers (1, 2), got {type(g).__name__} {g!r}")
+        if int(g) not in (1, 2):
             raise _unknown("gait", g, "1, 2")
         out.append(int(g))
     return out
+
+
+def _flag(name, value):
+    """A boolean option: True or False (numpy's too), nothing that merely converts to one
+    (``"no"`` is truthy)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise TypeError(f"{name}: expected True or False, got {type(value).__name__} {value!r}")
 
 
 def _knee_names(knees):
@@ -227,7 +241,7 @@ def sweep(
                        "with a client")
     # The core checks everything (typed errors) before any work or task.
     spec_json, threads = _fbknee._sweep_spec(
-        gaits, knees, speeds, model=model, jobs=jobs, share_basins=bool(share_basins),
+        gaits, knees, speeds, model=model, jobs=jobs, share_basins=_flag("share_basins", share_basins),
         **options
     )
     if client is None:
