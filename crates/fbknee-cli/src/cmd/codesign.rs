@@ -73,7 +73,7 @@ pub struct CodesignArgs {
     #[arg(long, value_parser = motor_choice_parser())]
     pub motor: Option<MotorChoice>,
 
-    /// Speeds (km/h): `2.2`, `1.5,2.2,2.9km/h`, `1.5:2.9:0.7km/h` [default: the model's
+    /// Speeds with a unit: `2.2km/h`, `1.5,2.2,2.9km/h`, `1.5:2.9:0.7km/h` [default: the model's
     /// run speed].
     #[arg(long, value_parser = speeds_parser(), allow_hyphen_values = true)]
     pub speeds: Option<SpeedList>,

@@ -400,7 +400,7 @@ impl Gait {
                 speed,
                 format!(
                     "no step of at most twice the leg's reach lasts {} s at this speed: \
-                     at most {max_speed:.1} m/s ({:.0} km/h)",
+                     at most {max_speed:.4} m/s ({:.3} km/h)",
                     gait2::MIN_T_SS,
                     max_speed * 3.6
                 ),

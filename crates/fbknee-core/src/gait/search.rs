@@ -342,7 +342,7 @@ pub struct SearchStart {
     pub iterations: usize,
     /// Its basin (an index into [`SearchResult::basins`]) if it finished.
     pub basin: Option<usize>,
-    /// Why it failed.
+    /// Why it failed, or why its point is not physical ([`StartOutcome::Unphysical`]).
     pub error: Option<String>,
 }
 
@@ -987,7 +987,14 @@ pub fn search_interruptible(
             s.status = Some(r.status);
             match s.outcome {
                 StartOutcome::Finished => finished.push((k, r)),
-                StartOutcome::Unphysical => unphysical.push((k, r)),
+                StartOutcome::Unphysical => {
+                    // why: the record's failed tests
+                    s.error = Some(r.record.physics.as_ref().map_or_else(
+                        || "not physical: the record has no proof".to_string(),
+                        |p| format!("not physical: {}", p.failures.join("; ")),
+                    ));
+                    unphysical.push((k, r))
+                }
                 _ => {}
             }
         }

@@ -143,7 +143,7 @@ impl Model {
                 kmh,
                 format!(
                     "no step of at most twice the leg's reach ({} knee) lasts {} s at this \
-                     speed: at most {:.0} km/h",
+                     speed: at most {:.3} km/h",
                     self.knee.kind,
                     crate::gait::gait2::MIN_T_SS,
                     max * 3.6
