@@ -3076,6 +3076,14 @@ fn codesign_refuses_bad_input_before_any_work() {
         path_str(&dir.join("c")),
     ]);
     assert_usage_error(&o, &["elbow"]);
+    // Design points beyond their bound (issue 28: 2^64-1 panicked, 1e12 aborted): refused
+    // before any allocation or work.
+    for n in ["18446744073709551615", "1000000000000", "10001"] {
+        let out = dir.join(format!("dp{}", n.len()));
+        let o = fbknee(&["codesign", "--design-points", n, "--out", path_str(&out)]);
+        assert_clean_error(&o, 2, &["design_points", "at most 10000"]);
+        assert!(!out.exists());
+    }
     // Bounds that admit no linkage: a clear error naming them, no optimisation run.
     let o = fbknee(&["model", "--print"]);
     let model = dir.join("tight.toml");

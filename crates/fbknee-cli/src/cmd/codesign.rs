@@ -166,6 +166,10 @@ impl CodesignArgs {
             samples: self.samples,
             settings,
         };
+        // Settings refused before the output folder is made (issue 28: design points).
+        spec.settings
+            .validate()
+            .map_err(|e| model_error("codesign", &e))?;
         prepare_output_dir("--out", &self.out)?;
         let stop = super::ctrl_c();
         let report =
