@@ -630,3 +630,63 @@ fn measure_the_sharing_pass() {
         on.iter().map(|r| r.round).max().unwrap_or(0)
     );
 }
+
+/// A sweep folder's files are regular files or new paths, checked before any work (issue
+/// 28 item 4): a FIFO journal hung for ever, a symbolic link to /dev/null lost every row
+/// after the work, one to a file elsewhere got the rows appended, a folder in place of the
+/// summary failed after the work blaming the journal.
+#[cfg(unix)]
+#[test]
+fn a_sweep_folders_files_are_checked_before_any_work() {
+    use fbknee_core::sweep::{SweepPlan, JOURNAL_FILE, SPEC_FILE, SUMMARY_FILE};
+    use fbknee_core::Error;
+    let base = std::env::temp_dir().join(format!("fbknee_sweep_files_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let elsewhere = base.join("elsewhere.jsonl");
+    std::fs::create_dir_all(&base).unwrap();
+    std::fs::write(&elsewhere, "").unwrap();
+    type Plant = fn(&std::path::Path, &std::path::Path);
+    let cases: [(&str, Plant, &str); 4] = [
+        (
+            JOURNAL_FILE,
+            |p, _| {
+                let ok = std::process::Command::new("mkfifo").arg(p).status();
+                assert!(ok.is_ok_and(|s| s.success()), "mkfifo");
+            },
+            "FIFO",
+        ),
+        (
+            JOURNAL_FILE,
+            |p, _| std::os::unix::fs::symlink("/dev/null", p).unwrap(),
+            "symbolic link",
+        ),
+        (
+            SPEC_FILE,
+            |p, e| std::os::unix::fs::symlink(e, p).unwrap(),
+            "symbolic link",
+        ),
+        (
+            SUMMARY_FILE,
+            |p, _| std::fs::create_dir(p).unwrap(),
+            "folder",
+        ),
+    ];
+    for (i, (name, plant, what)) in cases.into_iter().enumerate() {
+        let dir = base.join(format!("case{i}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        plant(&dir.join(name), &elsewhere);
+        for resume in [false, true] {
+            match SweepPlan::prepare(&dir, &spec(), resume) {
+                Err(Error::BadFile { path, message }) => {
+                    if !resume || name != SPEC_FILE {
+                        assert!(path.ends_with(name), "{path}");
+                        assert!(message.contains(what), "{message}");
+                    }
+                }
+                other => panic!("{name} as a {what} (resume {resume}): {other:?}"),
+            }
+        }
+    }
+    assert_eq!(std::fs::read_to_string(&elsewhere).unwrap(), "");
+    let _ = std::fs::remove_dir_all(&base);
+}

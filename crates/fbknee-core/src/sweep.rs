@@ -959,6 +959,15 @@ impl SweepPlan {
     /// read is an [`Error::Io`]. The folder itself is created by [`SweepPlan::start`].
     pub fn prepare(dir: &Path, spec: &SweepSpec, resume: bool) -> Result<SweepPlan> {
         spec.validate()?;
+        // Every file the folder will hold is a regular file or not there yet, checked
+        // before any work (issue 28: a FIFO journal hung, a symbolic link to /dev/null lost
+        // every row, one to a file elsewhere got the rows appended).
+        for name in [SPEC_FILE, JOURNAL_FILE, SUMMARY_FILE] {
+            let path = dir.join(name);
+            if let Some(why) = crate::model::not_replaceable(&path) {
+                return Err(Error::bad_file(&path, why));
+            }
+        }
         let results = dir.join(JOURNAL_FILE);
         let mut keep = None;
         let done = if resume {
