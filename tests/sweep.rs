@@ -690,3 +690,41 @@ fn a_sweep_folders_files_are_checked_before_any_work() {
     assert_eq!(std::fs::read_to_string(&elsewhere).unwrap(), "");
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// A sweep folder is locked while written (issue 28 item 7: a sweep and a `--resume`
+/// started 0.3 s later both ran, 53 journal lines for 28): a second writer is refused by
+/// name; the lock goes with the first; a killed writer's lock (its process gone) is taken
+/// over.
+#[test]
+fn a_sweep_folder_has_one_writer_at_a_time() {
+    use fbknee_core::sweep::{SweepPlan, LOCK_FILE};
+    use fbknee_core::Error;
+    let dir = std::env::temp_dir().join(format!("fbknee_sweep_lock_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let first = SweepPlan::prepare(&dir, &spec(), false)
+        .unwrap()
+        .start()
+        .unwrap();
+    assert!(dir.join(LOCK_FILE).is_file());
+    match SweepPlan::prepare(&dir, &spec(), true).and_then(SweepPlan::start) {
+        Err(Error::BadFile { path, message }) => {
+            assert!(path.ends_with(LOCK_FILE), "{path}");
+            assert!(message.contains("another sweep"), "{message}");
+        }
+        other => panic!("a second writer: {other:?}"),
+    }
+    drop(first);
+    assert!(
+        !dir.join(LOCK_FILE).exists(),
+        "the lock goes with its writer"
+    );
+    // a lock left by a process that no longer runs
+    std::fs::write(dir.join(LOCK_FILE), "4000000000\n").unwrap();
+    let again = SweepPlan::prepare(&dir, &spec(), true)
+        .unwrap()
+        .start()
+        .unwrap();
+    assert!(dir.join(LOCK_FILE).is_file());
+    drop(again);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -924,6 +924,81 @@ pub struct SweepFolder {
     done: Vec<SweepRow>,
     note: Option<String>,
     journal: std::sync::Mutex<Journal>,
+    /// Held while the folder is written; released (removed) when the folder is dropped.
+    _lock: FolderLock,
+}
+
+/// The advisory lock of a sweep folder ([`LOCK_FILE`], holding the writer's process id):
+/// a second sweep (or `--resume`) in the same folder while one runs is refused by name;
+/// a lock whose process no longer runs (a killed sweep) is taken over.
+#[derive(Debug)]
+struct FolderLock {
+    path: PathBuf,
+}
+
+/// The lock file of a sweep folder ([`SweepPlan::start`]).
+pub const LOCK_FILE: &str = ".fbknee-sweep.lock";
+
+impl FolderLock {
+    fn acquire(dir: &Path) -> Result<FolderLock> {
+        let path = dir.join(LOCK_FILE);
+        let me = std::process::id();
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    use std::io::Write;
+                    f.write_all(format!("{me}\n").as_bytes())
+                        .map_err(|e| Error::io(&path, &e))?;
+                    return Ok(FolderLock { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let owner = std::fs::read_to_string(&path)
+                        .ok()
+                        .and_then(|t| t.trim().parse::<u32>().ok());
+                    match owner {
+                        Some(pid) if pid == me || process_runs(pid) => {
+                            return Err(Error::bad_file(
+                                &path,
+                                format!(
+                                    "another sweep (process {pid}) is writing this folder: \
+                                     wait for it to end, or choose another folder"
+                                ),
+                            ));
+                        }
+                        // stale (its process is gone) or unreadable: taken over
+                        _ => {
+                            std::fs::remove_file(&path).map_err(|e| Error::io(&path, &e))?;
+                        }
+                    }
+                }
+                Err(e) => return Err(Error::io(&path, &e)),
+            }
+        }
+        Err(Error::bad_file(
+            &path,
+            "could not be taken (it came back at once)",
+        ))
+    }
+}
+
+impl Drop for FolderLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Whether process `pid` runs (Linux: its /proc entry; elsewhere a lock is never stale by
+/// this test, so it is taken over only once removed by hand).
+fn process_runs(pid: u32) -> bool {
+    if cfg!(target_os = "linux") {
+        Path::new("/proc").join(pid.to_string()).exists()
+    } else {
+        true
+    }
 }
 
 /// The journal file and the first error writing it.
@@ -1008,13 +1083,15 @@ impl SweepPlan {
         &self.done
     }
 
-    /// Creates the folder if needed, writes [`SPEC_FILE`] atomically, repairs a journal
+    /// Creates the folder if needed, takes its lock ([`LOCK_FILE`]: a second writer is an
+    /// [`Error::BadFile`]), writes [`SPEC_FILE`] atomically, repairs a journal
     /// left by a killed run (a truncated last line dropped, a missing last newline added)
     /// and opens the journal for appending. The repair is said in
     /// [`SweepFolder::note`]. Failures are [`Error::Io`].
     pub fn start(self) -> Result<SweepFolder> {
         let io = |p: &Path, e: std::io::Error| Error::io(p, &e);
         std::fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
+        let lock = FolderLock::acquire(&self.dir)?;
         let results = self.dir.join(JOURNAL_FILE);
         let file = SweepFile {
             fbknee_version: env!("CARGO_PKG_VERSION"),
@@ -1071,6 +1148,7 @@ impl SweepPlan {
                 file: journal,
                 error: None,
             }),
+            _lock: lock,
         })
     }
 }

@@ -255,18 +255,23 @@ impl StepPhysics {
             for b in &boundaries {
                 if !(b.position <= JUMP_TOLERANCE && b.velocity <= JUMP_TOLERANCE) {
                     failures.push(format!(
-                        "the state jumps at {} (t = {:.6} s): {:.3e} in x, {:.3e} in x' \
-                         (at most {JUMP_TOLERANCE:e})",
-                        b.name, b.t, b.position, b.velocity
+                        "the state jumps at {} (t = {:.6} s): {} in x, {} in x' (at most \
+                         {JUMP_TOLERANCE:e})",
+                        b.name,
+                        b.t,
+                        num(b.position, 3),
+                        num(b.velocity, 3)
                     ));
                 }
             }
         }
         if energy_residual_relative.is_nan() || energy_residual_relative > ENERGY_TOLERANCE {
             failures.push(format!(
-                "the step's energy does not balance: E(T) - E(0) - W + L = {energy_residual:.3e} J, \
-                 {energy_residual_relative:.3e} of the energy input {positive_work:.4} J \
-                 (at most {ENERGY_TOLERANCE:e})"
+                "the step's energy does not balance: E(T) - E(0) - W + L = {} J, {} of the \
+                 energy input {} J (at most {ENERGY_TOLERANCE:e})",
+                num(energy_residual, 3),
+                num(energy_residual_relative, 3),
+                fixed(positive_work, 4),
             ));
         }
         StepPhysics {
@@ -297,30 +302,49 @@ impl StepPhysics {
             && self.max_velocity_jump <= JUMP_TOLERANCE
     }
 
-    /// One line for a summary: jumps, energy residual, the finer grid's `C_W`.
+    /// One line for a summary: jumps, energy residual, the finer grid's `C_W` (a number
+    /// that is not finite, as of a step with huge parameters, printed `-`).
     pub fn summary_line(&self, criterion: f64) -> String {
         let fine = match self.criterion_fine {
-            Some(c) => format!(
+            Some(c) if c.is_finite() && criterion.is_finite() => format!(
                 ", C_W on the {}x grid {c:.4} ({:+.3}%)",
                 self.grid_factor,
                 100.0 * (c - criterion) / criterion.abs().max(f64::MIN_POSITIVE)
             ),
+            Some(_) => format!(", C_W on the {}x grid -", self.grid_factor),
             None => ", the finer grid cannot be assembled".into(),
         };
         format!(
-            "{}: boundary jumps {:.1e} (x) {:.1e} (x'), energy residual {:+.2e} J \
-             ({:.1e} of {:.3} J in){fine}",
+            "{}: boundary jumps {} (x) {} (x'), energy residual {} J ({} of {} J in){fine}",
             if self.physical {
                 "physical"
             } else {
                 "NOT PHYSICAL"
             },
-            self.max_position_jump,
-            self.max_velocity_jump,
-            self.energy_residual,
-            self.energy_residual_relative,
-            self.positive_work,
+            num(self.max_position_jump, 1),
+            num(self.max_velocity_jump, 1),
+            num(self.energy_residual, 2),
+            num(self.energy_residual_relative, 1),
+            fixed(self.positive_work, 3),
         )
+    }
+}
+
+/// `x` in exponent form with `digits` decimals (`-` when not finite).
+fn num(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.digits$e}")
+    } else {
+        "-".into()
+    }
+}
+
+/// `x` with `digits` decimals (`-` when not finite).
+fn fixed(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.digits$}")
+    } else {
+        "-".into()
     }
 }
 
