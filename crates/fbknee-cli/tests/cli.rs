@@ -2545,10 +2545,10 @@ fn input_files_are_read_with_a_size_cap() {
             assert_clean_error(&o, 2, &[input, "16 MiB"]);
         }
     }
-    // a sweep folder's sweep.json
+    // a sweep folder's sweep.json (a copy: a symbolic link is refused before it is read)
     let sweep = dir.join("sweep");
     std::fs::create_dir_all(&sweep).unwrap();
-    std::os::unix::fs::symlink(&big, sweep.join("sweep.json")).unwrap();
+    std::fs::copy(&big, sweep.join("sweep.json")).unwrap();
     let o = fbknee_bounded(&[
         "sweep",
         "--gait",
