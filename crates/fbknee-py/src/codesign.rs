@@ -110,16 +110,7 @@ fn codesign<'py>(
             .transpose()
     };
     let samples = count(samples, "samples")?;
-    let jobs = count(jobs, "jobs")?
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let max_jobs = fbknee_core::model::MAX_JOBS;
-    if jobs > max_jobs {
-        return Err(err(Error::invalid(
-            "jobs",
-            jobs as f64,
-            format!("at most {max_jobs} threads"),
-        )));
-    }
+    let jobs = fbknee_core::model::check_jobs("jobs", count(jobs, "jobs")?).map_err(err)?;
     let mut settings = if quick {
         CodesignSettings::quick()
     } else {

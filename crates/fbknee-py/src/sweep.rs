@@ -20,9 +20,6 @@ use crate::model::PyModel;
 use crate::optimize::starts_count;
 use crate::util::{run_interruptible, FloatArg, IntArg};
 
-/// Most threads `jobs` may ask for (as the CLI's `--jobs`).
-pub(crate) const MAX_JOBS: usize = fbknee_core::model::MAX_JOBS;
-
 /// A count argument that must be at least 1 (InvalidParameterError otherwise).
 pub(crate) fn count(what: &str, n: i64) -> fbknee_core::Result<usize> {
     usize::try_from(n)
@@ -267,20 +264,7 @@ fn build_spec(a: SpecArgs<'_>) -> fbknee_core::Result<(SweepSpec, usize)> {
     settings.sqp.max_iterations = count("max_iterations", max_iterations)?;
     settings.at_rest_first = at_rest_first;
     settings.derivatives = derivatives.parse()?;
-    let jobs = match jobs {
-        Some(n) => {
-            let j = count("jobs", n)?;
-            if j > MAX_JOBS {
-                return Err(Error::invalid(
-                    "jobs",
-                    n as f64,
-                    format!("at most {MAX_JOBS} threads"),
-                ));
-            }
-            j
-        }
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
+    let jobs = fbknee_core::model::check_jobs("jobs", jobs.map(|n| count("jobs", n)).transpose()?)?;
     let spec = SweepSpec {
         gaits,
         knees,

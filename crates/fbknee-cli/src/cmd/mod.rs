@@ -300,21 +300,16 @@ impl std::fmt::Display for Interrupted {
 
 impl std::error::Error for Interrupted {}
 
-/// Most threads `--jobs` may ask for (a pool is never larger than its work anyway, see
-/// [`fbknee_core::sweep::useful_threads`]).
-pub const MAX_JOBS: usize = fbknee_core::model::MAX_JOBS;
-
-/// The thread count of a `--jobs` flag: 1 to [`MAX_JOBS`], by default the number of
+/// The thread count of a `--jobs` flag: 1 to [`fbknee_core::model::MAX_JOBS`], by default the number of
 /// cores; anything else is an [`InputError`].
 pub fn jobs_flag(jobs: Option<usize>) -> Result<usize, InputError> {
-    match jobs {
-        Some(0) => Err(InputError::new("--jobs 0: at least one thread")),
-        Some(n) if n > MAX_JOBS => Err(InputError::new(format!(
-            "--jobs {n}: at most {MAX_JOBS} threads"
-        ))),
-        Some(n) => Ok(n),
-        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
-    }
+    // the core's rule ([`fbknee_core::model::check_jobs`]), worded for the flag
+    fbknee_core::model::check_jobs("--jobs", jobs).map_err(|e| match e {
+        fbknee_core::Error::InvalidParameter { value, reason, .. } => {
+            InputError::new(format!("--jobs {value}: {reason}"))
+        }
+        other => InputError::new(other.to_string()),
+    })
 }
 
 /// Warns (one line on stderr) about each of `flags` that was given (`true`) although it

@@ -514,27 +514,10 @@ impl Report<'_> {
             "{physical} of {} rows prove their physics (the state continuous at every phase \
              boundary, the step's energy balanced: docs/MODEL.md, \"Physical answers\"); {fine} \
              hold their constraints on the grid 4 times finer than the samples (to 1e-6). An \
-             unphysical row is not feasible: it counts among the failed cases below and no \
-             claim rests on it.",
+             unphysical row is not feasible: it is listed among the failed cases below \
+             (`physical false`) and no claim rests on it.",
             rows.len()
         );
-        for rr in self
-            .results
-            .runs
-            .iter()
-            .filter(|r| !r.row.physical && r.row.error.is_none())
-        {
-            let r = &rr.row;
-            let _ = writeln!(
-                s,
-                "- not physical: {}: gait {} {} {} km/h (C_W {})",
-                rr.run,
-                r.gait.number(),
-                r.knee,
-                r.speed_kmh,
-                fmt_cw(Some(r.criterion))
-            );
-        }
         let _ = writeln!(s, "\n## Failed cases\n");
         let failed = self.results.failed();
         if failed.is_empty() {
@@ -544,13 +527,14 @@ impl Report<'_> {
             let r = &rr.row;
             let _ = writeln!(
                 s,
-                "- {}: gait {} {} {} km/h: status {}, feasible {}, C_W {}{}",
+                "- {}: gait {} {} {} km/h: status {}, feasible {}, physical {}, C_W {}{}",
                 rr.run,
                 r.gait.number(),
                 r.knee,
                 r.speed_kmh,
                 r.status.name(),
                 r.feasible,
+                r.physical,
                 fmt_cw(Some(r.criterion)),
                 r.error
                     .as_deref()

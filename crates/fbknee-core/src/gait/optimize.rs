@@ -66,7 +66,9 @@ pub struct OptimizeSettings {
     /// [`super::physics::CHECK_FACTOR`] times finer (the record's `max_violation_fine`),
     /// those points are added as rows ([`Gait::with_points_between`]) and the SQP
     /// re-solved from the optimum, until the finer grid holds to the feasibility tolerance
-    /// (at most [`REFINE_ROUNDS`] rounds, the best kept; [`OptimizeResult::refinement`] reports them).
+    /// (at most [`REFINE_ROUNDS`] rounds; a round's optimum is kept only if its SQP
+    /// converged and the finer grid holds there; [`OptimizeResult::refinement`] reports
+    /// them).
     /// Default true; settings files without the field (written before it existed) read
     /// as false.
     #[serde(default)]
@@ -544,7 +546,8 @@ fn violated_between(gait: &Gait, chart: &[f64], tol: f64) -> Result<(Vec<f64>, V
 
 /// [`OptimizeSettings::refine`]: `r` re-solved with the rows of the points between the
 /// samples where it violates the finer grid, until that grid holds (or the rounds run
-/// out, or a round does not improve it). The returned result's record is the plain
+/// out, or a re-solve does not converge feasible: `r` then stands). The returned result's
+/// record is the plain
 /// gait's (its rows at the samples; the added points only constrained the re-solve), so
 /// it reads and re-evaluates as any other result; `refinement` says what was done.
 pub(crate) fn refine_between_samples(

@@ -146,7 +146,6 @@ impl StepPhysics {
         };
         let last_of = |phase: &str| samples.iter().rev().find(|s| s.phase == phase);
         let first_of = |phase: &str| samples.iter().find(|s| s.phase == phase);
-        let sv = |s: &Sample| (s.x.clone(), s.xd.clone());
         let d = record.step_length;
         let mut failures = Vec::new();
         // the impacts in order, each between the phase that ends at it and the next
@@ -164,19 +163,18 @@ impl StepPhysics {
                 order.len()
             ));
         }
-        for (imp, (before, after)) in record.impacts.iter().zip(order) {
+        let n_impacts = record.impacts.len();
+        for (i, (imp, (before, after))) in record.impacts.iter().zip(order).enumerate() {
             let (x, xm, xp) = (&imp.x, &imp.xd_minus, &imp.impact.xd_plus);
             if let Some(s) = last_of(before) {
-                let (sx, sxd) = sv(s);
                 push(
                     &format!("{before}_end -> {}_impact", imp.name),
                     imp.t,
-                    (&sx, &sxd),
+                    (&s.x, &s.xd),
                     (x, xm),
                 );
             }
-            let last = std::ptr::eq(imp, record.impacts.last().unwrap_or(imp));
-            if last {
+            if i + 1 == n_impacts {
                 // the step's end: relabelled, the next step's first sample
                 if let Some(s) = samples.first() {
                     let (y, yd) = (relabel(biped, x, d), relabel(biped, xp, 0.0));

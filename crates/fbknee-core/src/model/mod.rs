@@ -11,8 +11,8 @@ mod param;
 pub use param::ModelParam;
 mod validate;
 pub use validate::{
-    check_samples, MAX_FRICTION, MAX_GRAVITY, MAX_INERTIA, MAX_JOBS, MAX_JOINT_DEG, MAX_LENGTH,
-    MAX_MASS, MAX_SAMPLES, MAX_TORQUE,
+    check_jobs, check_samples, MAX_FRICTION, MAX_GRAVITY, MAX_INERTIA, MAX_JOBS, MAX_JOINT_DEG,
+    MAX_LENGTH, MAX_MASS, MAX_SAMPLES, MAX_TORQUE,
 };
 
 use serde::{Deserialize, Serialize};

@@ -36,6 +36,21 @@ const FINE_GRID_FACTOR: usize = crate::gait::physics::CHECK_FACTOR;
 /// that takes one).
 pub const MAX_JOBS: usize = 1024;
 
+/// A thread count as given (`None`: one per core): 1 to [`MAX_JOBS`], the error naming
+/// `field`. The one rule of the CLI's `--jobs` and Python's `jobs=`.
+pub fn check_jobs(field: &str, jobs: Option<usize>) -> Result<usize> {
+    match jobs {
+        Some(0) => Err(Error::invalid(field, 0.0, "at least one thread")),
+        Some(n) if n > MAX_JOBS => Err(Error::invalid(
+            field,
+            n as f64,
+            format!("at most {MAX_JOBS} threads"),
+        )),
+        Some(n) => Ok(n),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+    }
+}
+
 /// Checks sample counts per phase (`ss` single support, `ds` double support) against the
 /// model's rules: `ss` a positive multiple of 4, `ds` a positive even number, both at most
 /// [`MAX_SAMPLES`]. Errors name `ss_field` or `ds_field`.
